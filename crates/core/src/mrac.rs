@@ -1,0 +1,446 @@
+//! Model reference adaptive control `u = F_i x + K_i r` (paper eqs. (5)-(12)).
+//!
+//! With the matching conditions (8) `A_mi = A_i + b_i F_0i`, `b_mi = b_i K_0i`, the error
+//! `e = x_m - x` obeys (10) `e' = A_mi e + b_mi K_0i^-1 (F~ x + K~ r)`, and the laws (11)
+//!
+//! ```text
+//! s    = b_mi^T P_mi e                    (P_mi from the Lyapunov pair (3))
+//! F_i' = R_i1 (s x^T - sigma F_i)         (sigma = 0 in the paper)
+//! K_i' = R_i2 (s r   - sigma K_i)
+//! ```
+//!
+//! make `V = e^T P e + ...` (28) non-increasing when `R / K_0 > 0` (eq. (12)): with positive
+//! `R` the sign of `K_0` must be positive (Ioannou & Sun, *Robust Adaptive Control*, 9.5; the
+//! paper's Remark 5 claims otherwise). Here `i` is the plant's current region; only that
+//! region's parameter set adapts ([`ParamSharing::PerRegion`], default) or one set serves all
+//! regions ([`ParamSharing::Shared`]).
+//!
+//! Robustness modifications, off by default: sigma-modification (leakage `sigma >= 0`, 1/s) and
+//! a dead zone (no adaptation while `||e||_2 <= e_0`, state units). Box projection onto
+//! `[f_min, f_max]`, `[k_min, k_max]` ([`crate::projection`]).
+//!
+//! Units: with `u` in input units, `F` is u per state unit, `K` u per unit of `r`; `R_i1`,
+//! `R_i2` make the laws' units consistent (they are adaptation gains).
+
+use nalgebra::{RowSVector, SMatrix, SVector};
+
+use crate::block::{Block, Continuous};
+use crate::pid::RegionState;
+use crate::projection::{clamp, project};
+use crate::refmodel::ReferenceModel;
+use crate::{ConfigError, Output, Real, Stage, StepError, inf, linalg};
+
+/// Whether each region has its own `(F, K)` or one set serves all.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ParamSharing {
+    /// One set per region; only the plant's current region's set adapts (the paper).
+    #[default]
+    PerRegion,
+    /// One set shared by the regions (the laws use the current region's `P_mi`, `b_mi`).
+    Shared,
+}
+
+/// Everything that configures the MRAC law; validated against a reference model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MracSpec<T: Real, const N: usize, const L: usize> {
+    /// `P_mi`, symmetric positive definite (eq. (3), (50)).
+    pub p: [SMatrix<T, N, N>; L],
+    /// `R_i1`, the adaptation gain of `F_i`.
+    pub gamma_f: [T; L],
+    /// `R_i2`, the adaptation gain of `K_i`.
+    pub gamma_k: [T; L],
+    /// Initial `F_i` (default 0).
+    pub f0: [RowSVector<T, N>; L],
+    /// Initial `K_i` (default 0).
+    pub k0: [T; L],
+    /// Lower projection bound of each entry of `F` (default `-inf`).
+    pub f_min: RowSVector<T, N>,
+    /// Upper projection bound of each entry of `F` (default `+inf`).
+    pub f_max: RowSVector<T, N>,
+    /// Lower projection bound of `K` (default `-inf`).
+    pub k_min: T,
+    /// Upper projection bound of `K` (default `+inf`).
+    pub k_max: T,
+    /// Sigma-modification leakage (1/s, `>= 0`, default 0 = off).
+    pub sigma: T,
+    /// Dead zone on `||e||_2` (state units, `>= 0`, default 0 = off).
+    pub dead_zone: T,
+    /// Parameter sets per region or shared.
+    pub sharing: ParamSharing,
+}
+
+impl<T: Real, const N: usize, const L: usize> MracSpec<T, N, L> {
+    /// A spec with these `P_mi`, unit gains, zero initial parameters, no projection bounds and
+    /// no robustness modification.
+    pub fn new(p: [SMatrix<T, N, N>; L]) -> Self {
+        Self {
+            p,
+            gamma_f: [T::one(); L],
+            gamma_k: [T::one(); L],
+            f0: [RowSVector::zeros(); L],
+            k0: [T::zero(); L],
+            f_min: RowSVector::from_element(-inf::<T>()),
+            f_max: RowSVector::from_element(inf()),
+            k_min: -inf::<T>(),
+            k_max: inf(),
+            sigma: T::zero(),
+            dead_zone: T::zero(),
+            sharing: ParamSharing::PerRegion,
+        }
+    }
+
+    /// Projection box around the initial values: every entry of `F` and `K` in `[lo, hi]`.
+    pub fn with_bounds(mut self, lo: T, hi: T) -> Self {
+        self.f_min = RowSVector::from_element(lo);
+        self.f_max = RowSVector::from_element(hi);
+        self.k_min = lo;
+        self.k_max = hi;
+        self
+    }
+}
+
+/// The validated MRAC law with `b_mi^T P_mi` precomputed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MracLaw<T: Real, const N: usize, const L: usize> {
+    spec: MracSpec<T, N, L>,
+    bp: [RowSVector<T, N>; L],
+}
+
+/// Adaptive parameters `(F_i, K_i)` per region (only entry 0 with [`ParamSharing::Shared`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MracCont<T: Real, const N: usize, const L: usize> {
+    /// `F_i` (1 x N).
+    pub f: [RowSVector<T, N>; L],
+    /// `K_i`.
+    pub k: [T; L],
+}
+
+impl<T: Real, const N: usize, const L: usize> MracCont<T, N, L> {
+    /// All zero.
+    pub fn zero() -> Self {
+        Self {
+            f: [RowSVector::zeros(); L],
+            k: [T::zero(); L],
+        }
+    }
+}
+
+impl<T: Real, const N: usize, const L: usize> Continuous<T> for MracCont<T, N, L> {
+    fn axpy(&mut self, a: T, d: &Self) {
+        for (f, df) in self.f.iter_mut().zip(d.f.iter()) {
+            *f += df * a;
+        }
+        for (k, dk) in self.k.iter_mut().zip(d.k.iter()) {
+            *k += a * *dk;
+        }
+    }
+}
+
+impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
+    /// Validates `spec` for the reference model `rm`.
+    ///
+    /// # Errors
+    /// [`ConfigError::NonFinite`] (P, gains, initial values, sigma, dead zone),
+    /// [`ConfigError::NotSymmetric`], [`ConfigError::NotPositiveDefinite`] for a `P_mi`,
+    /// [`ConfigError::BoundsOrder`], [`ConfigError::InitialOutsideBounds`],
+    /// [`ConfigError::Negative`] for sigma or the dead zone.
+    pub fn try_new<const H: usize>(
+        spec: MracSpec<T, N, L>,
+        rm: &ReferenceModel<T, N, L, H>,
+    ) -> Result<Self, ConfigError> {
+        let nf = |what, region| Err(ConfigError::NonFinite { what, region });
+        let mut bp = [RowSVector::zeros(); L];
+        for i in 0..rm.regions() {
+            let p = &spec.p[i];
+            if p.iter().any(|v| !v.is_finite()) {
+                return nf("P_m", Some(i));
+            }
+            if !linalg::is_symmetric(p) {
+                return Err(ConfigError::NotSymmetric {
+                    what: "P_m",
+                    region: i,
+                });
+            }
+            if !linalg::is_positive_definite(p) {
+                return Err(ConfigError::NotPositiveDefinite {
+                    what: "P_m",
+                    region: i,
+                });
+            }
+            if !spec.gamma_f[i].is_finite() {
+                return nf("R_1 (gamma_f)", Some(i));
+            }
+            if !spec.gamma_k[i].is_finite() {
+                return nf("R_2 (gamma_k)", Some(i));
+            }
+            if spec.f0[i].iter().any(|v| !v.is_finite()) {
+                return nf("F_0", Some(i));
+            }
+            if !spec.k0[i].is_finite() {
+                return nf("K_0", Some(i));
+            }
+            bp[i] = rm.b(i).transpose() * p;
+        }
+        if spec
+            .f_min
+            .iter()
+            .chain(spec.f_max.iter())
+            .any(|v| crate::is_nan(*v))
+            || crate::is_nan(spec.k_min)
+            || crate::is_nan(spec.k_max)
+        {
+            return nf("projection bound", None);
+        }
+        if spec
+            .f_min
+            .iter()
+            .zip(spec.f_max.iter())
+            .any(|(lo, hi)| lo > hi)
+        {
+            return Err(ConfigError::BoundsOrder { what: "F bounds" });
+        }
+        if spec.k_min > spec.k_max {
+            return Err(ConfigError::BoundsOrder { what: "K bounds" });
+        }
+        let sets = match spec.sharing {
+            ParamSharing::PerRegion => rm.regions(),
+            ParamSharing::Shared => 1,
+        };
+        for i in 0..sets {
+            let inside = spec.f0[i]
+                .iter()
+                .zip(spec.f_min.iter().zip(spec.f_max.iter()))
+                .all(|(v, (lo, hi))| v >= lo && v <= hi);
+            if !inside {
+                return Err(ConfigError::InitialOutsideBounds {
+                    what: "F",
+                    region: i,
+                });
+            }
+            if spec.k0[i] < spec.k_min || spec.k0[i] > spec.k_max {
+                return Err(ConfigError::InitialOutsideBounds {
+                    what: "K",
+                    region: i,
+                });
+            }
+        }
+        if !spec.sigma.is_finite() || !spec.dead_zone.is_finite() {
+            return nf("sigma / dead zone", None);
+        }
+        if spec.sigma < T::zero() {
+            return Err(ConfigError::Negative { what: "sigma" });
+        }
+        if spec.dead_zone < T::zero() {
+            return Err(ConfigError::Negative { what: "dead zone" });
+        }
+        Ok(Self { spec, bp })
+    }
+
+    /// The validated spec.
+    pub fn spec(&self) -> &MracSpec<T, N, L> {
+        &self.spec
+    }
+
+    /// The initial parameters.
+    pub fn initial(&self) -> MracCont<T, N, L> {
+        MracCont {
+            f: self.spec.f0,
+            k: self.spec.k0,
+        }
+    }
+
+    /// Index of the parameter set used in plant region `region`.
+    #[inline]
+    pub fn set(&self, region: usize) -> usize {
+        match self.spec.sharing {
+            ParamSharing::PerRegion => region,
+            ParamSharing::Shared => 0,
+        }
+    }
+
+    /// `u = F_i x + K_i r`.
+    #[inline]
+    pub fn output(&self, st: &MracCont<T, N, L>, region: usize, r: T, x: &SVector<T, N>) -> T {
+        let s = self.set(region);
+        (st.f[s] * x)[0] + st.k[s] * r
+    }
+
+    /// `s = b_mi^T P_mi e`, the scalar that drives the laws.
+    #[inline]
+    pub fn signal(&self, region: usize, e: &SVector<T, N>) -> T {
+        (self.bp[region] * e)[0]
+    }
+
+    /// The derivative of the parameters: laws (11) with projection, sigma-modification and dead
+    /// zone, for plant region `region`.
+    #[inline]
+    pub fn derivative(
+        &self,
+        st: &MracCont<T, N, L>,
+        region: usize,
+        e: &SVector<T, N>,
+        x: &SVector<T, N>,
+        r: T,
+    ) -> MracCont<T, N, L> {
+        let mut d = MracCont::zero();
+        if e.norm() <= self.spec.dead_zone && self.spec.dead_zone > T::zero() {
+            return d;
+        }
+        let k = self.set(region);
+        let s = self.signal(region, e);
+        let sigma = self.spec.sigma;
+        let gf = self.spec.gamma_f[region];
+        let gk = self.spec.gamma_k[region];
+        for j in 0..N {
+            let raw = gf * (s * x[j] - sigma * st.f[k][j]);
+            d.f[k][j] = project(st.f[k][j], raw, self.spec.f_min[j], self.spec.f_max[j]);
+        }
+        let raw = gk * (s * r - sigma * st.k[k]);
+        d.k[k] = project(st.k[k], raw, self.spec.k_min, self.spec.k_max);
+        d
+    }
+
+    /// Clamps every parameter into its projection box.
+    #[inline]
+    pub fn constrain(&self, st: &mut MracCont<T, N, L>) {
+        for f in st.f.iter_mut() {
+            for j in 0..N {
+                f[j] = clamp(f[j], self.spec.f_min[j], self.spec.f_max[j]);
+            }
+        }
+        for k in st.k.iter_mut() {
+            *k = clamp(*k, self.spec.k_min, self.spec.k_max);
+        }
+    }
+}
+
+/// An MRAC controller with its own reference model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mrac<T: Real, const N: usize, const L: usize, const H: usize> {
+    rm: ReferenceModel<T, N, L, H>,
+    law: MracLaw<T, N, L>,
+}
+
+/// Continuous state of an [`Mrac`] controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MracState<T: Real, const N: usize, const L: usize> {
+    /// Reference-model state `x_m`.
+    pub xm: SVector<T, N>,
+    /// Adaptive parameters.
+    pub params: MracCont<T, N, L>,
+}
+
+impl<T: Real, const N: usize, const L: usize> Continuous<T> for MracState<T, N, L> {
+    fn axpy(&mut self, a: T, d: &Self) {
+        self.xm.axpy(a, &d.xm, T::one());
+        self.params.axpy(a, &d.params);
+    }
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> Mrac<T, N, L, H> {
+    /// Validates `spec` against the reference model.
+    ///
+    /// # Errors
+    /// See [`MracLaw::try_new`].
+    pub fn try_new(
+        rm: ReferenceModel<T, N, L, H>,
+        spec: MracSpec<T, N, L>,
+    ) -> Result<Self, ConfigError> {
+        let law = MracLaw::try_new(spec, &rm)?;
+        Ok(Self { rm, law })
+    }
+
+    /// The reference model.
+    pub fn reference_model(&self) -> &ReferenceModel<T, N, L, H> {
+        &self.rm
+    }
+
+    /// The validated law.
+    pub fn law(&self) -> &MracLaw<T, N, L> {
+        &self.law
+    }
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mrac<T, N, L, H> {
+    type Cont = MracState<T, N, L>;
+    type Disc = RegionState;
+
+    fn initial(&self) -> (Self::Cont, Self::Disc) {
+        (
+            MracState {
+                xm: SVector::zeros(),
+                params: self.law.initial(),
+            },
+            RegionState::default(),
+        )
+    }
+
+    fn sample(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        _t: T,
+        r: T,
+        x: &SVector<T, N>,
+    ) -> Result<(), StepError> {
+        crate::block::check_inputs(r, x)?;
+        let (i, j) = self.rm.classify(x, &cont.xm)?;
+        *disc = RegionState {
+            region: i,
+            ref_region: j,
+            started: true,
+        };
+        Ok(())
+    }
+
+    fn output(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+    ) -> Output<T, N> {
+        let u = self.law.output(&cont.params, disc.region, r, x);
+        Output {
+            u,
+            u_mrac: u,
+            region: disc.region,
+            ref_region: disc.ref_region,
+            stage: Stage::Mrac,
+            e: cont.xm - x,
+            ..Output::zero()
+        }
+    }
+
+    fn derivative(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        _out: &Output<T, N>,
+    ) -> Self::Cont {
+        let e = cont.xm - x;
+        MracState {
+            xm: self.rm.derivative(disc.ref_region, &cont.xm, r),
+            params: self.law.derivative(&cont.params, disc.region, &e, x, r),
+        }
+    }
+
+    fn constrain(&self, cont: &mut Self::Cont) {
+        self.law.constrain(&mut cont.params);
+    }
+
+    fn reference_state<'a>(&self, cont: &'a Self::Cont) -> &'a SVector<T, N> {
+        &cont.xm
+    }
+
+    fn adaptive_params(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+    ) -> Option<(RowSVector<T, N>, T)> {
+        let s = self.law.set(disc.region);
+        Some((cont.params.f[s], cont.params.k[s]))
+    }
+}

@@ -1,0 +1,75 @@
+//! The output every controller returns: the control `u` and what a trace or a test needs to see
+//! inside the controller.
+
+use nalgebra::SVector;
+
+use crate::Real;
+
+/// The stage of a region in the switch controller (a PID or an MRAC controller is always in its
+/// own stage).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Stage {
+    /// The PID stage (eq. (13)).
+    #[default]
+    Pid,
+    /// The MRAC stage (eq. (6)).
+    Mrac,
+}
+
+/// A controller's output with its diagnostics. Units: `u` in the plant's input unit; `x`-like
+/// vectors in state units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Output<T: Real, const N: usize> {
+    /// The control applied to the plant (after the PID's output limits where they apply).
+    pub u: T,
+    /// Proportional part `k_p e` of the PID (0 for MRAC).
+    pub u_p: T,
+    /// Integral part `k_i z` of the PID (0 for MRAC).
+    pub u_i: T,
+    /// Derivative part of the PID (0 for MRAC).
+    pub u_d: T,
+    /// The PID output before the limits (`u_p + u_i + u_d`); `u_pid_sat` after them.
+    pub u_pid_unsat: T,
+    /// The PID output after the limits.
+    pub u_pid_sat: T,
+    /// Whether the PID output limits were active (`u_pid_sat != u_pid_unsat`).
+    pub saturated: bool,
+    /// The MRAC output `F_i x + K_i r` (0 for a PID).
+    pub u_mrac: T,
+    /// Plant region (0-based) the output was computed for.
+    pub region: usize,
+    /// Reference-model region (0-based) driving `x_m`.
+    pub ref_region: usize,
+    /// Stage of the plant region.
+    pub stage: Stage,
+    /// Tracking error `e = x_m - x`.
+    pub e: SVector<T, N>,
+    /// The estimated state `x_hat` of eq. (23), where the switching test evaluated it at the last
+    /// sample.
+    pub x_hat: Option<SVector<T, N>>,
+    /// The value of the last switching test (`||x_hat - x||_2` for the paper's criterion), where
+    /// it was evaluated.
+    pub residual: Option<T>,
+}
+
+impl<T: Real, const N: usize> Output<T, N> {
+    /// An output with every field zero, `region = ref_region = 0` and stage PID.
+    pub fn zero() -> Self {
+        Self {
+            u: T::zero(),
+            u_p: T::zero(),
+            u_i: T::zero(),
+            u_d: T::zero(),
+            u_pid_unsat: T::zero(),
+            u_pid_sat: T::zero(),
+            saturated: false,
+            u_mrac: T::zero(),
+            region: 0,
+            ref_region: 0,
+            stage: Stage::Pid,
+            e: SVector::zeros(),
+            x_hat: None,
+            residual: None,
+        }
+    }
+}

@@ -1,0 +1,495 @@
+//! PID on the state error `e = x_m - x` (paper eqs. (13), (48), (49)).
+//!
+//! ```text
+//! u_unsat = k_p^i e + k_i^i z_i + k_d^i N (e - w)        (row gains per region i)
+//! z_i'    = e                    (+ anti-windup, below)
+//! w'      = N (e - w)            (first-order derivative filter, Astrom & Hagglund 3.3)
+//! u       = clamp(u_unsat, u_min, u_max)
+//! ```
+//!
+//! `k_d N (e - w)` is `k_d e` seen through `N / (s + N)`: a realisable derivative. With
+//! `N = +inf` (the default) there is no derivative term and every `k_d` must be zero.
+//!
+//! What a real PID needs beyond the paper:
+//! * **output limits** `u_min <= u <= u_max` (default: none, `+-inf`);
+//! * **anti-windup** ([`AntiWindup`]): conditional integration (clamping: `z' = 0` while the
+//!   output is saturated and `k_i e` pushes further into saturation) or back-calculation
+//!   (`z' = e + k_i^T (u - u_unsat) / (|k_i|^2 T_t)`, so `k_i z` tracks the limit with time
+//!   constant `T_t`; Astrom & Hagglund, *Advanced PID Control*, 3.5);
+//! * **integrator policy on region change** ([`IntegratorPolicy`]): one integrator shared by the
+//!   regions (the paper, never reset), one per region, or one reset on each region entry;
+//! * **bumpless retuning** ([`Pid::bumpless_transfer`]).
+//!
+//! Units: `e` in state units; `k_p` in u per state unit; `k_i` in u per (state unit * s); `k_d`
+//! in u * s per state unit; `N` in 1/s; `T_t` in s.
+
+use nalgebra::{RowSVector, SVector};
+
+use crate::block::{Block, Continuous, check_inputs};
+use crate::refmodel::ReferenceModel;
+use crate::{ConfigError, Output, Real, Stage, StepError, inf};
+
+/// Row gains of one region: `u = k_p e + k_i z + k_d (filtered e')`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PidGains<T: Real, const N: usize> {
+    /// Proportional gain (u per state unit).
+    pub kp: RowSVector<T, N>,
+    /// Integral gain (u per state unit per second).
+    pub ki: RowSVector<T, N>,
+    /// Derivative gain (u * s per state unit).
+    pub kd: RowSVector<T, N>,
+}
+
+impl<T: Real, const N: usize> PidGains<T, N> {
+    /// PI gains (no derivative), as in the paper's eq. (49).
+    pub fn pi(kp: RowSVector<T, N>, ki: RowSVector<T, N>) -> Self {
+        Self {
+            kp,
+            ki,
+            kd: RowSVector::zeros(),
+        }
+    }
+
+    /// PID gains.
+    pub fn pid(kp: RowSVector<T, N>, ki: RowSVector<T, N>, kd: RowSVector<T, N>) -> Self {
+        Self { kp, ki, kd }
+    }
+}
+
+/// Integrator anti-windup under output limits.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum AntiWindup<T: Real> {
+    /// None: the integrator integrates `e` whatever the limits.
+    None,
+    /// Conditional integration (clamping).
+    #[default]
+    Clamping,
+    /// Back-calculation with tracking time `T_t` (s, > 0).
+    BackCalculation {
+        /// Tracking time constant (s).
+        tracking_time: T,
+    },
+}
+
+/// What the integrator does when the plant changes region.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum IntegratorPolicy {
+    /// One integrator for all regions, never reset (the paper's and the presets' reading).
+    #[default]
+    Shared,
+    /// One integrator per region, each integrating only while its region is active.
+    PerRegion,
+    /// One integrator, reset to zero on each region entry.
+    ResetOnEntry,
+}
+
+/// Everything that configures the PID law; validated by [`Pid::try_new`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PidSpec<T: Real, const N: usize, const L: usize> {
+    /// Gains per region.
+    pub gains: [PidGains<T, N>; L],
+    /// Derivative filter coefficient `N` (1/s, > 0); `+inf` means no derivative term.
+    pub derivative_filter: T,
+    /// Lower output limit (u); `-inf` for none.
+    pub u_min: T,
+    /// Upper output limit (u); `+inf` for none.
+    pub u_max: T,
+    /// Anti-windup scheme (acts only when a limit is finite).
+    pub anti_windup: AntiWindup<T>,
+    /// Integrator policy on region change.
+    pub integrator: IntegratorPolicy,
+}
+
+impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
+    /// A spec with these gains, no derivative filter, no limits, clamping anti-windup and a
+    /// shared integrator.
+    pub fn new(gains: [PidGains<T, N>; L]) -> Self {
+        Self {
+            gains,
+            derivative_filter: inf(),
+            u_min: -inf::<T>(),
+            u_max: inf(),
+            anti_windup: AntiWindup::default(),
+            integrator: IntegratorPolicy::default(),
+        }
+    }
+
+    /// Validates the spec for `regions` regions in use.
+    pub(crate) fn validate(&self, regions: usize) -> Result<(), ConfigError> {
+        let finite = |r: &RowSVector<T, N>| r.iter().all(|v| v.is_finite());
+        for (i, g) in self.gains.iter().take(regions).enumerate() {
+            for (what, row) in [("k_p", &g.kp), ("k_i", &g.ki), ("k_d", &g.kd)] {
+                if !finite(row) {
+                    return Err(ConfigError::NonFinite {
+                        what,
+                        region: Some(i),
+                    });
+                }
+            }
+            if !self.derivative_filter.is_finite() && g.kd.iter().any(|v| *v != T::zero()) {
+                return Err(ConfigError::DerivativeNeedsFilter { region: i });
+            }
+        }
+        if !(self.derivative_filter > T::zero()) {
+            return Err(ConfigError::NotPositive {
+                what: "derivative filter N",
+            });
+        }
+        if crate::is_nan(self.u_min) || crate::is_nan(self.u_max) {
+            return Err(ConfigError::NonFinite {
+                what: "output limit",
+                region: None,
+            });
+        }
+        if self.u_min > self.u_max {
+            return Err(ConfigError::BoundsOrder {
+                what: "output limits",
+            });
+        }
+        if let AntiWindup::BackCalculation { tracking_time } = self.anti_windup {
+            if !(tracking_time > T::zero()) || !tracking_time.is_finite() {
+                return Err(ConfigError::NotPositive {
+                    what: "anti-windup tracking time",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Continuous state of the PID law: the integrators and the derivative filter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PidCont<T: Real, const N: usize, const L: usize> {
+    /// Integrator states `z` (state units * s); only entry 0 is used unless the policy is
+    /// [`IntegratorPolicy::PerRegion`].
+    pub z: [SVector<T, N>; L],
+    /// Derivative filter state `w` (state units).
+    pub w: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize, const L: usize> PidCont<T, N, L> {
+    /// All zero.
+    pub fn zero() -> Self {
+        Self {
+            z: [SVector::zeros(); L],
+            w: SVector::zeros(),
+        }
+    }
+}
+
+impl<T: Real, const N: usize, const L: usize> Continuous<T> for PidCont<T, N, L> {
+    fn axpy(&mut self, a: T, d: &Self) {
+        for (z, dz) in self.z.iter_mut().zip(d.z.iter()) {
+            z.axpy(a, dz, T::one());
+        }
+        self.w.axpy(a, &d.w, T::one());
+    }
+}
+
+/// The parts of a PID output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PidParts<T: Real> {
+    /// `k_p e`.
+    pub p: T,
+    /// `k_i z`.
+    pub i: T,
+    /// Filtered derivative part.
+    pub d: T,
+    /// `p + i + d`.
+    pub unsat: T,
+    /// After the limits.
+    pub sat: T,
+    /// Whether a limit is active.
+    pub saturated: bool,
+}
+
+impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
+    #[inline]
+    fn z_index(&self, region: usize) -> usize {
+        match self.integrator {
+            IntegratorPolicy::PerRegion => region,
+            IntegratorPolicy::Shared | IntegratorPolicy::ResetOnEntry => 0,
+        }
+    }
+
+    #[inline]
+    fn has_derivative(&self) -> bool {
+        self.derivative_filter.is_finite()
+    }
+
+    /// The PID output parts for plant region `region` and error `e`.
+    #[inline]
+    pub fn parts(&self, st: &PidCont<T, N, L>, region: usize, e: &SVector<T, N>) -> PidParts<T> {
+        let g = &self.gains[region];
+        let p = (g.kp * e)[0];
+        let i = (g.ki * st.z[self.z_index(region)])[0];
+        let d = if self.has_derivative() {
+            (g.kd * (e - st.w))[0] * self.derivative_filter
+        } else {
+            T::zero()
+        };
+        let unsat = p + i + d;
+        let sat = crate::projection::clamp(unsat, self.u_min, self.u_max);
+        PidParts {
+            p,
+            i,
+            d,
+            unsat,
+            sat,
+            saturated: unsat > self.u_max || unsat < self.u_min,
+        }
+    }
+
+    /// The derivative of the PID state (with anti-windup) for region `region`.
+    #[inline]
+    pub fn derivative(
+        &self,
+        st: &PidCont<T, N, L>,
+        region: usize,
+        e: &SVector<T, N>,
+        parts: &PidParts<T>,
+    ) -> PidCont<T, N, L> {
+        let mut d = PidCont::zero();
+        let ki = &self.gains[region].ki;
+        let mut dz = *e;
+        if parts.saturated {
+            match self.anti_windup {
+                AntiWindup::None => {}
+                AntiWindup::Clamping => {
+                    let push = (ki * e)[0];
+                    if (parts.unsat > self.u_max && push > T::zero())
+                        || (parts.unsat < self.u_min && push < T::zero())
+                    {
+                        dz = SVector::zeros();
+                    }
+                }
+                AntiWindup::BackCalculation { tracking_time } => {
+                    let n2 = ki.norm_squared();
+                    if n2 > T::zero() {
+                        dz += ki.transpose() * ((parts.sat - parts.unsat) / (n2 * tracking_time));
+                    }
+                }
+            }
+        }
+        d.z[self.z_index(region)] = dz;
+        if self.has_derivative() {
+            d.w = (e - st.w) * self.derivative_filter;
+        }
+        d
+    }
+
+    /// Applies the integrator policy when the plant enters `region`.
+    #[inline]
+    pub fn on_region_entry(&self, st: &mut PidCont<T, N, L>, _region: usize) {
+        if self.integrator == IntegratorPolicy::ResetOnEntry {
+            st.z[0] = SVector::zeros();
+        }
+    }
+}
+
+/// A PID controller tracking its own piecewise-linear reference model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pid<T: Real, const N: usize, const L: usize, const H: usize> {
+    rm: ReferenceModel<T, N, L, H>,
+    spec: PidSpec<T, N, L>,
+}
+
+/// Continuous state of a [`Pid`] controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PidState<T: Real, const N: usize, const L: usize> {
+    /// Reference-model state `x_m`.
+    pub xm: SVector<T, N>,
+    /// PID law state.
+    pub pid: PidCont<T, N, L>,
+}
+
+impl<T: Real, const N: usize, const L: usize> Continuous<T> for PidState<T, N, L> {
+    fn axpy(&mut self, a: T, d: &Self) {
+        self.xm.axpy(a, &d.xm, T::one());
+        self.pid.axpy(a, &d.pid);
+    }
+}
+
+/// Discrete state shared by the controllers: the regions decided at the last sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RegionState {
+    /// Plant region at the last sample (0-based).
+    pub region: usize,
+    /// Reference-model region at the last sample (0-based).
+    pub ref_region: usize,
+    /// Whether a sample has been taken.
+    pub started: bool,
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> Pid<T, N, L, H> {
+    /// Validates `spec` against the reference model.
+    ///
+    /// # Errors
+    /// The spec's [`ConfigError`]s: non-finite gains, a derivative gain without filter, a
+    /// non-positive filter or tracking time, disordered or NaN limits.
+    pub fn try_new(
+        rm: ReferenceModel<T, N, L, H>,
+        spec: PidSpec<T, N, L>,
+    ) -> Result<Self, ConfigError> {
+        spec.validate(rm.regions())?;
+        Ok(Self { rm, spec })
+    }
+
+    /// The reference model.
+    pub fn reference_model(&self) -> &ReferenceModel<T, N, L, H> {
+        &self.rm
+    }
+
+    /// The validated spec.
+    pub fn spec(&self) -> &PidSpec<T, N, L> {
+        &self.spec
+    }
+
+    /// A copy of this controller with new gains, and the integrator of the active region moved
+    /// so that the output does not jump at `(r, x)` (bumpless transfer, Astrom & Hagglund 3.6):
+    /// `z += k_i_new^T (u_old - u_new) / |k_i_new|^2`.
+    ///
+    /// # Errors
+    /// [`ConfigError::BumplessImpossible`] when the new integral gain of the active region is
+    /// zero; the new gains' validation errors.
+    pub fn bumpless_transfer(
+        &self,
+        gains: [PidGains<T, N>; L],
+        state: &mut PidState<T, N, L>,
+        disc: &RegionState,
+        x: &SVector<T, N>,
+    ) -> Result<Self, ConfigError> {
+        let new = Self::try_new(self.rm, PidSpec { gains, ..self.spec })?;
+        let i = disc.region;
+        let e = state.xm - x;
+        let old_u = self.spec.parts(&state.pid, i, &e).unsat;
+        let new_u = new.spec.parts(&state.pid, i, &e).unsat;
+        let ki = new.spec.gains[i].ki;
+        let n2 = ki.norm_squared();
+        if !(n2 > T::zero()) {
+            return Err(ConfigError::BumplessImpossible);
+        }
+        let zi = new.spec.z_index(i);
+        state.pid.z[zi] += ki.transpose() * ((old_u - new_u) / n2);
+        Ok(new)
+    }
+}
+
+/// Fills the fields every controller's output shares.
+#[inline]
+pub(crate) fn pid_output<T: Real, const N: usize>(
+    parts: &PidParts<T>,
+    disc: &RegionState,
+    e: SVector<T, N>,
+) -> Output<T, N> {
+    Output {
+        u: parts.sat,
+        u_p: parts.p,
+        u_i: parts.i,
+        u_d: parts.d,
+        u_pid_unsat: parts.unsat,
+        u_pid_sat: parts.sat,
+        saturated: parts.saturated,
+        u_mrac: T::zero(),
+        region: disc.region,
+        ref_region: disc.ref_region,
+        stage: Stage::Pid,
+        e,
+        x_hat: None,
+        residual: None,
+    }
+}
+
+/// Decides the regions at a sample and applies the region-entry and first-sample rules of the
+/// PID law. Returns whether the plant entered a new region. State is untouched on error.
+#[inline]
+pub(crate) fn sample_regions<T: Real, const N: usize, const L: usize, const H: usize>(
+    rm: &ReferenceModel<T, N, L, H>,
+    spec: &PidSpec<T, N, L>,
+    xm: &SVector<T, N>,
+    pid: &mut PidCont<T, N, L>,
+    disc: &mut RegionState,
+    r: T,
+    x: &SVector<T, N>,
+) -> Result<bool, StepError> {
+    check_inputs(r, x)?;
+    let (i, j) = rm.classify(x, xm)?;
+    let entered = !disc.started || i != disc.region;
+    if !disc.started {
+        // Start the derivative filter at the current error: no derivative kick at t = 0.
+        pid.w = xm - x;
+    } else if entered {
+        spec.on_region_entry(pid, i);
+    }
+    *disc = RegionState {
+        region: i,
+        ref_region: j,
+        started: true,
+    };
+    Ok(entered)
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Pid<T, N, L, H> {
+    type Cont = PidState<T, N, L>;
+    type Disc = RegionState;
+
+    fn initial(&self) -> (Self::Cont, Self::Disc) {
+        (
+            PidState {
+                xm: SVector::zeros(),
+                pid: PidCont::zero(),
+            },
+            RegionState::default(),
+        )
+    }
+
+    fn sample(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        _t: T,
+        r: T,
+        x: &SVector<T, N>,
+    ) -> Result<(), StepError> {
+        sample_regions(&self.rm, &self.spec, &cont.xm, &mut cont.pid, disc, r, x).map(|_| ())
+    }
+
+    fn output(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        _r: T,
+        x: &SVector<T, N>,
+    ) -> Output<T, N> {
+        let e = cont.xm - x;
+        let parts = self.spec.parts(&cont.pid, disc.region, &e);
+        pid_output(&parts, disc, e)
+    }
+
+    fn derivative(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        out: &Output<T, N>,
+    ) -> Self::Cont {
+        let e = cont.xm - x;
+        let parts = PidParts {
+            p: out.u_p,
+            i: out.u_i,
+            d: out.u_d,
+            unsat: out.u_pid_unsat,
+            sat: out.u_pid_sat,
+            saturated: out.saturated,
+        };
+        PidState {
+            xm: self.rm.derivative(disc.ref_region, &cont.xm, r),
+            pid: self.spec.derivative(&cont.pid, disc.region, &e, &parts),
+        }
+    }
+
+    fn reference_state<'a>(&self, cont: &'a Self::Cont) -> &'a SVector<T, N> {
+        &cont.xm
+    }
+}

@@ -1,0 +1,178 @@
+//! The piecewise-linear reference model `x_m' = A_mj x_m + b_mj r` (paper eq. (2), (46)-(47)).
+//!
+//! Eq. (2) prints `A_mi x(t)`; the reference model must evolve on its own state `x_m` for the
+//! error dynamics (10) to hold, so we read it as `A_mj x_m` (see the project's reproduction
+//! notes). The region `j` that drives it is picked, at each sample, by the reference state
+//! `x_m` (default, [`RefRegionSource::ReferenceState`]) or by the plant state `x`
+//! ([`RefRegionSource::PlantState`]), with the same [`Partition`] as the plant.
+//!
+//! Every `A_mj` must be Hurwitz (checked by [`ReferenceModel::try_new`]). Units: `A_m` in 1/s,
+//! `b_m` in state units per unit of `r` per second.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::region::Partition;
+use crate::{ConfigError, Real, linalg};
+
+/// Which state picks the reference model's region.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RefRegionSource {
+    /// The reference model's own state `x_m` (the presets' reading).
+    #[default]
+    ReferenceState,
+    /// The plant state `x` (the literal reading of eq. (2): "as indicated by `x(t) in S_i`").
+    PlantState,
+}
+
+/// A validated piecewise-linear reference model with its partition.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceModel<T: Real, const N: usize, const L: usize, const H: usize> {
+    partition: Partition<T, N, L, H>,
+    a: [SMatrix<T, N, N>; L],
+    b: [SVector<T, N>; L],
+    source: RefRegionSource,
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, N, L, H> {
+    /// Builds and validates a reference model; entries of `a`, `b` past the partition's region
+    /// count are ignored.
+    ///
+    /// # Errors
+    /// [`ConfigError::NonFinite`] for a non-finite `A_m` or `b_m`, [`ConfigError::NotHurwitz`]
+    /// for an `A_mi` with an eigenvalue in the closed right half-plane.
+    pub fn try_new(
+        partition: Partition<T, N, L, H>,
+        a: [SMatrix<T, N, N>; L],
+        b: [SVector<T, N>; L],
+        source: RefRegionSource,
+    ) -> Result<Self, ConfigError> {
+        for i in 0..partition.count() {
+            if a[i].iter().any(|v| !v.is_finite()) {
+                return Err(ConfigError::NonFinite {
+                    what: "A_m",
+                    region: Some(i),
+                });
+            }
+            if b[i].iter().any(|v| !v.is_finite()) {
+                return Err(ConfigError::NonFinite {
+                    what: "b_m",
+                    region: Some(i),
+                });
+            }
+            if !linalg::is_hurwitz(&a[i]) {
+                return Err(ConfigError::NotHurwitz { region: i });
+            }
+        }
+        Ok(Self {
+            partition,
+            a,
+            b,
+            source,
+        })
+    }
+
+    /// The partition shared by the plant and the reference model.
+    pub fn partition(&self) -> &Partition<T, N, L, H> {
+        &self.partition
+    }
+
+    /// Number of regions in use.
+    pub fn regions(&self) -> usize {
+        self.partition.count()
+    }
+
+    /// `A_mi`.
+    pub fn a(&self, i: usize) -> &SMatrix<T, N, N> {
+        &self.a[i]
+    }
+
+    /// `b_mi`.
+    pub fn b(&self, i: usize) -> &SVector<T, N> {
+        &self.b[i]
+    }
+
+    /// Which state picks the region.
+    pub fn source(&self) -> RefRegionSource {
+        self.source
+    }
+
+    /// The derivative `A_mj x_m + b_mj r`.
+    #[inline]
+    pub fn derivative(&self, j: usize, xm: &SVector<T, N>, r: T) -> SVector<T, N> {
+        self.a[j] * xm + self.b[j] * r
+    }
+
+    /// The regions `(i, j)` of the plant state `x` and of the reference model at a sample.
+    ///
+    /// # Errors
+    /// [`crate::StepError::StateOutsidePartition`] or
+    /// [`crate::StepError::ReferenceOutsidePartition`].
+    #[inline]
+    pub fn classify(
+        &self,
+        x: &SVector<T, N>,
+        xm: &SVector<T, N>,
+    ) -> Result<(usize, usize), crate::StepError> {
+        let i = self
+            .partition
+            .classify(x)
+            .ok_or(crate::StepError::StateOutsidePartition)?;
+        let j = match self.source {
+            RefRegionSource::PlantState => i,
+            RefRegionSource::ReferenceState => self
+                .partition
+                .classify(xm)
+                .ok_or(crate::StepError::ReferenceOutsidePartition)?,
+        };
+        Ok((i, j))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{matrix, vector};
+
+    #[test]
+    fn rejects_unstable_and_nan() {
+        let part = Partition::<f64, 2, 2, 1>::threshold(0, 0.1).unwrap();
+        let good = matrix![0.0, 1.0; -10.0, -5.0];
+        let b = [vector![0.0, 2.0]; 2];
+        let bad = matrix![0.0, 1.0; 1.0, -5.0]; // det < 0: a positive real eigenvalue
+        assert_eq!(
+            ReferenceModel::try_new(part, [good, bad], b, RefRegionSource::default()),
+            Err(ConfigError::NotHurwitz { region: 1 })
+        );
+        let nan = matrix![0.0, f64::NAN; -1.0, -1.0];
+        assert_eq!(
+            ReferenceModel::try_new(part, [nan, good], b, RefRegionSource::default()),
+            Err(ConfigError::NonFinite {
+                what: "A_m",
+                region: Some(0)
+            })
+        );
+    }
+
+    #[test]
+    fn derivative_by_hand() {
+        // [[0,1],[-10,-5]] [1, 2] + [0, 2] * 3 = [2, -10 - 10 + 6] = [2, -14].
+        let part = Partition::<f64, 2, 2, 1>::threshold(0, 0.1).unwrap();
+        let rm = ReferenceModel::try_new(
+            part,
+            [
+                matrix![0.0, 1.0; -10.0, -5.0],
+                matrix![0.0, 1.0; -5.0, -5.0],
+            ],
+            [vector![0.0, 2.0]; 2],
+            RefRegionSource::ReferenceState,
+        )
+        .unwrap();
+        let d = rm.derivative(0, &vector![1.0, 2.0], 3.0);
+        approx::assert_abs_diff_eq!(d, vector![2.0, -14.0], epsilon = 1e-12);
+        // Region by x_m (default) versus by the plant state.
+        assert_eq!(
+            rm.classify(&vector![0.5, 0.0], &vector![0.0, 0.0]),
+            Ok((1, 0))
+        );
+    }
+}

@@ -1,0 +1,258 @@
+//! Polyhedral partitions of the state space.
+//!
+//! A region is a closed polyhedron `S_i = { x : H_i x <= h_i }` (paper, eq. (1)). A
+//! [`Partition`] is an ordered list of regions.
+//!
+//! **Tie rule.** Classification returns the *first* region, in index order, whose inequalities
+//! all hold. On a shared boundary the lower-indexed region wins. The paper's split
+//! `Omega_1 = {x1 <= 0.1}`, `Omega_2 = {x1 > 0.1}` is `Partition::threshold(0, 0.1)`: region 1 is
+//! `x1 <= 0.1`, region 2 is `-x1 <= -0.1`, and `x1 = 0.1` belongs to region 1 as in the paper.
+//!
+//! A state that satisfies no region's inequalities (a partition that does not cover the space,
+//! or a NaN) classifies as `None`: the controllers report it as
+//! [`StepError::StateOutsidePartition`](crate::StepError::StateOutsidePartition).
+//!
+//! Capacity: `H` half-spaces per region. Unused rows are `0 x <= +inf`, always satisfied.
+
+use nalgebra::{RowSVector, SMatrix, SVector};
+
+use crate::{ConfigError, Real, inf};
+
+/// One closed polyhedral region `{ x : H x <= h }` with at most `H` half-spaces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Region<T: Real, const N: usize, const H: usize> {
+    rows: SMatrix<T, H, N>,
+    rhs: SVector<T, H>,
+    used: usize,
+}
+
+impl<T: Real, const N: usize, const H: usize> Region<T, N, H> {
+    /// The whole space (no half-space).
+    pub fn whole() -> Self {
+        Self {
+            rows: SMatrix::zeros(),
+            rhs: SVector::from_element(inf()),
+            used: 0,
+        }
+    }
+
+    /// Adds the half-space `row x <= rhs`.
+    ///
+    /// # Errors
+    /// [`ConfigError::TooManyHalfSpaces`] past the capacity `H` (reported for region 0: the
+    /// partition re-labels it), [`ConfigError::NonFinite`] for a non-finite row or a NaN bound
+    /// (`rhs = +inf` is allowed and means no constraint).
+    pub fn with(mut self, row: RowSVector<T, N>, rhs: T) -> Result<Self, ConfigError> {
+        if self.used >= H {
+            return Err(ConfigError::TooManyHalfSpaces {
+                region: 0,
+                capacity: H,
+            });
+        }
+        if row.iter().any(|v| !v.is_finite()) || crate::is_nan(rhs) {
+            return Err(ConfigError::NonFinite {
+                what: "half-space",
+                region: None,
+            });
+        }
+        self.rows.set_row(self.used, &row);
+        self.rhs[self.used] = rhs;
+        self.used += 1;
+        Ok(self)
+    }
+
+    /// Number of half-spaces in use.
+    pub fn len(&self) -> usize {
+        self.used
+    }
+
+    /// Whether the region has no half-space (it is the whole space).
+    pub fn is_empty(&self) -> bool {
+        self.used == 0
+    }
+
+    /// The half-space rows `H` (unused rows are zero).
+    pub fn rows(&self) -> &SMatrix<T, H, N> {
+        &self.rows
+    }
+
+    /// The bounds `h` (unused entries are `+inf`).
+    pub fn rhs(&self) -> &SVector<T, H> {
+        &self.rhs
+    }
+
+    /// Whether `x` satisfies every inequality (closed region). False for a NaN `x`.
+    #[inline]
+    pub fn contains(&self, x: &SVector<T, N>) -> bool {
+        (0..self.used).all(|k| self.rows.row(k).dot(&x.transpose()) <= self.rhs[k])
+    }
+
+    /// The largest violation `max_k (H_k x - h_k)` (`<= 0` inside). `-inf` for the whole
+    /// space. Used by event location to find boundary crossings.
+    pub fn margin(&self, x: &SVector<T, N>) -> T {
+        let mut m = -inf::<T>();
+        for k in 0..self.used {
+            let v = self.rows.row(k).dot(&x.transpose()) - self.rhs[k];
+            if v > m {
+                m = v;
+            }
+        }
+        m
+    }
+}
+
+/// An ordered list of `count <= L` regions; see the module docs for the tie rule.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Partition<T: Real, const N: usize, const L: usize, const H: usize> {
+    regions: [Region<T, N, H>; L],
+    count: usize,
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> Partition<T, N, L, H> {
+    /// A partition from the first `count` of `regions`.
+    ///
+    /// # Errors
+    /// [`ConfigError::RegionCount`] unless `1 <= count <= L`; [`ConfigError::ZeroHalfSpace`] for a
+    /// zero row with a finite bound.
+    pub fn try_new(regions: [Region<T, N, H>; L], count: usize) -> Result<Self, ConfigError> {
+        if count == 0 || count > L {
+            return Err(ConfigError::RegionCount {
+                requested: count,
+                capacity: L,
+            });
+        }
+        for (i, r) in regions.iter().take(count).enumerate() {
+            for k in 0..r.used {
+                if r.rows.row(k).iter().all(|v| *v == T::zero()) && r.rhs[k].is_finite() {
+                    return Err(ConfigError::ZeroHalfSpace { region: i });
+                }
+            }
+        }
+        Ok(Self { regions, count })
+    }
+
+    /// The single region covering everything (a linear, not piecewise, plant).
+    pub fn single() -> Self {
+        Self {
+            regions: [Region::whole(); L],
+            count: 1,
+        }
+    }
+
+    /// Two regions split on state `index` at `threshold`: region 1 is `x[index] <= threshold`,
+    /// region 2 is `x[index] >= threshold` (the boundary goes to region 1 by the tie rule).
+    ///
+    /// # Errors
+    /// [`ConfigError::RegionCount`] when `L < 2` (or `H < 1`), [`ConfigError::StateIndex`] when
+    /// `index >= N`, [`ConfigError::NonFinite`] for a non-finite threshold.
+    pub fn threshold(index: usize, threshold: T) -> Result<Self, ConfigError> {
+        if L < 2 || H < 1 {
+            return Err(ConfigError::RegionCount {
+                requested: 2,
+                capacity: if H < 1 { 0 } else { L },
+            });
+        }
+        if index >= N {
+            return Err(ConfigError::StateIndex { index });
+        }
+        if !threshold.is_finite() {
+            return Err(ConfigError::NonFinite {
+                what: "threshold",
+                region: None,
+            });
+        }
+        let mut e = RowSVector::<T, N>::zeros();
+        e[index] = T::one();
+        let mut regions = [Region::whole(); L];
+        regions[0] = Region::whole().with(e, threshold)?;
+        regions[1] = Region::whole().with(-e, -threshold)?;
+        Self::try_new(regions, 2)
+    }
+
+    /// Number of regions in use.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// The regions in use.
+    pub fn regions(&self) -> &[Region<T, N, H>] {
+        &self.regions[..self.count]
+    }
+
+    /// The first region containing `x` (0-based), or `None` when no region does.
+    #[inline]
+    pub fn classify(&self, x: &SVector<T, N>) -> Option<usize> {
+        self.regions[..self.count]
+            .iter()
+            .position(|r| r.contains(x))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{RowVector2, Vector2};
+
+    #[test]
+    fn paper_split_and_tie_rule() {
+        // Paper Section 4.1: Omega_1 = {x1 <= 0.1}, Omega_2 = {x1 > 0.1}.
+        let p = Partition::<f64, 2, 2, 1>::threshold(0, 0.1).unwrap();
+        assert_eq!(p.classify(&Vector2::new(-5.0, 3.0)), Some(0));
+        assert_eq!(p.classify(&Vector2::new(0.1, 0.0)), Some(0)); // boundary: first region
+        assert_eq!(p.classify(&Vector2::new(0.100_000_1, 0.0)), Some(1));
+        assert_eq!(p.classify(&Vector2::new(f64::NAN, 0.0)), None);
+    }
+
+    #[test]
+    fn uncovered_state_is_outside() {
+        // Region 1: x1 <= 0; region 2: x1 >= 1. The strip 0 < x1 < 1 is covered by neither.
+        let a = Region::<f64, 2, 1>::whole()
+            .with(RowVector2::new(1.0, 0.0), 0.0)
+            .unwrap();
+        let b = Region::whole()
+            .with(RowVector2::new(-1.0, 0.0), -1.0)
+            .unwrap();
+        let p = Partition::try_new([a, b], 2).unwrap();
+        assert_eq!(p.classify(&Vector2::new(0.5, 0.0)), None);
+        assert_eq!(p.classify(&Vector2::new(1.0, 0.0)), Some(1));
+        // margin: x1 = 0.5 violates region 1's x1 <= 0 by 0.5.
+        approx::assert_abs_diff_eq!(p.regions()[0].margin(&Vector2::new(0.5, 0.0)), 0.5);
+    }
+
+    #[test]
+    fn bad_partitions_are_rejected() {
+        let r = Region::<f64, 2, 1>::whole();
+        assert_eq!(
+            Partition::try_new([r; 2], 3),
+            Err(ConfigError::RegionCount {
+                requested: 3,
+                capacity: 2
+            })
+        );
+        assert_eq!(
+            r.with(RowVector2::new(1.0, 0.0), 0.0)
+                .unwrap()
+                .with(RowVector2::new(0.0, 1.0), 0.0),
+            Err(ConfigError::TooManyHalfSpaces {
+                region: 0,
+                capacity: 1
+            })
+        );
+        let zero = r.with(RowVector2::new(0.0, 0.0), 1.0).unwrap();
+        assert_eq!(
+            Partition::try_new([zero, r], 2),
+            Err(ConfigError::ZeroHalfSpace { region: 0 })
+        );
+        assert_eq!(
+            Partition::<f64, 2, 2, 1>::threshold(2, 0.1),
+            Err(ConfigError::StateIndex { index: 2 })
+        );
+        assert!(r.with(RowVector2::new(f64::NAN, 0.0), 0.0).is_err());
+    }
+
+    #[test]
+    fn f32_classification() {
+        let p = Partition::<f32, 2, 2, 1>::threshold(0, 0.1).unwrap();
+        assert_eq!(p.classify(&nalgebra::Vector2::new(0.5f32, 0.0)), Some(1));
+    }
+}

@@ -1,0 +1,514 @@
+//! The PID/MRAC switch controller (paper Section 3.4, eqs. (15)-(25)).
+//!
+//! Each region `i` has a stage, PID or MRAC, starting in PID. While the plant's region is in its
+//! PID stage, `u = u_PID` and (with `adapt_in_pid`) the laws (11) run on the PID-driven data. At
+//! each sample a hand-over *criterion* is evaluated; the region hands over to MRAC
+//! (`u = F_i x + K_i r`) when it passes under the common rules below.
+//!
+//! **Criterion [`Criterion::Paper`]** (eq. (16)): `||x_hat - x||_2 <= eps` with the estimated
+//! state of eq. (23). Eq. (23) as printed, `(F^T F)^-1 F^T (u - K r)`, is singular for `n > 1`
+//! (`F^T F` is an `n x n` matrix of rank 1); we use the Moore-Penrose pseudo-inverse of the row
+//! `F`, `x_hat = F^T (u_PID - K r) / (F F^T)`, with two conventions (settings of
+//! [`SwitchSpec`]): `x_hat = 0` when `F = 0` exactly (`pinv_zero`, the pseudo-inverse of a zero
+//! matrix), and the test skipped when `0 < F F^T <= singular_guard` (default `1e-12`).
+//!
+//! **Criterion [`Criterion::Residual`]**: `rho = |F_i x + K_i r - u_PID|` below an absolute
+//! threshold `eps_u` or a relative one `eps_rel * max(|u_PID|, u_floor)`, with `(F_i, K_i) != 0`:
+//! the well-posed n-dimensional form of (16); the jump of `u` at the hand-over is at most the
+//! threshold.
+//!
+//! **Common rules**: a sample passes when the criterion holds and `t_k - t_entry >= T_min`
+//! (`t_entry`: the sample at which the plant entered the current region); the region hands over
+//! when the samples of the current visit have passed for `T_hold` (a run of consecutive passes,
+//! reset on a failure and on a region change); after the hand-over
+//! `u = (1 - l) u_PID + l u_MRAC`, `l = min(1, (t_k - t_sw) / T_blend)` frozen over each sample;
+//! an optional time-out `T_max` hands over after `T_max` in the region whatever the criterion.
+//! Stages latch per region ([`Latch::Latched`]: once MRAC, always MRAC, also on re-entry) or
+//! restart on each region entry ([`Latch::RestartOnEntry`]). The PI integrator keeps integrating
+//! in both stages. Times are compared with a tolerance of `1e-9` s.
+//!
+//! Units: `eps` in state units; `eps_u`, `u_floor` in input units; times in s.
+
+use nalgebra::{RowSVector, SVector};
+
+use crate::block::{Block, Continuous};
+use crate::mrac::{MracCont, MracLaw, MracSpec};
+use crate::pid::{PidCont, PidSpec, RegionState, pid_output, sample_regions};
+use crate::refmodel::ReferenceModel;
+use crate::{ConfigError, Output, Real, Stage, StepError, c, inf};
+
+/// Stage latching across region visits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Latch {
+    /// Once a region reaches MRAC it stays MRAC, also on re-entry (the presets).
+    #[default]
+    Latched,
+    /// Each entry into a region starts it in PID again.
+    RestartOnEntry,
+}
+
+/// The MRAC parameters a region starts from at its hand-over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MracInit {
+    /// Continue from the `F_i, K_i` learnt during the PID stage (the presets).
+    #[default]
+    Continue,
+    /// Restart from `F_i = 0`, `K_i = 0`.
+    Zero,
+}
+
+/// The hand-over test evaluated while a region is in its PID stage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Criterion<T: Real> {
+    /// Eq. (16) with the pseudo-inverse estimate of eq. (23).
+    Paper {
+        /// Threshold `eps` on `||x_hat - x||_2` (state units, > 0).
+        eps: T,
+        /// `x_hat = 0` when `F = 0` exactly (otherwise the test is skipped).
+        pinv_zero: bool,
+        /// The test is skipped when `0 < F F^T <= singular_guard` (`>= 0`).
+        singular_guard: T,
+    },
+    /// The residual of the MRAC law against the PID output.
+    Residual {
+        /// Absolute threshold `eps_u` (input units, > 0), or
+        /// `None` for the relative form.
+        eps_u: Option<T>,
+        /// Relative threshold (> 0) of the relative form.
+        eps_rel: T,
+        /// Floor of the relative form's scale (input units, > 0).
+        u_floor: T,
+    },
+}
+
+impl<T: Real> Criterion<T> {
+    /// The paper's test with its presets' conventions: `eps = 0.01`, `pinv_zero`, guard 1e-12.
+    pub fn paper() -> Self {
+        Self::Paper {
+            eps: c(0.01),
+            pinv_zero: true,
+            singular_guard: c(1e-12),
+        }
+    }
+
+    /// The relative residual test with its defaults `eps_rel = 0.05`, `u_floor = 1`.
+    pub fn residual() -> Self {
+        Self::Residual {
+            eps_u: None,
+            eps_rel: c(0.05),
+            u_floor: T::one(),
+        }
+    }
+}
+
+/// Settings of the switch controller; validated by [`Switch::try_new`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwitchSpec<T: Real> {
+    /// The hand-over test.
+    pub criterion: Criterion<T>,
+    /// Stage latching.
+    pub latch: Latch,
+    /// MRAC parameters at the hand-over.
+    pub mrac_init: MracInit,
+    /// Whether the laws (11) run during a region's PID stage (the paper: yes).
+    pub adapt_in_pid: bool,
+    /// Minimum time in the region before a sample can pass (s, `>= 0`).
+    pub t_min: T,
+    /// Time the criterion must keep passing before the hand-over (s, `>= 0`).
+    pub t_hold: T,
+    /// Blend time from PID to MRAC after the hand-over (s, `>= 0`; 0 = at once).
+    pub t_blend: T,
+    /// Time-out: hand over after this long in the region whatever the criterion (s, > 0;
+    /// `+inf` = off).
+    pub t_max: T,
+}
+
+impl<T: Real> SwitchSpec<T> {
+    /// The paper's switch (eq. (16)) with the presets' conventions: `T_min = T_hold = T_blend =
+    /// 0`, no time-out, latched stages, parameters continue, adaptation in the PID stage.
+    pub fn paper() -> Self {
+        Self {
+            criterion: Criterion::paper(),
+            latch: Latch::Latched,
+            mrac_init: MracInit::Continue,
+            adapt_in_pid: true,
+            t_min: T::zero(),
+            t_hold: T::zero(),
+            t_blend: T::zero(),
+            t_max: inf(),
+        }
+    }
+
+    /// The residual criterion with its defaults (relative form, `T_min = 0.05 s`).
+    pub fn residual() -> Self {
+        Self {
+            criterion: Criterion::residual(),
+            t_min: c(0.05),
+            ..Self::paper()
+        }
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        let pos = |v: T, what| {
+            if v > T::zero() && v.is_finite() {
+                Ok(())
+            } else {
+                Err(ConfigError::NotPositive { what })
+            }
+        };
+        let nonneg = |v: T, what| {
+            if v >= T::zero() && v.is_finite() {
+                Ok(())
+            } else {
+                Err(ConfigError::Negative { what })
+            }
+        };
+        match self.criterion {
+            Criterion::Paper {
+                eps,
+                singular_guard,
+                ..
+            } => {
+                pos(eps, "eps")?;
+                nonneg(singular_guard, "singular guard")?;
+            }
+            Criterion::Residual {
+                eps_u,
+                eps_rel,
+                u_floor,
+            } => {
+                if let Some(e) = eps_u {
+                    pos(e, "eps_u")?;
+                }
+                pos(eps_rel, "eps_rel")?;
+                pos(u_floor, "u_floor")?;
+            }
+        }
+        nonneg(self.t_min, "T_min")?;
+        nonneg(self.t_hold, "T_hold")?;
+        nonneg(self.t_blend, "T_blend")?;
+        if !(self.t_max > T::zero()) {
+            return Err(ConfigError::NotPositive { what: "T_max" });
+        }
+        Ok(())
+    }
+}
+
+/// The estimated state of eq. (23) with the pseudo-inverse of the row `F`:
+/// `x_hat = F^T (u_pid - K r) / (F F^T)`. Returns `None` when the test is to be skipped:
+/// `F = 0` without `pinv_zero`, or `0 < F F^T <= singular_guard`.
+#[inline]
+pub fn estimated_state<T: Real, const N: usize>(
+    f: &RowSVector<T, N>,
+    k: T,
+    u_pid: T,
+    r: T,
+    pinv_zero: bool,
+    singular_guard: T,
+) -> Option<SVector<T, N>> {
+    let ff = f.norm_squared();
+    if !(ff > T::zero()) {
+        pinv_zero.then(SVector::zeros)
+    } else if ff <= singular_guard {
+        None
+    } else {
+        Some(f.transpose() * ((u_pid - k * r) / ff))
+    }
+}
+
+/// The PID/MRAC switch controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Switch<T: Real, const N: usize, const L: usize, const H: usize> {
+    rm: ReferenceModel<T, N, L, H>,
+    pid: PidSpec<T, N, L>,
+    mrac: MracLaw<T, N, L>,
+    spec: SwitchSpec<T>,
+}
+
+/// Continuous state of a [`Switch`] controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwitchCont<T: Real, const N: usize, const L: usize> {
+    /// Reference-model state `x_m`.
+    pub xm: SVector<T, N>,
+    /// PID law state.
+    pub pid: PidCont<T, N, L>,
+    /// Adaptive parameters.
+    pub mrac: MracCont<T, N, L>,
+}
+
+impl<T: Real, const N: usize, const L: usize> Continuous<T> for SwitchCont<T, N, L> {
+    fn axpy(&mut self, a: T, d: &Self) {
+        self.xm.axpy(a, &d.xm, T::one());
+        self.pid.axpy(a, &d.pid);
+        self.mrac.axpy(a, &d.mrac);
+    }
+}
+
+/// Discrete state of a [`Switch`] controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwitchDisc<T: Real, const N: usize, const L: usize> {
+    /// Regions at the last sample.
+    pub regions: RegionState,
+    /// Stage of each region.
+    pub stage: [Stage; L],
+    /// Hand-over time of each region (s; NaN before its hand-over).
+    pub t_switch: [T; L],
+    /// Sample time at which the plant entered its current region (s).
+    pub t_entry: T,
+    /// Start of the current run of passing samples (s), if the last sample passed.
+    pub pass_since: Option<T>,
+    /// Blend weight `l` of MRAC for the current sample.
+    pub blend: T,
+    /// Estimated state of the last test, where evaluated at the last sample.
+    pub x_hat: Option<SVector<T, N>>,
+    /// Value of the last test (`||x_hat - x||` or `rho`), where evaluated at the last sample.
+    pub residual: Option<T>,
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H> {
+    /// Validates the PID, MRAC and switch settings against the reference model.
+    ///
+    /// # Errors
+    /// The [`ConfigError`]s of [`PidSpec`], [`MracLaw::try_new`] and the switch settings
+    /// (`eps`, thresholds and `T_max` > 0; guard, `T_min`, `T_hold`, `T_blend` >= 0).
+    pub fn try_new(
+        rm: ReferenceModel<T, N, L, H>,
+        pid: PidSpec<T, N, L>,
+        mrac: MracSpec<T, N, L>,
+        spec: SwitchSpec<T>,
+    ) -> Result<Self, ConfigError> {
+        pid.validate(rm.regions())?;
+        let mrac = MracLaw::try_new(mrac, &rm)?;
+        spec.validate()?;
+        Ok(Self {
+            rm,
+            pid,
+            mrac,
+            spec,
+        })
+    }
+
+    /// The reference model.
+    pub fn reference_model(&self) -> &ReferenceModel<T, N, L, H> {
+        &self.rm
+    }
+
+    /// The switch settings.
+    pub fn spec(&self) -> &SwitchSpec<T> {
+        &self.spec
+    }
+
+    /// The MRAC law.
+    pub fn mrac(&self) -> &MracLaw<T, N, L> {
+        &self.mrac
+    }
+
+    /// The PID law.
+    pub fn pid(&self) -> &PidSpec<T, N, L> {
+        &self.pid
+    }
+
+    /// Evaluates the criterion for region `i`: `(passes, x_hat, value)`.
+    fn test(
+        &self,
+        cont: &SwitchCont<T, N, L>,
+        i: usize,
+        r: T,
+        x: &SVector<T, N>,
+        u_pid: T,
+    ) -> (bool, Option<SVector<T, N>>, Option<T>) {
+        let s = self.mrac.set(i);
+        let (f, k) = (&cont.mrac.f[s], cont.mrac.k[s]);
+        match self.spec.criterion {
+            Criterion::Paper {
+                eps,
+                pinv_zero,
+                singular_guard,
+            } => match estimated_state(f, k, u_pid, r, pinv_zero, singular_guard) {
+                Some(xh) => {
+                    let d = (xh - x).norm();
+                    (d <= eps, Some(xh), Some(d))
+                }
+                None => (false, None, None),
+            },
+            Criterion::Residual {
+                eps_u,
+                eps_rel,
+                u_floor,
+            } => {
+                let rho = ((f * x)[0] + k * r - u_pid).abs();
+                let nonzero = f.iter().any(|v| *v != T::zero()) || k != T::zero();
+                let thr = match eps_u {
+                    Some(e) => e,
+                    None => eps_rel * u_pid.abs().max(u_floor),
+                };
+                (nonzero && rho <= thr, None, Some(rho))
+            }
+        }
+    }
+}
+
+const TIME_TOL: f64 = 1e-9;
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Switch<T, N, L, H> {
+    type Cont = SwitchCont<T, N, L>;
+    type Disc = SwitchDisc<T, N, L>;
+
+    fn initial(&self) -> (Self::Cont, Self::Disc) {
+        (
+            SwitchCont {
+                xm: SVector::zeros(),
+                pid: PidCont::zero(),
+                mrac: self.mrac.initial(),
+            },
+            SwitchDisc {
+                regions: RegionState::default(),
+                stage: [Stage::Pid; L],
+                t_switch: [c(f64::NAN); L],
+                t_entry: T::zero(),
+                pass_since: None,
+                blend: T::zero(),
+                x_hat: None,
+                residual: None,
+            },
+        )
+    }
+
+    fn sample(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        t: T,
+        r: T,
+        x: &SVector<T, N>,
+    ) -> Result<(), StepError> {
+        let entered = sample_regions(
+            &self.rm,
+            &self.pid,
+            &cont.xm,
+            &mut cont.pid,
+            &mut disc.regions,
+            r,
+            x,
+        )?;
+        let i = disc.regions.region;
+        let tol = c::<T>(TIME_TOL);
+        if entered {
+            disc.t_entry = t;
+            disc.pass_since = None;
+            if self.spec.latch == Latch::RestartOnEntry {
+                disc.stage[i] = Stage::Pid;
+            }
+        }
+        disc.x_hat = None;
+        disc.residual = None;
+        if disc.stage[i] == Stage::Pid {
+            let e = cont.xm - x;
+            let u_pid = self.pid.parts(&cont.pid, i, &e).sat;
+            let (ok, xh, val) = self.test(cont, i, r, x, u_pid);
+            disc.x_hat = xh;
+            disc.residual = val;
+            let in_region = t - disc.t_entry;
+            let pass = ok && in_region + tol >= self.spec.t_min;
+            disc.pass_since = match (pass, disc.pass_since) {
+                (false, _) => None,
+                (true, None) => Some(t),
+                (true, since) => since,
+            };
+            let held = disc
+                .pass_since
+                .is_some_and(|s| t - s + tol >= self.spec.t_hold);
+            let timed_out = in_region + tol >= self.spec.t_max;
+            if held || timed_out {
+                disc.stage[i] = Stage::Mrac;
+                disc.t_switch[i] = t;
+                disc.pass_since = None;
+                if self.spec.mrac_init == MracInit::Zero {
+                    let s = self.mrac.set(i);
+                    cont.mrac.f[s] = RowSVector::zeros();
+                    cont.mrac.k[s] = T::zero();
+                    self.mrac.constrain(&mut cont.mrac);
+                }
+            }
+        }
+        disc.blend = if disc.stage[i] == Stage::Mrac {
+            if self.spec.t_blend > T::zero() {
+                ((t - disc.t_switch[i]) / self.spec.t_blend).min(T::one())
+            } else {
+                T::one()
+            }
+        } else {
+            T::zero()
+        };
+        Ok(())
+    }
+
+    fn output(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+    ) -> Output<T, N> {
+        let i = disc.regions.region;
+        let e = cont.xm - x;
+        let parts = self.pid.parts(&cont.pid, i, &e);
+        let mut out = pid_output(&parts, &disc.regions, e);
+        out.u_mrac = self.mrac.output(&cont.mrac, i, r, x);
+        out.stage = disc.stage[i];
+        if out.stage == Stage::Mrac {
+            let l = disc.blend;
+            out.u = (T::one() - l) * parts.sat + l * out.u_mrac;
+        }
+        out.x_hat = disc.x_hat;
+        out.residual = disc.residual;
+        out
+    }
+
+    fn derivative(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        out: &Output<T, N>,
+    ) -> Self::Cont {
+        let i = disc.regions.region;
+        let e = cont.xm - x;
+        let parts = crate::pid::PidParts {
+            p: out.u_p,
+            i: out.u_i,
+            d: out.u_d,
+            unsat: out.u_pid_unsat,
+            sat: out.u_pid_sat,
+            saturated: out.saturated,
+        };
+        let adapt = disc.stage[i] == Stage::Mrac || self.spec.adapt_in_pid;
+        SwitchCont {
+            xm: self.rm.derivative(disc.regions.ref_region, &cont.xm, r),
+            pid: self.pid.derivative(&cont.pid, i, &e, &parts),
+            mrac: if adapt {
+                self.mrac.derivative(&cont.mrac, i, &e, x, r)
+            } else {
+                MracCont::zero()
+            },
+        }
+    }
+
+    fn constrain(&self, cont: &mut Self::Cont) {
+        self.mrac.constrain(&mut cont.mrac);
+    }
+
+    fn reference_state<'a>(&self, cont: &'a Self::Cont) -> &'a SVector<T, N> {
+        &cont.xm
+    }
+
+    fn adaptive_params(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+    ) -> Option<(RowSVector<T, N>, T)> {
+        let s = self.mrac.set(disc.regions.region);
+        Some((cont.mrac.f[s], cont.mrac.k[s]))
+    }
+}
