@@ -186,12 +186,28 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
     /// [`StepError::BadTimeStep`] for a non-positive or non-finite `dt`, and the errors of
     /// [`Block::sample`]. The state is unchanged on error.
     pub fn step(&mut self, r: T, x: &SVector<T, N>, dt: T) -> Result<Output<T, N>, StepError> {
+        self.step_observed(r, x, dt, |_, _, _| {})
+    }
+
+    /// [`Self::step`], calling `observe` with the state and output at the sample instant, after
+    /// the discrete logic and before the state is advanced (what a data logger records).
+    ///
+    /// # Errors
+    /// As [`Self::step`].
+    pub fn step_observed(
+        &mut self,
+        r: T,
+        x: &SVector<T, N>,
+        dt: T,
+        observe: impl FnOnce(&B::Cont, &B::Disc, &Output<T, N>),
+    ) -> Result<Output<T, N>, StepError> {
         if !(dt > T::zero()) || !dt.is_finite() {
             return Err(StepError::BadTimeStep);
         }
         self.block
             .sample(&mut self.cont, &mut self.disc, self.t, r, x)?;
         let out = self.block.output(&self.cont, &self.disc, r, x);
+        observe(&self.cont, &self.disc, &out);
         let f = |c: &B::Cont| self.block.derivative(c, &self.disc, r, x, &out);
         match self.method {
             Method::Euler => {

@@ -1,0 +1,252 @@
+//! Metrics: pure functions of a [`Trace`] and a time window.
+//!
+//! * `mse[j]`: mean over the window's samples of `(x_mj - x_j)^2` (the paper's measure, Tables
+//!   3-5);
+//! * `iae[j]`, `ise[j]`, `itae[j]`: `int |e_j|`, `int e_j^2`, `int (t - t_0) |e_j|` over the window
+//!   (trapezoidal rule on the samples; `t_0` the window's first sample);
+//! * step-response figures of state 1 against the reference model's value at the window's end
+//!   (`target`), with `Delta = target - x_1(t_0)`: rise time (10 % to 90 % of `Delta`), settling
+//!   time (after `t_0`, the time from which `|x_1 - target| <= 2 % |Delta|` to the window's end),
+//!   overshoot (% of `|Delta|` beyond the target), steady-state error `|e_1|` at the last sample;
+//! * control effort `int u^2`, `max |u|`, and the region and stage changes (times at which the
+//!   plant's region or its stage differ from the previous sample).
+//!
+//! Sample times are compared with the window's edges to a tolerance of `1e-9` s.
+
+use serde::{Deserialize, Serialize};
+
+use crate::trace::Trace;
+
+/// A time window `[start, end]` with open or closed edges.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Window {
+    /// Name shown in reports.
+    pub name: String,
+    /// Start (s).
+    pub start: f64,
+    /// End (s); `+inf` for the end of the run.
+    pub end: f64,
+    /// Whether a sample exactly at `start` belongs to the window.
+    #[serde(default = "yes")]
+    pub start_inclusive: bool,
+    /// Whether a sample exactly at `end` belongs to the window.
+    #[serde(default = "yes")]
+    pub end_inclusive: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+const TOL: f64 = 1e-9;
+
+impl Window {
+    /// The whole run.
+    pub fn all() -> Self {
+        Self {
+            name: "all".into(),
+            start: f64::NEG_INFINITY,
+            end: f64::INFINITY,
+            start_inclusive: true,
+            end_inclusive: true,
+        }
+    }
+
+    /// Whether a sample at `t` belongs to the window.
+    pub fn contains(&self, t: f64) -> bool {
+        let after = if self.start_inclusive {
+            t >= self.start - TOL
+        } else {
+            t > self.start + TOL
+        };
+        let before = if self.end_inclusive {
+            t <= self.end + TOL
+        } else {
+            t < self.end - TOL
+        };
+        after && before
+    }
+}
+
+/// Every metric over one window.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metrics {
+    /// The window's name.
+    pub window: String,
+    /// Number of samples in the window.
+    pub samples: usize,
+    /// Mean square error per state.
+    pub mse: Vec<f64>,
+    /// Integral of `|e_j|` per state.
+    pub iae: Vec<f64>,
+    /// Integral of `e_j^2` per state.
+    pub ise: Vec<f64>,
+    /// Integral of `(t - t_0) |e_j|` per state.
+    pub itae: Vec<f64>,
+    /// Rise time of state 1 (s), if it reaches 90 %.
+    pub rise_time: Option<f64>,
+    /// Settling time of state 1 (s) to a 2 % band, if it settles.
+    pub settling_time: Option<f64>,
+    /// Overshoot of state 1 (% of the step).
+    pub overshoot: f64,
+    /// `|e_1|` at the last sample.
+    pub steady_state_error: f64,
+    /// Integral of `u^2`.
+    pub control_effort: f64,
+    /// Largest `|u|`.
+    pub max_abs_u: f64,
+    /// Times (s) of plant region changes in the window.
+    pub region_changes: Vec<f64>,
+    /// Times (s) of stage changes in the window.
+    pub stage_changes: Vec<f64>,
+}
+
+fn trapz(t: &[f64], y: &[f64]) -> f64 {
+    t.windows(2)
+        .zip(y.windows(2))
+        .map(|(t, y)| 0.5 * (t[1] - t[0]) * (y[0] + y[1]))
+        .sum()
+}
+
+/// The metrics of `trace` over `w`, or `None` when no sample falls in it.
+pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
+    let idx: Vec<usize> = (0..trace.samples.len())
+        .filter(|&k| w.contains(trace.samples[k].t))
+        .collect();
+    let (&first, &last) = (idx.first()?, idx.last()?);
+    let s = &trace.samples;
+    let n = trace.n;
+    let t: Vec<f64> = idx.iter().map(|&k| s[k].t).collect();
+    let t0 = t[0];
+    let col = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { idx.iter().map(|&k| f(k)).collect() };
+    let mut mse = Vec::with_capacity(n);
+    let (mut iae, mut ise, mut itae) = (Vec::new(), Vec::new(), Vec::new());
+    for j in 0..n {
+        let e = col(&|k| s[k].e[j]);
+        mse.push(e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64);
+        iae.push(trapz(&t, &e.iter().map(|v| v.abs()).collect::<Vec<_>>()));
+        ise.push(trapz(&t, &e.iter().map(|v| v * v).collect::<Vec<_>>()));
+        itae.push(trapz(
+            &t,
+            &e.iter()
+                .zip(&t)
+                .map(|(v, tt)| (tt - t0) * v.abs())
+                .collect::<Vec<_>>(),
+        ));
+    }
+    let (mut rise_time, mut settling_time, mut overshoot) = (None, None, 0.0);
+    if n > 0 {
+        let x1 = col(&|k| s[k].x[0]);
+        let target = s[last].xm[0];
+        let start = s[first].x[0];
+        let delta = target - start;
+        if delta.abs() > 1e-12 {
+            let frac: Vec<f64> = x1.iter().map(|v| (v - start) / delta).collect();
+            let t10 = frac.iter().position(|&f| f >= 0.1).map(|k| t[k]);
+            let t90 = frac.iter().position(|&f| f >= 0.9).map(|k| t[k]);
+            rise_time = t10.zip(t90).map(|(a, b)| b - a);
+            let band = 0.02 * delta.abs();
+            let out = x1.iter().rposition(|v| (v - target).abs() > band);
+            settling_time = match out {
+                None => Some(0.0),
+                Some(k) if k + 1 < t.len() => Some(t[k + 1] - t0),
+                Some(_) => None,
+            };
+            overshoot = frac.iter().fold(0.0f64, |m, f| m.max((f - 1.0) * 100.0));
+        }
+    }
+    let u = col(&|k| s[k].u);
+    let changes = |same: &dyn Fn(usize) -> bool| -> Vec<f64> {
+        idx.iter()
+            .filter(|&&k| k > 0 && !same(k))
+            .map(|&k| s[k].t)
+            .collect()
+    };
+    Some(Metrics {
+        window: w.name.clone(),
+        samples: idx.len(),
+        mse,
+        iae,
+        ise,
+        itae,
+        rise_time,
+        settling_time,
+        overshoot,
+        steady_state_error: s[last].e.first().map_or(0.0, |v| v.abs()),
+        control_effort: trapz(&t, &u.iter().map(|v| v * v).collect::<Vec<_>>()),
+        max_abs_u: u.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+        region_changes: changes(&|k| s[k].region == s[k - 1].region),
+        stage_changes: changes(&|k| s[k].stage == s[k - 1].stage),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trace::{Sample, StageName};
+    use approx::assert_abs_diff_eq;
+
+    fn sample(t: f64, x1: f64, xm1: f64, u: f64, region: usize) -> Sample {
+        Sample {
+            t,
+            r: 1.0,
+            region,
+            ref_region: 1,
+            stage: StageName::Pid,
+            u,
+            u_pid: u,
+            u_mrac: 0.0,
+            x: vec![x1],
+            xm: vec![xm1],
+            e: vec![xm1 - x1],
+            params: None,
+            xhat: None,
+            residual: None,
+        }
+    }
+
+    #[test]
+    fn hand_computed_metrics() {
+        // Samples at t = 0, 1, 2, 3 with x1 = 0, 0.5, 1.1, 1.0, target x_m1 = 1 throughout:
+        // e = 1, 0.5, -0.1, 0.
+        let tr = Trace {
+            n: 1,
+            samples: vec![
+                sample(0.0, 0.0, 1.0, 2.0, 1),
+                sample(1.0, 0.5, 1.0, 1.0, 1),
+                sample(2.0, 1.1, 1.0, -1.0, 2),
+                sample(3.0, 1.0, 1.0, 0.0, 2),
+            ],
+        };
+        let m = metrics(&tr, &Window::all()).unwrap();
+        // MSE = (1 + 0.25 + 0.01 + 0) / 4 = 0.315.
+        assert_abs_diff_eq!(m.mse[0], 0.315, epsilon = 1e-15);
+        // IAE (trapezoid) = (1 + 0.5)/2 + (0.5 + 0.1)/2 + (0.1 + 0)/2 = 0.75 + 0.3 + 0.05 = 1.1.
+        assert_abs_diff_eq!(m.iae[0], 1.1, epsilon = 1e-15);
+        // ISE = (1 + 0.25)/2 + (0.25 + 0.01)/2 + 0.01/2 = 0.625 + 0.13 + 0.005 = 0.76.
+        assert_abs_diff_eq!(m.ise[0], 0.76, epsilon = 1e-15);
+        // ITAE: values (t |e|) = 0, 0.5, 0.2, 0 -> 0.25 + 0.35 + 0.1 = 0.7.
+        assert_abs_diff_eq!(m.itae[0], 0.7, epsilon = 1e-15);
+        // 10 % first reached at t = 1 (0.5), 90 % at t = 2 (1.1): rise time 1 s.
+        assert_eq!(m.rise_time, Some(1.0));
+        // |x - 1| > 0.02 last at t = 2 (0.1): settled from t = 3.
+        assert_eq!(m.settling_time, Some(3.0));
+        assert_abs_diff_eq!(m.overshoot, 10.0, epsilon = 1e-12);
+        // Effort: u^2 = 4, 1, 1, 0 -> 2.5 + 1 + 0.5 = 4.
+        assert_abs_diff_eq!(m.control_effort, 4.0, epsilon = 1e-15);
+        assert_abs_diff_eq!(m.max_abs_u, 2.0);
+        assert_eq!(m.region_changes, vec![2.0]);
+        // Window (1, 3]: samples at 2 and 3 only; MSE = 0.01 / 2.
+        let w = Window {
+            name: "w".into(),
+            start: 1.0,
+            end: 3.0,
+            start_inclusive: false,
+            end_inclusive: true,
+        };
+        let m = metrics(&tr, &w).unwrap();
+        assert_eq!(m.samples, 2);
+        assert_abs_diff_eq!(m.mse[0], 0.005, epsilon = 1e-15);
+    }
+}

@@ -1,0 +1,210 @@
+//! Plant models: a piecewise-affine state-space plant, and the electro-hydraulic actuator of the
+//! paper built from its physical parameters.
+//!
+//! ```text
+//! x' = A_i x + b_i u + c_i,    x in S_i                (paper eq. (1), with an optional offset c_i)
+//! ```
+
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+/// A piecewise-affine plant with `A_i`, `b_i`, `c_i` per region (dynamic sizes; the runner
+/// converts it to fixed sizes). Regions are those of the scenario's partition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PwlPlant {
+    /// `A_i` (n x n) per region.
+    pub a: Vec<DMatrix<f64>>,
+    /// `b_i` (n) per region.
+    pub b: Vec<DVector<f64>>,
+    /// `c_i` (n) per region (zero for a linear plant).
+    pub c: Vec<DVector<f64>>,
+}
+
+/// A [`PwlPlant`] in fixed sizes for the solvers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedPlant<const N: usize, const L: usize> {
+    /// `A_i`.
+    pub a: [SMatrix<f64, N, N>; L],
+    /// `b_i`.
+    pub b: [SVector<f64, N>; L],
+    /// `c_i`.
+    pub c: [SVector<f64, N>; L],
+}
+
+impl<const N: usize, const L: usize> FixedPlant<N, L> {
+    /// `x' = A_i x + b_i u + c_i`.
+    #[inline]
+    pub fn derivative(&self, i: usize, x: &SVector<f64, N>, u: f64) -> SVector<f64, N> {
+        self.a[i] * x + self.b[i] * u + self.c[i]
+    }
+}
+
+impl PwlPlant {
+    /// Number of states.
+    pub fn states(&self) -> usize {
+        self.a.first().map_or(0, |a| a.nrows())
+    }
+
+    /// The plant in fixed sizes (`N` must equal [`Self::states`], at most `L` regions; the
+    /// runner checks both).
+    pub fn to_fixed<const N: usize, const L: usize>(&self) -> FixedPlant<N, L> {
+        let mut p = FixedPlant {
+            a: [SMatrix::zeros(); L],
+            b: [SVector::zeros(); L],
+            c: [SVector::zeros(); L],
+        };
+        for i in 0..self.a.len().min(L) {
+            p.a[i] = SMatrix::from_fn(|r, c| self.a[i][(r, c)]);
+            p.b[i] = SVector::from_fn(|r, _| self.b[i][r]);
+            p.c[i] = SVector::from_fn(|r, _| self.c[i][r]);
+        }
+        p
+    }
+}
+
+/// How the paper's actuator equations (40)-(45) are read. See `docs/reproduction.md`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Reading {
+    /// The sign of eq. (43): resistance acts as a restoring force, `a21 = -(k + |gamma_i|)/m`,
+    /// `a22 = -|gamma_i| c_v / m`; viscous term in SI units; `b2 = (S - S1) k_pv p_in / m` with
+    /// the areas as printed (mm^2). The `eq43` preset.
+    Eq43,
+    /// Eq. (45) as printed: `a21 = -(k + gamma_i)/m`, `a22 = -gamma_i c_v / m`; viscous term in
+    /// SI units; `b2` as in `eq43`. The `eq45` preset (open-loop unstable: `a21 > 0`).
+    Eq45,
+    /// Eq. (45) with every Table 2 number as printed (the viscous term in mm): `a22 ~ +3.6e4`,
+    /// a violently unstable plant on which every controller of the paper diverges.
+    Literal,
+    /// Eq. (45) with every quantity converted to SI (k in N/m, areas in m^2): `a21 ~ -2.2e5`,
+    /// `b2 = 8e-6`: a degenerate plant that the paper's gains cannot move.
+    Si,
+}
+
+/// The actuator's physical parameters (paper Table 2) in the units the paper prints.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Hydraulic {
+    /// Spring coefficient `k` (kN/m as printed; used as the number 221 in eq. (45)).
+    pub k: f64,
+    /// Resistance coefficient of each region `gamma_1`, `gamma_2` (as printed, no unit).
+    pub gamma: [f64; 2],
+    /// Piston mass `m` (kg).
+    pub m: f64,
+    /// Piston area `S` (mm^2).
+    pub s: f64,
+    /// Piston rod area `S1` (mm^2).
+    pub s1: f64,
+    /// Valve stem area `S2` (mm^2).
+    pub s2: f64,
+    /// Control fluid viscosity `mu` (mm^2/s).
+    pub mu: f64,
+    /// Guide hole length `l_p` (mm).
+    pub l_p: f64,
+    /// Guide hole inner diameter `d_p` (mm).
+    pub d_p: f64,
+    /// Proportional valve gain `k_pv` (the paper takes 1).
+    pub k_pv: f64,
+    /// Valve input pressure `p_in` (the paper takes 1).
+    pub p_in: f64,
+}
+
+impl Default for Hydraulic {
+    /// Table 2 of the paper, with `k_pv = p_in = 1` (Section 4.1).
+    fn default() -> Self {
+        Self {
+            k: 221.0,
+            gamma: [-229.0, -223.0],
+            m: 1.0,
+            s: 10.0,
+            s1: 2.0,
+            s2: 4.0,
+            mu: 20.4,
+            l_p: 40.0,
+            d_p: 10.0,
+            k_pv: 1.0,
+            p_in: 1.0,
+        }
+    }
+}
+
+const MM: f64 = 1e-3;
+const MM2: f64 = 1e-6;
+
+impl Hydraulic {
+    /// The viscous coefficient `c_v = 128 mu l_p / (pi d_p^4) (S - S2)(S - S1)` of eq. (43),
+    /// per unit of `gamma`, in SI units (`mu` m^2/s, lengths m, areas m^2): about 1.596e-7 for
+    /// Table 2.
+    pub fn viscous_si(&self) -> f64 {
+        128.0 * (self.mu * MM2) * (self.l_p * MM) / (std::f64::consts::PI * (self.d_p * MM).powi(4))
+            * ((self.s - self.s2) * MM2)
+            * ((self.s - self.s1) * MM2)
+    }
+
+    /// The same coefficient with every number as printed (mm): about 159.6 for Table 2.
+    pub fn viscous_printed(&self) -> f64 {
+        128.0 * self.mu * self.l_p / (std::f64::consts::PI * self.d_p.powi(4))
+            * (self.s - self.s2)
+            * (self.s - self.s1)
+    }
+
+    /// The two-region companion-form plant `A_i = [[0, 1], [a21_i, a22_i]]`, `b = [0, b2]` under
+    /// `reading`.
+    pub fn plant(&self, reading: Reading) -> PwlPlant {
+        let mut a = Vec::new();
+        let b2 = match reading {
+            Reading::Si => (self.s - self.s1) * MM2 * self.k_pv * self.p_in / self.m,
+            _ => (self.s - self.s1) * self.k_pv * self.p_in / self.m,
+        };
+        for g in self.gamma {
+            let (a21, a22) = match reading {
+                Reading::Eq43 => (
+                    -(self.k + g.abs()) / self.m,
+                    -g.abs() * self.viscous_si() / self.m,
+                ),
+                Reading::Eq45 => (-(self.k + g) / self.m, -g * self.viscous_si() / self.m),
+                Reading::Literal => (-(self.k + g) / self.m, -g * self.viscous_printed() / self.m),
+                Reading::Si => (
+                    -(self.k * 1e3 + g) / self.m,
+                    -g * self.viscous_si() / self.m,
+                ),
+            };
+            a.push(DMatrix::from_row_slice(2, 2, &[0.0, 1.0, a21, a22]));
+        }
+        PwlPlant {
+            b: vec![DVector::from_vec(vec![0.0, b2]); 2],
+            c: vec![DVector::zeros(2); 2],
+            a,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn presets_matrices() {
+        // PRESETS.md, "The two plant readings": eq43 a21 = -450, -444; a22 = -3.654491662654333e-05,
+        // -3.558740789397014e-05; eq45 a21 = 8, 2 and a22 of opposite sign; b2 = 8.
+        let h = Hydraulic::default();
+        let p = h.plant(Reading::Eq43);
+        assert_relative_eq!(p.a[0][(1, 0)], -450.0);
+        assert_relative_eq!(p.a[1][(1, 0)], -444.0);
+        assert_relative_eq!(p.a[0][(1, 1)], -3.654491662654333e-05, max_relative = 1e-14);
+        assert_relative_eq!(p.a[1][(1, 1)], -3.558740789397014e-05, max_relative = 1e-14);
+        assert_relative_eq!(p.b[0][1], 8.0);
+        let p = h.plant(Reading::Eq45);
+        assert_relative_eq!(p.a[0][(1, 0)], 8.0);
+        assert_relative_eq!(p.a[1][(1, 0)], 2.0);
+        assert_relative_eq!(p.a[0][(1, 1)], 3.654491662654333e-05, max_relative = 1e-14);
+        // Literal reading: 229 * 128 * 20.4 * 40 / (pi 1e4) * 6 * 8 = 3.6545e4 (PRESETS.md: ~3.6e4).
+        let p = h.plant(Reading::Literal);
+        assert_relative_eq!(p.a[0][(1, 1)], 3.654491662654333e4, max_relative = 1e-12);
+        // SI reading: b2 = 8 mm^2 = 8e-6 m^2; a21 = -(221e3 - 229).
+        let p = h.plant(Reading::Si);
+        assert_relative_eq!(p.b[0][1], 8e-6);
+        assert_relative_eq!(p.a[0][(1, 0)], -220_771.0);
+    }
+}

@@ -1,0 +1,382 @@
+//! Builds the core's controllers from a [`Scenario`] and runs them, dispatching the runtime
+//! state dimension `n` to a monomorphised `N` (1 to [`MAX_STATES`]) with capacities of
+//! [`MAX_REGIONS`] regions and [`MAX_HALFSPACES`] half-spaces per region: one implementation of
+//! each controller serves firmware and simulator.
+
+use nalgebra::{RowSVector, SMatrix, SVector};
+use pwlctl_core::ConfigError;
+use pwlctl_core::block::Method;
+use pwlctl_core::mrac::{Mrac, MracSpec, ParamSharing};
+use pwlctl_core::pid::{AntiWindup, IntegratorPolicy, Pid, PidGains, PidSpec};
+use pwlctl_core::refmodel::{RefRegionSource, ReferenceModel};
+use pwlctl_core::region::{Partition, Region};
+use pwlctl_core::switch::{Criterion, Latch, MracInit, Switch, SwitchSpec};
+
+use crate::plant::FixedPlant;
+use crate::scenario::{
+    AntiWindupName, ControllerKind, CriterionName, IntegratorName, LatchName, MAX_HALFSPACES,
+    MAX_REGIONS, MAX_STATES, MethodName, MracInitName, RefSource, Scenario, ScenarioError,
+    SharingName, SolverName,
+};
+use crate::solver::{RunResult, RunSpec, Solver, run as run_solver};
+
+const L: usize = MAX_REGIONS;
+const H: usize = MAX_HALFSPACES;
+
+/// Calls `$f::<N>($args)` for the runtime dimension `$n`.
+macro_rules! dispatch {
+    ($n:expr, $f:ident ( $($a:expr),* )) => {
+        match $n {
+            1 => $f::<1>($($a),*),
+            2 => $f::<2>($($a),*),
+            3 => $f::<3>($($a),*),
+            4 => $f::<4>($($a),*),
+            5 => $f::<5>($($a),*),
+            6 => $f::<6>($($a),*),
+            7 => $f::<7>($($a),*),
+            8 => $f::<8>($($a),*),
+            n => unreachable_dim(n),
+        }
+    };
+}
+
+fn unreachable_dim<T>(n: usize) -> Result<T, ScenarioError> {
+    Err(ScenarioError {
+        file: String::new(),
+        key: "reference_model.region[0].a".into(),
+        reason: format!("the state dimension must be 1 to {MAX_STATES}, found {n}"),
+    })
+}
+
+/// Validates the settings of controller `kind` by building it.
+///
+/// # Errors
+/// A [`ScenarioError`] naming the offending key.
+pub fn validate(sc: &Scenario, kind: ControllerKind) -> Result<(), ScenarioError> {
+    sc.require(kind)?;
+    dispatch!(sc.n, validate_n(sc, kind))
+}
+
+/// Runs controller `kind` on the scenario.
+///
+/// # Errors
+/// A [`ScenarioError`] when the scenario lacks the sections `kind` needs or its settings are
+/// invalid. A run that diverges is not an error: see [`RunResult::status`].
+pub fn run(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioError> {
+    sc.require(kind)?;
+    dispatch!(sc.n, run_n(sc, kind))
+}
+
+fn validate_n<const N: usize>(sc: &Scenario, kind: ControllerKind) -> Result<(), ScenarioError> {
+    build::<N>(sc, kind).map(|_| ())
+}
+
+enum Built<const N: usize> {
+    Pid(Pid<f64, N, L, H>),
+    Mrac(Mrac<f64, N, L, H>),
+    Switch(Switch<f64, N, L, H>),
+}
+
+fn run_n<const N: usize>(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioError> {
+    let built = build::<N>(sc, kind)?;
+    let sim = &sc.raw.simulation;
+    let spec = RunSpec {
+        plant: sc.plant.to_fixed::<N, L>(),
+        partition: partition::<N>(sc)?,
+        signal: &sc.signal,
+        x0: SVector::from_fn(|i, _| sc.x0[i]),
+        dt: sim.dt,
+        steps: sc.steps,
+        solver: match sim.solver {
+            SolverName::JointRk4 => Solver::JointRk4,
+            SolverName::Sampled => Solver::Sampled {
+                method: match sim.method {
+                    MethodName::Euler => Method::Euler,
+                    MethodName::Rk4 => Method::Rk4,
+                },
+                substeps: sim.substeps,
+            },
+            SolverName::Adaptive => Solver::Adaptive {
+                rtol: sim.rtol,
+                atol: sim.atol,
+            },
+        },
+    };
+    let _: &FixedPlant<N, L> = &spec.plant;
+    Ok(match &built {
+        Built::Pid(c) => run_solver(c, &spec),
+        Built::Mrac(c) => run_solver(c, &spec),
+        Built::Switch(c) => run_solver(c, &spec),
+    })
+}
+
+fn row<const N: usize>(v: &[f64]) -> RowSVector<f64, N> {
+    RowSVector::from_fn(|_, j| v.get(j).copied().unwrap_or(0.0))
+}
+
+fn partition<const N: usize>(sc: &Scenario) -> Result<Partition<f64, N, L, H>, ScenarioError> {
+    let mut regions = [Region::whole(); L];
+    for (i, hs) in sc.regions.iter().enumerate() {
+        let mut r = Region::whole();
+        for (rowv, rhs) in hs {
+            r = r
+                .with(row::<N>(rowv), *rhs)
+                .map_err(|e| sc.error(format!("regions.region[{i}]"), e.to_string()))?;
+        }
+        regions[i] = r;
+    }
+    Partition::try_new(regions, sc.l).map_err(|e| sc.error("regions", e.to_string()))
+}
+
+fn build<const N: usize>(sc: &Scenario, kind: ControllerKind) -> Result<Built<N>, ScenarioError> {
+    let part = partition::<N>(sc)?;
+    let mut a = [SMatrix::<f64, N, N>::zeros(); L];
+    let mut b = [SVector::<f64, N>::zeros(); L];
+    for i in 0..sc.l {
+        a[i] = SMatrix::from_fn(|r, c| sc.am[i][(r, c)]);
+        b[i] = SVector::from_fn(|r, _| sc.bm[i][r]);
+    }
+    let source = match sc.raw.reference_model.source {
+        RefSource::Reference => RefRegionSource::ReferenceState,
+        RefSource::Plant => RefRegionSource::PlantState,
+    };
+    let rm = ReferenceModel::try_new(part, a, b, source).map_err(|e| map_err(sc, e))?;
+    Ok(match kind {
+        ControllerKind::Pid => {
+            Built::Pid(Pid::try_new(rm, pid_spec::<N>(sc)?).map_err(|e| map_err(sc, e))?)
+        }
+        ControllerKind::Mrac => {
+            Built::Mrac(Mrac::try_new(rm, mrac_spec::<N>(sc)?).map_err(|e| map_err(sc, e))?)
+        }
+        ControllerKind::Switch => Built::Switch(
+            Switch::try_new(rm, pid_spec::<N>(sc)?, mrac_spec::<N>(sc)?, switch_spec(sc))
+                .map_err(|e| map_err(sc, e))?,
+        ),
+    })
+}
+
+fn pid_spec<const N: usize>(sc: &Scenario) -> Result<PidSpec<f64, N, L>, ScenarioError> {
+    let Some(p) = &sc.raw.controller.pid else {
+        return Err(sc.error("controller.pid", "missing section"));
+    };
+    if p.region.len() != sc.l {
+        return Err(sc.error(
+            "controller.pid.region",
+            format!(
+                "expected one entry per region ({}), found {}",
+                sc.l,
+                p.region.len()
+            ),
+        ));
+    }
+    let mut gains = [PidGains::pi(RowSVector::zeros(), RowSVector::zeros()); L];
+    for (i, g) in p.region.iter().enumerate() {
+        let key = |k: &str| format!("controller.pid.region[{i}].{k}");
+        let check = |k: &str, v: &[f64]| -> Result<RowSVector<f64, N>, ScenarioError> {
+            if v.len() != N {
+                return Err(sc.error(key(k), format!("expected {N} numbers, found {}", v.len())));
+            }
+            if let Some(j) = v.iter().position(|x| !x.is_finite()) {
+                return Err(sc.error(format!("{}[{j}]", key(k)), "must be a finite number"));
+            }
+            Ok(row::<N>(v))
+        };
+        gains[i] = PidGains::pid(
+            check("kp", &g.kp)?,
+            check("ki", &g.ki)?,
+            match &g.kd {
+                Some(kd) => check("kd", kd)?,
+                None => RowSVector::zeros(),
+            },
+        );
+    }
+    let mut spec = PidSpec::new(gains);
+    spec.derivative_filter = p.derivative_filter;
+    spec.u_min = p.u_min;
+    spec.u_max = p.u_max;
+    spec.integrator = match p.integrator {
+        IntegratorName::Shared => IntegratorPolicy::Shared,
+        IntegratorName::PerRegion => IntegratorPolicy::PerRegion,
+        IntegratorName::Reset => IntegratorPolicy::ResetOnEntry,
+    };
+    spec.anti_windup = match (p.anti_windup, p.tracking_time) {
+        (AntiWindupName::None, _) => AntiWindup::None,
+        (AntiWindupName::Clamping, _) => AntiWindup::Clamping,
+        (AntiWindupName::BackCalculation, Some(t)) => {
+            AntiWindup::BackCalculation { tracking_time: t }
+        }
+        (AntiWindupName::BackCalculation, None) => {
+            return Err(sc.error(
+                "controller.pid.tracking_time",
+                "missing: back-calculation anti-windup needs a tracking time (s)",
+            ));
+        }
+    };
+    Ok(spec)
+}
+
+fn mrac_spec<const N: usize>(sc: &Scenario) -> Result<MracSpec<f64, N, L>, ScenarioError> {
+    let Some(m) = &sc.raw.controller.mrac else {
+        return Err(sc.error("controller.mrac", "missing section"));
+    };
+    if m.region.len() != sc.l {
+        return Err(sc.error(
+            "controller.mrac.region",
+            format!(
+                "expected one entry per region ({}), found {}",
+                sc.l,
+                m.region.len()
+            ),
+        ));
+    }
+    let mut p = [SMatrix::<f64, N, N>::identity(); L];
+    let mut spec = MracSpec::new(p);
+    for (i, r) in m.region.iter().enumerate() {
+        let key = |k: &str| format!("controller.mrac.region[{i}].{k}");
+        if r.p.len() != N || r.p.iter().any(|row| row.len() != N) {
+            return Err(sc.error(
+                key("p"),
+                format!("expected a {N}x{N} matrix ({N} rows of {N} numbers)"),
+            ));
+        }
+        p[i] = SMatrix::from_fn(|a, b| r.p[a][b]);
+        if p[i].iter().any(|v| !v.is_finite()) {
+            return Err(sc.error(key("p"), "every entry must be a finite number"));
+        }
+        spec.gamma_f[i] = r.gamma_f;
+        spec.gamma_k[i] = r.gamma_k;
+        if let Some(f0) = &r.f0 {
+            if f0.len() != N {
+                return Err(sc.error(
+                    key("f0"),
+                    format!("expected {N} numbers, found {}", f0.len()),
+                ));
+            }
+            spec.f0[i] = row::<N>(f0);
+        }
+        spec.k0[i] = r.k0;
+    }
+    spec.p = p;
+    if let Some([lo, hi]) = m.bounds {
+        spec = spec.with_bounds(lo, hi);
+    }
+    spec.sigma = m.sigma;
+    spec.dead_zone = m.dead_zone;
+    spec.sharing = match m.sharing {
+        SharingName::PerRegion => ParamSharing::PerRegion,
+        SharingName::Shared => ParamSharing::Shared,
+    };
+    Ok(spec)
+}
+
+fn switch_spec(sc: &Scenario) -> SwitchSpec<f64> {
+    let Some(s) = &sc.raw.controller.switch else {
+        return SwitchSpec::paper();
+    };
+    let base = match s.criterion {
+        CriterionName::Paper => SwitchSpec::paper(),
+        CriterionName::Residual => SwitchSpec::residual(),
+    };
+    let criterion = match (s.criterion, base.criterion) {
+        (
+            CriterionName::Paper,
+            Criterion::Paper {
+                eps,
+                pinv_zero,
+                singular_guard,
+            },
+        ) => Criterion::Paper {
+            eps: s.eps.unwrap_or(eps),
+            pinv_zero: s.pinv_zero.unwrap_or(pinv_zero),
+            singular_guard: s.singular_guard.unwrap_or(singular_guard),
+        },
+        (
+            CriterionName::Residual,
+            Criterion::Residual {
+                eps_u,
+                eps_rel,
+                u_floor,
+            },
+        ) => Criterion::Residual {
+            eps_u: s.eps_u.or(eps_u),
+            eps_rel: s.eps_rel.unwrap_or(eps_rel),
+            u_floor: s.u_floor.unwrap_or(u_floor),
+        },
+        (_, c) => c,
+    };
+    SwitchSpec {
+        criterion,
+        latch: match s.latch {
+            LatchName::Latched => Latch::Latched,
+            LatchName::RestartOnEntry => Latch::RestartOnEntry,
+        },
+        mrac_init: match s.mrac_init {
+            MracInitName::Continue => MracInit::Continue,
+            MracInitName::Zero => MracInit::Zero,
+        },
+        adapt_in_pid: s.adapt_in_pid,
+        t_min: s.t_min.unwrap_or(base.t_min),
+        t_hold: s.t_hold.unwrap_or(base.t_hold),
+        t_blend: s.t_blend.unwrap_or(base.t_blend),
+        t_max: s.t_max.unwrap_or(base.t_max),
+    }
+}
+
+/// The key path of a core configuration error.
+fn map_err(sc: &Scenario, e: ConfigError) -> ScenarioError {
+    let reg = |i: usize| format!("[{i}]");
+    let key = match e {
+        ConfigError::NotHurwitz { region } => format!("reference_model.region{}.a", reg(region)),
+        ConfigError::NonFinite { what, region } => match (what, region) {
+            ("A_m", Some(i)) => format!("reference_model.region{}.a", reg(i)),
+            ("b_m", Some(i)) => format!("reference_model.region{}.b", reg(i)),
+            ("P_m", Some(i)) => format!("controller.mrac.region{}.p", reg(i)),
+            ("R_1 (gamma_f)", Some(i)) => format!("controller.mrac.region{}.gamma_f", reg(i)),
+            ("R_2 (gamma_k)", Some(i)) => format!("controller.mrac.region{}.gamma_k", reg(i)),
+            ("F_0", Some(i)) => format!("controller.mrac.region{}.f0", reg(i)),
+            ("K_0", Some(i)) => format!("controller.mrac.region{}.k0", reg(i)),
+            ("projection bound", _) => "controller.mrac.bounds".into(),
+            ("sigma / dead zone", _) => "controller.mrac.sigma".into(),
+            ("output limit", _) => "controller.pid.u_min".into(),
+            _ => "controller".into(),
+        },
+        ConfigError::NotSymmetric { region, .. }
+        | ConfigError::NotPositiveDefinite { region, .. } => {
+            format!("controller.mrac.region{}.p", reg(region))
+        }
+        ConfigError::InitialOutsideBounds { what, region } => format!(
+            "controller.mrac.region{}.{}",
+            reg(region),
+            if what == "F" { "f0" } else { "k0" }
+        ),
+        ConfigError::BoundsOrder { what } => match what {
+            "output limits" => "controller.pid.u_min".into(),
+            _ => "controller.mrac.bounds".into(),
+        },
+        ConfigError::Negative { what } | ConfigError::NotPositive { what } => match what {
+            "sigma" => "controller.mrac.sigma".into(),
+            "dead zone" => "controller.mrac.dead_zone".into(),
+            "derivative filter N" => "controller.pid.derivative_filter".into(),
+            "anti-windup tracking time" => "controller.pid.tracking_time".into(),
+            "eps" => "controller.switch.eps".into(),
+            "singular guard" => "controller.switch.singular_guard".into(),
+            "eps_u" => "controller.switch.eps_u".into(),
+            "eps_rel" => "controller.switch.eps_rel".into(),
+            "u_floor" => "controller.switch.u_floor".into(),
+            "T_min" => "controller.switch.t_min".into(),
+            "T_hold" => "controller.switch.t_hold".into(),
+            "T_blend" => "controller.switch.t_blend".into(),
+            "T_max" => "controller.switch.t_max".into(),
+            _ => "controller".into(),
+        },
+        ConfigError::DerivativeNeedsFilter { region } => {
+            format!("controller.pid.region{}.kd", reg(region))
+        }
+        ConfigError::RegionCount { .. }
+        | ConfigError::TooManyHalfSpaces { .. }
+        | ConfigError::ZeroHalfSpace { .. }
+        | ConfigError::StateIndex { .. } => "regions".into(),
+        ConfigError::BumplessImpossible => "controller.pid".into(),
+    };
+    sc.error(key, e.to_string())
+}

@@ -1,0 +1,509 @@
+//! Execution semantics: how plant and controller are stepped together.
+//!
+//! * [`Solver::JointRk4`] (the paper's, used by the presets): at each sample `t_k = k dt` the
+//!   plant region, the controller's discrete logic and `r(t_k+)` are decided and frozen over
+//!   `[t_k, t_k + dt)`; plant and controller continuous states take one classical RK4 step of
+//!   `h = dt` together, with `u` evaluated inside every RK4 stage (a continuous-time
+//!   controller).
+//! * [`Solver::Sampled`]: the sampled-data controller of the target ([`Sampled::step`]): `u` is
+//!   held over the period (zero-order hold) while the controller advances by its own
+//!   discretisation and the plant by `substeps` RK4 steps.
+//! * [`Solver::Adaptive`]: the joint semantics with an embedded Dormand-Prince 5(4) solver whose
+//!   plant region changes at the located boundary crossing instead of at the next sample (the
+//!   controller's discrete logic still runs at the samples). Crossings are located by
+//!   re-stepping from the step's start to the time where the region's margin is zero
+//!   (Illinois regula falsi on the step size, to `1e-13` s).
+//!
+//! The logged `u(t_k)` and `r(t_k)` use the state and `r` at `t_k`.
+
+use nalgebra::SVector;
+use pwlctl_core::block::{Block, Continuous, Method, Sampled};
+use pwlctl_core::region::Partition;
+
+use crate::plant::FixedPlant;
+use crate::signal::Signal;
+use crate::trace::{Sample, Trace};
+
+/// How plant and controller are integrated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Solver {
+    /// Fixed-step joint RK4 (the presets).
+    JointRk4,
+    /// Sampled-data controller with zero-order hold.
+    Sampled {
+        /// The controller's discretisation.
+        method: Method,
+        /// RK4 steps of the plant per sample (>= 1).
+        substeps: usize,
+    },
+    /// Adaptive Dormand-Prince 5(4) with located plant-region crossings.
+    Adaptive {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance.
+        atol: f64,
+    },
+}
+
+/// Why a run ended.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum RunStatus {
+    /// Reached the horizon.
+    Completed,
+    /// A state became non-finite (or exceeded 1e150) at time `t`: the closed loop diverged.
+    Diverged {
+        /// Time of the last finite sample (s).
+        t: f64,
+    },
+    /// The plant state left every region at time `t`.
+    OutsidePartition {
+        /// Time (s).
+        t: f64,
+    },
+    /// The adaptive solver's step size fell below its floor (a stiff or chattering system).
+    StepSizeUnderflow {
+        /// Time (s).
+        t: f64,
+    },
+}
+
+/// A plant region change located by the adaptive solver.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Crossing {
+    /// Crossing time (s).
+    pub t: f64,
+    /// Region left (1-based).
+    pub from: usize,
+    /// Region entered (1-based).
+    pub to: usize,
+}
+
+/// The result of a run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct RunResult {
+    /// The samples.
+    pub trace: Trace,
+    /// Why it ended.
+    pub status: RunStatus,
+    /// Plant region crossings located between samples (adaptive solver only).
+    pub crossings: Vec<Crossing>,
+}
+
+/// What a run needs besides the controller.
+#[derive(Debug, Clone)]
+pub struct RunSpec<'a, const N: usize, const L: usize, const H: usize> {
+    /// The plant.
+    pub plant: FixedPlant<N, L>,
+    /// The plant's regions.
+    pub partition: Partition<f64, N, L, H>,
+    /// The reference signal.
+    pub signal: &'a Signal,
+    /// Initial plant state.
+    pub x0: SVector<f64, N>,
+    /// Sample period (s).
+    pub dt: f64,
+    /// Number of samples after `t = 0` (the trace has `steps + 1` rows).
+    pub steps: usize,
+    /// The semantics.
+    pub solver: Solver,
+}
+
+const BLOWUP: f64 = 1e150;
+
+fn finite<const N: usize>(x: &SVector<f64, N>) -> bool {
+    x.iter().all(|v| v.is_finite() && v.abs() < BLOWUP)
+}
+
+fn record<B: Block<f64, N>, const N: usize>(
+    block: &B,
+    cont: &B::Cont,
+    disc: &B::Disc,
+    t: f64,
+    r: f64,
+    x: &SVector<f64, N>,
+    out: &pwlctl_core::Output<f64, N>,
+) -> Sample {
+    Sample {
+        t,
+        r,
+        region: out.region + 1,
+        ref_region: out.ref_region + 1,
+        stage: out.stage.into(),
+        u: out.u,
+        u_pid: out.u_pid_sat,
+        u_mrac: out.u_mrac,
+        x: x.iter().copied().collect(),
+        xm: block.reference_state(cont).iter().copied().collect(),
+        e: out.e.iter().copied().collect(),
+        params: block
+            .adaptive_params(cont, disc)
+            .map(|(f, k)| (f.iter().copied().collect(), k)),
+        xhat: out.x_hat.map(|v| v.iter().copied().collect()),
+        residual: out.residual,
+    }
+}
+
+/// Runs `block` on the plant of `spec`.
+pub fn run<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
+    block: &B,
+    spec: &RunSpec<'_, N, L, H>,
+) -> RunResult {
+    match spec.solver {
+        Solver::JointRk4 => run_joint(block, spec, None),
+        Solver::Adaptive { rtol, atol } => run_joint(block, spec, Some((rtol, atol))),
+        Solver::Sampled { method, substeps } => run_sampled(block, spec, method, substeps),
+    }
+}
+
+fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
+    block: &B,
+    spec: &RunSpec<'_, N, L, H>,
+    adaptive: Option<(f64, f64)>,
+) -> RunResult {
+    let (mut cont, mut disc) = block.initial();
+    let mut x = spec.x0;
+    let mut trace = Trace::new(N);
+    let mut crossings = Vec::new();
+    let mut status = RunStatus::Completed;
+    let mut h_next = spec.dt;
+    for k in 0..=spec.steps {
+        let t = k as f64 * spec.dt;
+        let r_k = spec.signal.value(t);
+        let Some(mut ip) = spec.partition.classify(&x) else {
+            status = RunStatus::OutsidePartition { t };
+            break;
+        };
+        if let Err(e) = block.sample(&mut cont, &mut disc, t, r_k, &x) {
+            status = match e {
+                pwlctl_core::StepError::StateOutsidePartition
+                | pwlctl_core::StepError::ReferenceOutsidePartition => {
+                    RunStatus::OutsidePartition { t }
+                }
+                _ => RunStatus::Diverged { t },
+            };
+            break;
+        }
+        let out = block.output(&cont, &disc, r_k, &x);
+        trace
+            .samples
+            .push(record(block, &cont, &disc, t, r_k, &x, &out));
+        if k == spec.steps {
+            break;
+        }
+        let r = spec.signal.value_after(t);
+        let f = |x: &SVector<f64, N>, c: &B::Cont, ip: usize| {
+            let o = block.output(c, &disc, r, x);
+            (
+                spec.plant.derivative(ip, x, o.u),
+                block.derivative(c, &disc, r, x, &o),
+            )
+        };
+        match adaptive {
+            None => {
+                let h = spec.dt;
+                let (k1x, k1c) = f(&x, &cont, ip);
+                let (x2, c2) = axpy_joint(&x, &cont, h / 2.0, &k1x, &k1c);
+                let (k2x, k2c) = f(&x2, &c2, ip);
+                let (x3, c3) = axpy_joint(&x, &cont, h / 2.0, &k2x, &k2c);
+                let (k3x, k3c) = f(&x3, &c3, ip);
+                let (x4, c4) = axpy_joint(&x, &cont, h, &k3x, &k3c);
+                let (k4x, k4c) = f(&x4, &c4, ip);
+                x += (k1x + k2x * 2.0 + k3x * 2.0 + k4x) * (h / 6.0);
+                cont.axpy(h / 6.0, &k1c);
+                cont.axpy(h / 3.0, &k2c);
+                cont.axpy(h / 3.0, &k3c);
+                cont.axpy(h / 6.0, &k4c);
+            }
+            Some((rtol, atol)) => {
+                let t_end = t + spec.dt;
+                let mut tc = t;
+                let mut guard = 0usize;
+                while tc < t_end - 1e-15 * t_end.abs().max(1.0) {
+                    guard += 1;
+                    if guard > 1_000_000 || h_next < 1e-14 {
+                        status = RunStatus::StepSizeUnderflow { t: tc };
+                        break;
+                    }
+                    let h = h_next.min(t_end - tc);
+                    let (xn, cn, err) = dp45(&f, &x, &cont, ip, h, rtol, atol);
+                    if !(err <= 1.0) {
+                        h_next = h * (0.9 * err.powf(-0.2)).clamp(0.1, 0.9);
+                        if !err.is_finite() {
+                            h_next = h * 0.1;
+                        }
+                        continue;
+                    }
+                    let region = &spec.partition.regions()[ip];
+                    if region.margin(&xn) > 0.0 {
+                        // Locate the crossing: the step size where the margin is zero.
+                        let (hc, xc, cc) =
+                            locate(&f, &x, &cont, ip, h, rtol, atol, |x| region.margin(x));
+                        let next = spec
+                            .partition
+                            .regions()
+                            .iter()
+                            .enumerate()
+                            .position(|(j, r)| j != ip && r.contains(&xn))
+                            .or_else(|| spec.partition.classify(&xn));
+                        x = xc;
+                        cont = cc;
+                        tc += hc;
+                        match next {
+                            Some(j) => {
+                                crossings.push(Crossing {
+                                    t: tc,
+                                    from: ip + 1,
+                                    to: j + 1,
+                                });
+                                ip = j;
+                            }
+                            None => {
+                                status = RunStatus::OutsidePartition { t: tc };
+                                break;
+                            }
+                        }
+                        continue;
+                    }
+                    x = xn;
+                    cont = cn;
+                    tc += h;
+                    h_next = h * (0.9 * err.max(1e-10).powf(-0.2)).clamp(0.2, 5.0);
+                }
+                if status != RunStatus::Completed {
+                    break;
+                }
+            }
+        }
+        block.constrain(&mut cont);
+        if !finite(&x) || !finite(block.reference_state(&cont)) {
+            status = RunStatus::Diverged { t };
+            break;
+        }
+    }
+    RunResult {
+        trace,
+        status,
+        crossings,
+    }
+}
+
+fn axpy_joint<C: Continuous<f64>, const N: usize>(
+    x: &SVector<f64, N>,
+    c: &C,
+    h: f64,
+    dx: &SVector<f64, N>,
+    dc: &C,
+) -> (SVector<f64, N>, C) {
+    let mut c2 = c.clone();
+    c2.axpy(h, dc);
+    (x + dx * h, c2)
+}
+
+/// One Dormand-Prince 5(4) step (Hairer, Norsett & Wanner, *Solving ODEs I*, II.5) of the joint
+/// system; returns the 5th-order solution and the scaled error norm of the plant state (the
+/// controller states are integrated with the same step, error-controlled through the plant).
+#[allow(clippy::type_complexity)]
+fn dp45<C: Continuous<f64>, const N: usize>(
+    f: &impl Fn(&SVector<f64, N>, &C, usize) -> (SVector<f64, N>, C),
+    x: &SVector<f64, N>,
+    c: &C,
+    ip: usize,
+    h: f64,
+    rtol: f64,
+    atol: f64,
+) -> (SVector<f64, N>, C, f64) {
+    const A: [[f64; 6]; 6] = [
+        [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+        [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+        [
+            19372.0 / 6561.0,
+            -25360.0 / 2187.0,
+            64448.0 / 6561.0,
+            -212.0 / 729.0,
+            0.0,
+            0.0,
+        ],
+        [
+            9017.0 / 3168.0,
+            -355.0 / 33.0,
+            46732.0 / 5247.0,
+            49.0 / 176.0,
+            -5103.0 / 18656.0,
+            0.0,
+        ],
+        [
+            35.0 / 384.0,
+            0.0,
+            500.0 / 1113.0,
+            125.0 / 192.0,
+            -2187.0 / 6784.0,
+            11.0 / 84.0,
+        ],
+    ];
+    const E: [f64; 7] = [
+        71.0 / 57600.0,
+        0.0,
+        -71.0 / 16695.0,
+        71.0 / 1920.0,
+        -17253.0 / 339200.0,
+        22.0 / 525.0,
+        -1.0 / 40.0,
+    ];
+    let mut kx: Vec<SVector<f64, N>> = Vec::with_capacity(7);
+    let mut kc: Vec<C> = Vec::with_capacity(7);
+    let (a, b) = f(x, c, ip);
+    kx.push(a);
+    kc.push(b);
+    for row in A.iter() {
+        let mut xs = *x;
+        let mut cs = c.clone();
+        for (j, &aij) in row.iter().enumerate().take(kx.len()) {
+            if aij != 0.0 {
+                xs += kx[j] * (h * aij);
+                cs.axpy(h * aij, &kc[j]);
+            }
+        }
+        let (a, b) = f(&xs, &cs, ip);
+        kx.push(a);
+        kc.push(b);
+    }
+    // The last row of A is the 5th-order solution (FSAL).
+    let mut xn = *x;
+    let mut cn = c.clone();
+    for (j, &bj) in A[5].iter().enumerate() {
+        if bj != 0.0 {
+            xn += kx[j] * (h * bj);
+            cn.axpy(h * bj, &kc[j]);
+        }
+    }
+    let mut err = SVector::<f64, N>::zeros();
+    for (j, &ej) in E.iter().enumerate() {
+        err += kx[j] * (h * ej);
+    }
+    let mut s = 0.0;
+    for i in 0..N {
+        let sc = atol + rtol * x[i].abs().max(xn[i].abs());
+        s += (err[i] / sc).powi(2);
+    }
+    (xn, cn, (s / N.max(1) as f64).sqrt())
+}
+
+/// Finds the step size `hc` in `(0, h]` at which `g(x(t + hc)) = 0` (Illinois regula falsi on the
+/// step size, each trial one DP5 step from the start).
+#[allow(clippy::too_many_arguments)]
+fn locate<C: Continuous<f64>, const N: usize>(
+    f: &impl Fn(&SVector<f64, N>, &C, usize) -> (SVector<f64, N>, C),
+    x: &SVector<f64, N>,
+    c: &C,
+    ip: usize,
+    h: f64,
+    rtol: f64,
+    atol: f64,
+    g: impl Fn(&SVector<f64, N>) -> f64,
+) -> (f64, SVector<f64, N>, C) {
+    let (mut lo, mut hi) = (0.0, h);
+    let (mut glo, mut ghi) = (g(x), {
+        let (xn, _, _) = dp45(f, x, c, ip, h, rtol, atol);
+        g(&xn)
+    });
+    let mut best = (h, None::<(SVector<f64, N>, C)>);
+    let mut side = 0i32;
+    for _ in 0..200 {
+        if hi - lo <= 1e-13 {
+            break;
+        }
+        let mid = if (ghi - glo).abs() > 0.0 {
+            (lo - glo * (hi - lo) / (ghi - glo)).clamp(lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo))
+        } else {
+            0.5 * (lo + hi)
+        };
+        let (xm, cm, _) = dp45(f, x, c, ip, mid, rtol, atol);
+        let gm = g(&xm);
+        if gm > 0.0 {
+            hi = mid;
+            ghi = gm;
+            best = (mid, Some((xm, cm)));
+            if side == 1 {
+                glo *= 0.5;
+            }
+            side = 1;
+        } else {
+            lo = mid;
+            glo = gm;
+            if side == -1 {
+                ghi *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    match best {
+        (hc, Some((xc, cc))) => (hc, xc, cc),
+        (hc, None) => {
+            let (xc, cc, _) = dp45(f, x, c, ip, hc, rtol, atol);
+            (hc, xc, cc)
+        }
+    }
+}
+
+fn run_sampled<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
+    block: &B,
+    spec: &RunSpec<'_, N, L, H>,
+    method: Method,
+    substeps: usize,
+) -> RunResult {
+    let mut ctl = Sampled::new(block, method);
+    let mut x = spec.x0;
+    let mut trace = Trace::new(N);
+    let mut status = RunStatus::Completed;
+    let m = substeps.max(1);
+    for k in 0..=spec.steps {
+        let t = k as f64 * spec.dt;
+        let r = spec.signal.value_after(t);
+        let Some(ip) = spec.partition.classify(&x) else {
+            status = RunStatus::OutsidePartition { t };
+            break;
+        };
+        let mut sample = None;
+        let res = ctl.step_observed(r, &x, spec.dt, |c, d, out| {
+            sample = Some(record(block, c, d, t, r, &x, out));
+        });
+        let out = match res {
+            Ok(o) => o,
+            Err(
+                pwlctl_core::StepError::StateOutsidePartition
+                | pwlctl_core::StepError::ReferenceOutsidePartition,
+            ) => {
+                status = RunStatus::OutsidePartition { t };
+                break;
+            }
+            Err(_) => {
+                status = RunStatus::Diverged { t };
+                break;
+            }
+        };
+        trace.samples.extend(sample);
+        if k == spec.steps {
+            break;
+        }
+        let h = spec.dt / m as f64;
+        for _ in 0..m {
+            let g = |x: &SVector<f64, N>| spec.plant.derivative(ip, x, out.u);
+            let k1 = g(&x);
+            let k2 = g(&(x + k1 * (h / 2.0)));
+            let k3 = g(&(x + k2 * (h / 2.0)));
+            let k4 = g(&(x + k3 * h));
+            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        }
+        if !finite(&x) {
+            status = RunStatus::Diverged { t };
+            break;
+        }
+    }
+    RunResult {
+        trace,
+        status,
+        crossings: Vec::new(),
+    }
+}
