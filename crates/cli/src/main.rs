@@ -1,1 +1,237 @@
-fn main() {}
+//! `pwlctl`: reproduce the paper, run, validate, analyse and compare scenarios.
+//!
+//! A thin binary over the library crates; every error is one line on stderr naming the file,
+//! the key and what is wrong, with a non-zero exit code.
+
+mod figures;
+mod report;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use pwlctl_sim::metrics::metrics;
+use pwlctl_sim::reproduce::{PRESETS, paper_tables, run_preset, tables};
+use pwlctl_sim::runner;
+use pwlctl_sim::scenario::{ControllerKind, Scenario};
+use pwlctl_sim::solver::RunStatus;
+
+/// Adaptive switched control of piecewise-linear systems: the PID / MRAC switch controller of
+/// Zuo et al. (2017) and a workbench around it.
+#[derive(Parser)]
+#[command(name = "pwlctl", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PresetArg {
+    Eq43,
+    Eq45,
+    All,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ControllerArg {
+    Pid,
+    Mrac,
+    Switch,
+}
+
+impl From<ControllerArg> for ControllerKind {
+    fn from(c: ControllerArg) -> Self {
+        match c {
+            ControllerArg::Pid => Self::Pid,
+            ControllerArg::Mrac => Self::Mrac,
+            ControllerArg::Switch => Self::Switch,
+        }
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Reproduce the paper's Tables 3-5 and Figures 7-15 for the presets.
+    Reproduce {
+        /// Which preset (plant reading) to run.
+        #[arg(long, value_enum, default_value = "all")]
+        preset: PresetArg,
+        /// Output folder for traces, figures and tables.json.
+        #[arg(long, default_value = "out/reproduce")]
+        out: PathBuf,
+        /// Print the tables as JSON on stdout (nothing else goes to stdout).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run one scenario and write trace.csv, summary.json and plots.
+    Run {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// Override the scenario's controller.
+        #[arg(long, value_enum)]
+        controller: Option<ControllerArg>,
+        /// Output folder (default: out/run/<name>-<controller>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print summary.json on stdout instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Check a scenario file and report what it defines.
+    Validate {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let res = match cli.command {
+        Command::Reproduce { preset, out, json } => reproduce(preset, &out, json),
+        Command::Run {
+            scenario,
+            controller,
+            out,
+            json,
+        } => run(&scenario, controller.map(Into::into), out, json),
+        Command::Validate { scenario } => validate(&scenario),
+    };
+    match res {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let msg = format!("{e:#}").replace('\n', " ");
+            eprintln!("error: {msg}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn reproduce(preset: PresetArg, out: &Path, json: bool) -> Result<()> {
+    let chosen: Vec<_> = PRESETS
+        .iter()
+        .filter(|p| match preset {
+            PresetArg::Eq43 => p.name == "eq43",
+            PresetArg::Eq45 => p.name == "eq45",
+            PresetArg::All => true,
+        })
+        .collect();
+    let paper = paper_tables();
+    let mut all = serde_json::Map::new();
+    for p in chosen {
+        let runs = run_preset(p)?;
+        let dir = out.join(p.name);
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
+        for r in &runs {
+            let path = dir.join(format!("case{}_{}.csv", r.case, r.kind.as_str()));
+            write_trace(&path, &r.result.trace)?;
+        }
+        figures::reproduce(&dir, p.name, &runs)?;
+        let t = tables(&runs);
+        if !json {
+            print!("{}", report::tables(p.name, &t, &paper, &runs));
+        }
+        all.insert(p.name.to_string(), serde_json::to_value(&t)?);
+    }
+    let doc = serde_json::json!({ "presets": all, "paper": paper });
+    let path = out.join("tables.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&doc)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!("Traces, figures and tables.json are in {}", out.display());
+    }
+    Ok(())
+}
+
+fn write_trace(path: &Path, trace: &pwlctl_sim::trace::Trace) -> Result<()> {
+    let f =
+        std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
+    trace
+        .write_csv(std::io::BufWriter::new(f))
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn run(
+    path: &Path,
+    controller: Option<ControllerKind>,
+    out: Option<PathBuf>,
+    json: bool,
+) -> Result<()> {
+    let sc = Scenario::load(path)?;
+    let kind = controller.unwrap_or(sc.raw.controller.kind);
+    let result = runner::run(&sc, kind)?;
+    let out =
+        out.unwrap_or_else(|| PathBuf::from(format!("out/run/{}-{}", sc.name, kind.as_str())));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    write_trace(&out.join("trace.csv"), &result.trace)?;
+    let windows: Vec<_> = sc
+        .windows
+        .iter()
+        .filter_map(|w| metrics(&result.trace, w))
+        .collect();
+    let summary = serde_json::json!({
+        "scenario": sc.file,
+        "name": sc.name,
+        "controller": kind.as_str(),
+        "status": result.status,
+        "samples": result.trace.samples.len(),
+        "handovers": result.trace.handovers().iter()
+            .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
+        "crossings": result.crossings,
+        "metrics": windows,
+    });
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)? + "\n",
+    )
+    .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
+    figures::run(&out, &sc.name, kind, &result)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print!("{}", report::run(&sc, kind, &result, &windows));
+        println!(
+            "Wrote trace.csv, summary.json and plots to {}",
+            out.display()
+        );
+    }
+    if let RunStatus::Diverged { t } = result.status {
+        eprintln!("warning: the closed loop diverged at t = {t} s; the trace stops there");
+    }
+    Ok(())
+}
+
+fn validate(path: &Path) -> Result<()> {
+    let sc = Scenario::load(path)?;
+    let c = &sc.raw.controller;
+    let mut sections = Vec::new();
+    for (name, present) in [
+        ("pid", c.pid.is_some()),
+        ("mrac", c.mrac.is_some()),
+        ("switch", c.switch.is_some()),
+    ] {
+        if present {
+            sections.push(name);
+        }
+    }
+    if sections.is_empty() {
+        bail!(
+            "{}: controller: no controller section (pid, mrac or switch)",
+            sc.file
+        );
+    }
+    println!(
+        "ok: {}: {} states, {} regions, {} samples of {} s; controller {} (sections: {})",
+        sc.file,
+        sc.n,
+        sc.l,
+        sc.steps + 1,
+        sc.raw.simulation.dt,
+        c.kind.as_str(),
+        sections.join(", ")
+    );
+    Ok(())
+}

@@ -42,6 +42,8 @@ pub struct Output<T: Real, const N: usize> {
     pub ref_region: usize,
     /// Stage of the plant region.
     pub stage: Stage,
+    /// Whether the plant's region handed over from PID to MRAC at the last sample.
+    pub handover: bool,
     /// Tracking error `e = x_m - x`.
     pub e: SVector<T, N>,
     /// The estimated state `x_hat` of eq. (23), where the switching test evaluated it at the last
@@ -67,6 +69,7 @@ impl<T: Real, const N: usize> Output<T, N> {
             region: 0,
             ref_region: 0,
             stage: Stage::Pid,
+            handover: false,
             e: SVector::zeros(),
             x_hat: None,
             residual: None,

@@ -394,6 +394,7 @@ pub(crate) fn pid_output<T: Real, const N: usize>(
         region: disc.region,
         ref_region: disc.ref_region,
         stage: Stage::Pid,
+        handover: false,
         e,
         x_hat: None,
         residual: None,

@@ -263,6 +263,8 @@ pub struct SwitchDisc<T: Real, const N: usize, const L: usize> {
     pub x_hat: Option<SVector<T, N>>,
     /// Value of the last test (`||x_hat - x||` or `rho`), where evaluated at the last sample.
     pub residual: Option<T>,
+    /// Whether the plant's region handed over at the last sample.
+    pub handover: bool,
 }
 
 impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H> {
@@ -370,6 +372,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
                 blend: T::zero(),
                 x_hat: None,
                 residual: None,
+                handover: false,
             },
         )
     }
@@ -402,6 +405,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         }
         disc.x_hat = None;
         disc.residual = None;
+        disc.handover = false;
         if disc.stage[i] == Stage::Pid {
             let e = cont.xm - x;
             let u_pid = self.pid.parts(&cont.pid, i, &e).sat;
@@ -422,6 +426,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             if held || timed_out {
                 disc.stage[i] = Stage::Mrac;
                 disc.t_switch[i] = t;
+                disc.handover = true;
                 disc.pass_since = None;
                 if self.spec.mrac_init == MracInit::Zero {
                     let s = self.mrac.set(i);
@@ -462,6 +467,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         }
         out.x_hat = disc.x_hat;
         out.residual = disc.residual;
+        out.handover = disc.handover;
         out
     }
 

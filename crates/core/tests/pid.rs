@@ -99,10 +99,13 @@ fn integral_of_a_moving_reference_matches_analytic() {
     }
     let t = 10.0 * DT;
     let z = b * r / a * (t - (1.0 - (-a * t).exp()) / a) - x * t;
-    // RK4 on this linear system: global error ~ (a dt)^4 / 120 * |x_m| ~ 1e-9 at most.
-    assert_abs_diff_eq!(ctl.cont().pid.z[0][0], z, epsilon = 1e-10);
+    // RK4 on a linear system is its 4th-order Taylor step: the local error is the remainder
+    // h^5 |z^(5)| / 120 with |z^(5)| = |x_m''''| = a^3 |x_m'| <= a^3 b r = 24, so 10 steps
+    // err by at most 10 * 1e-10 * 24 / 120 = 2e-10.
+    const RK4_BOUND: f64 = 2e-10;
+    assert_abs_diff_eq!(ctl.cont().pid.z[0][0], z, epsilon = RK4_BOUND);
     let out = ctl.step(r, &Vector1::new(x), DT).unwrap();
-    assert_abs_diff_eq!(out.u_i, z, epsilon = 1e-10); // k_i = 1
+    assert_abs_diff_eq!(out.u_i, z, epsilon = RK4_BOUND); // k_i = 1
 }
 
 /// Region 1 has only a derivative gain `k_d = [0.1, 0.05]`, filter N = 50 1/s (N dt = 0.5).

@@ -194,6 +194,7 @@ mod tests {
             region,
             ref_region: 1,
             stage: StageName::Pid,
+            handover: false,
             u,
             u_pid: u,
             u_mrac: 0.0,

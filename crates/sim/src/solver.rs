@@ -130,6 +130,7 @@ fn record<B: Block<f64, N>, const N: usize>(
         region: out.region + 1,
         ref_region: out.ref_region + 1,
         stage: out.stage.into(),
+        handover: out.handover,
         u: out.u,
         u_pid: out.u_pid_sat,
         u_mrac: out.u_mrac,

@@ -19,6 +19,8 @@ pub struct Sample {
     pub ref_region: usize,
     /// Stage of the plant's region (`pid` or `mrac`).
     pub stage: StageName,
+    /// Whether the plant's region handed over from PID to MRAC at this sample.
+    pub handover: bool,
     /// Control applied, evaluated with the states and `r` at `t_k`.
     pub u: f64,
     /// PID output (after limits).
@@ -104,6 +106,15 @@ impl Trace {
     /// Column `j` of the error.
     pub fn e(&self, j: usize) -> Vec<f64> {
         self.samples.iter().map(|s| s.e[j]).collect()
+    }
+
+    /// The hand-overs `(t, region)` (region 1-based), in time order.
+    pub fn handovers(&self) -> Vec<(f64, usize)> {
+        self.samples
+            .iter()
+            .filter(|s| s.handover)
+            .map(|s| (s.t, s.region))
+            .collect()
     }
 
     /// The control.

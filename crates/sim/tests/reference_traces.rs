@@ -42,7 +42,11 @@ fn traces_match_reference_implementation() {
             let (h_our, our_rows) = read(&ours_path);
             assert_eq!(h_ref, h_our, "{name}: header");
             assert_eq!(ref_rows.len(), our_rows.len(), "{name}: row count");
-            let col: HashMap<&str, usize> = h_ref.iter().enumerate().map(|(i, h)| (h.as_str(), i)).collect();
+            let col: HashMap<&str, usize> = h_ref
+                .iter()
+                .enumerate()
+                .map(|(i, h)| (h.as_str(), i))
+                .collect();
             for (k, (a, b)) in ref_rows.iter().zip(&our_rows).enumerate() {
                 for (h, &i) in &col {
                     // The reference logs zeros for a PID's (absent) adaptive parameters; ours
@@ -56,7 +60,13 @@ fn traces_match_reference_implementation() {
                             assert_eq!(a[i], b[i], "{name} row {k} column {h}");
                         }
                         _ => {
-                            assert_eq!(a[i].is_empty(), b[i].is_empty(), "{name} row {k} column {h}: {} vs {}", a[i], b[i]);
+                            assert_eq!(
+                                a[i].is_empty(),
+                                b[i].is_empty(),
+                                "{name} row {k} column {h}: {} vs {}",
+                                a[i],
+                                b[i]
+                            );
                             if a[i].is_empty() {
                                 continue;
                             }
@@ -64,7 +74,10 @@ fn traces_match_reference_implementation() {
                             let d = (x - y).abs() / x.abs().max(1.0);
                             worst = worst.max(d);
                             compared += 1;
-                            assert!(d <= TOL, "{name} row {k} column {h}: reference {x}, ours {y}");
+                            assert!(
+                                d <= TOL,
+                                "{name} row {k} column {h}: reference {x}, ours {y}"
+                            );
                         }
                     }
                 }

@@ -1,0 +1,140 @@
+//! Human-readable reports.
+
+use std::fmt::Write;
+
+use pwlctl_sim::metrics::Metrics;
+use pwlctl_sim::reproduce::{Pair, PresetRun, Tables};
+use pwlctl_sim::scenario::{ControllerKind, Scenario};
+use pwlctl_sim::solver::RunResult;
+
+/// `v` with `sig` significant digits, like C's `%g`.
+pub fn g(v: f64, sig: usize) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let exp = v.abs().log10().floor() as i32;
+    if exp < -4 || exp >= sig as i32 {
+        format!("{:.*e}", sig - 1, v)
+    } else {
+        format!("{:.*}", (sig as i32 - 1 - exp).max(0) as usize, v)
+    }
+}
+
+fn row(s: &mut String, label: &str, ours: Pair, paper: Option<Pair>) {
+    for (j, (o, p)) in [
+        (ours.x1, paper.map(|p| p.x1)),
+        (ours.x2, paper.map(|p| p.x2)),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (ps, ratio) = match p {
+            Some(p) => (format!("{:>11}", g(p, 4)), format!("{:>10}", g(o / p, 3))),
+            None => (format!("{:>11}", "-"), format!("{:>10}", "-")),
+        };
+        let _ = writeln!(
+            s,
+            "  {:<11} x{}  {:>13}  {ps}  {ratio}",
+            if j == 0 { label } else { "" },
+            j + 1,
+            g(o, 6)
+        );
+    }
+}
+
+/// Tables 3-5 of a preset beside the paper's, with the ratio ours / paper.
+pub fn tables(name: &str, t: &Tables, paper: &Tables, runs: &[PresetRun]) -> String {
+    let mut s = String::new();
+    let head = "  controller        ours (MSE)        paper  ours/paper";
+    let _ = writeln!(s, "\n== preset {name} ==");
+    let _ = writeln!(
+        s,
+        "Table 3: MSE over Case 1 (0 <= t <= 40 s, 4001 samples)\n{head}"
+    );
+    for c in ["pid", "mrac", "switch"] {
+        if let Some(o) = t.table3.get(c) {
+            row(&mut s, c, *o, paper.table3.get(c).copied());
+        }
+    }
+    let _ = writeln!(
+        s,
+        "Table 4: MSE over the transient windows of Case 1 (r+1: 0 <= t <= 1 s; r-1: 20 < t <= 21 s)\n{head}"
+    );
+    for w in ["r+1", "r-1"] {
+        for c in ["pid", "mrac", "switch"] {
+            if let Some(o) = t.table4.get(c).and_then(|m| m.get(w)) {
+                let p = paper.table4.get(c).and_then(|m| m.get(w)).copied();
+                row(&mut s, &format!("{c} {w}"), *o, p);
+            }
+        }
+    }
+    let _ = writeln!(
+        s,
+        "Table 5: MSE over Case 2 (r = 10, 0 <= t <= 3 s)\n{head}"
+    );
+    for c in ["mrac", "switch"] {
+        if let Some(o) = t.table5.get(c) {
+            row(&mut s, c, *o, paper.table5.get(c).copied());
+        }
+    }
+    for r in runs.iter().filter(|r| r.kind == ControllerKind::Switch) {
+        let h = r.result.trace.handovers();
+        let text = if h.is_empty() {
+            "no region leaves PID".to_string()
+        } else {
+            h.iter()
+                .map(|(t, reg)| format!("region {reg} at t = {t} s"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let _ = writeln!(s, "Switch hand-overs, Case {}: {text}", r.case);
+    }
+    s
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".into(), |v| format!("{v:.3}"))
+}
+
+/// The short metrics table of `pwlctl run`.
+pub fn run(sc: &Scenario, kind: ControllerKind, r: &RunResult, windows: &[Metrics]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{} with {}: {} samples, status {}",
+        sc.name,
+        kind.as_str(),
+        r.trace.samples.len(),
+        serde_json::to_value(&r.status)
+            .ok()
+            .and_then(|v| v.get("status").and_then(|s| s.as_str().map(String::from)))
+            .unwrap_or_default()
+    );
+    let _ = writeln!(
+        s,
+        "  {:<12} {:>12} {:>12} {:>10} {:>10} {:>10} {:>10}",
+        "window", "MSE x1", "MSE x2", "IAE x1", "settle s", "max |u|", "overshoot%"
+    );
+    for m in windows {
+        let _ = writeln!(
+            s,
+            "  {:<12} {:>12.4e} {:>12.4e} {:>10.4} {:>10} {:>10.3} {:>10.2}",
+            m.window,
+            m.mse.first().copied().unwrap_or(f64::NAN),
+            m.mse.get(1).copied().unwrap_or(f64::NAN),
+            m.iae.first().copied().unwrap_or(f64::NAN),
+            opt(m.settling_time),
+            m.max_abs_u,
+            m.overshoot
+        );
+    }
+    let h = r.trace.handovers();
+    if !h.is_empty() {
+        let list: Vec<String> = h
+            .iter()
+            .map(|(t, reg)| format!("region {reg} at {t} s"))
+            .collect();
+        let _ = writeln!(s, "  hand-overs: {}", list.join(", "));
+    }
+    s
+}
