@@ -224,8 +224,11 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
                 });
             }
         }
-        if !spec.sigma.is_finite() || !spec.dead_zone.is_finite() {
-            return nf("sigma / dead zone", None);
+        if !spec.sigma.is_finite() {
+            return nf("sigma", None);
+        }
+        if !spec.dead_zone.is_finite() {
+            return nf("dead zone", None);
         }
         if spec.sigma < T::zero() {
             return Err(ConfigError::Negative { what: "sigma" });

@@ -135,9 +135,15 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
                 what: "derivative filter N",
             });
         }
-        if crate::is_nan(self.u_min) || crate::is_nan(self.u_max) {
+        if crate::is_nan(self.u_min) {
             return Err(ConfigError::NonFinite {
-                what: "output limit",
+                what: "u_min",
+                region: None,
+            });
+        }
+        if crate::is_nan(self.u_max) {
+            return Err(ConfigError::NonFinite {
+                what: "u_max",
                 region: None,
             });
         }

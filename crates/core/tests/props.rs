@@ -71,7 +71,7 @@ fn single_pid(
     aw: AntiWindup<f64>,
 ) -> Pid<f64, 2, 1, 1> {
     let rm = ReferenceModel::try_new(
-        Partition::single(),
+        Partition::<f64, 2, 1, 1>::single(),
         [Matrix2::new(0.0, 1.0, -10.0, -5.0)],
         [Vector2::new(0.0, 2.0)],
         RefRegionSource::ReferenceState,
@@ -263,7 +263,7 @@ proptest! {
     ) {
         let h = q / a;
         let rm = ReferenceModel::try_new(
-            Partition::single(),
+            Partition::<f64, 1, 1, 1>::single(),
             [Matrix1::new(-a)],
             [Vector1::new(b)],
             RefRegionSource::ReferenceState,

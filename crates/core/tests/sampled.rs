@@ -117,9 +117,10 @@ fn euler_converges_at_first_order() {
 
 #[test]
 fn rk4_converges_at_fourth_order() {
-    // Halving h divides the error at t = 1 by 16 (order 4); steps kept large enough that the
-    // error (>= 1e-12) stays well above rounding.
-    let errs: Vec<f64> = [0.2, 0.1, 0.05, 0.025]
+    // Halving h divides the error at t = 1 by 16 (order 4). At h = 0.2 (a h = 0.4) the ratio
+    // is still pre-asymptotic (order 4.24); from a h = 0.1 the observed order is within 0.1 of 4,
+    // and the smallest error (~1e-10 at h = 0.00625) stays far above rounding (~1e-15).
+    let errs: Vec<f64> = [0.05, 0.025, 0.0125, 0.006_25]
         .iter()
         .map(|&h| end_error(2.0, 3.0, 1.0, h, 1.0, Method::Rk4))
         .collect();

@@ -336,8 +336,10 @@ fn map_err(sc: &Scenario, e: ConfigError) -> ScenarioError {
             ("F_0", Some(i)) => format!("controller.mrac.region{}.f0", reg(i)),
             ("K_0", Some(i)) => format!("controller.mrac.region{}.k0", reg(i)),
             ("projection bound", _) => "controller.mrac.bounds".into(),
-            ("sigma / dead zone", _) => "controller.mrac.sigma".into(),
-            ("output limit", _) => "controller.pid.u_min".into(),
+            ("sigma", _) => "controller.mrac.sigma".into(),
+            ("dead zone", _) => "controller.mrac.dead_zone".into(),
+            ("u_min", _) => "controller.pid.u_min".into(),
+            ("u_max", _) => "controller.pid.u_max".into(),
             _ => "controller".into(),
         },
         ConfigError::NotSymmetric { region, .. }

@@ -68,23 +68,32 @@ pub struct ScenarioFile {
     pub metrics: MetricsSection,
 }
 
-/// `[plant]`.
+/// Plant kinds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantKind {
+    /// The paper's electro-hydraulic actuator from its physical parameters (`reading`,
+    /// optional `[plant.parameters]`).
+    Hydraulic,
+    /// Matrices per region (`[[plant.region]]`).
+    Matrices,
+}
+
+/// `[plant]`. Which keys apply depends on `kind` (checked by [`Scenario::from_file`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum PlantSection {
-    /// The paper's electro-hydraulic actuator from its physical parameters.
-    Hydraulic {
-        /// How eqs. (43)-(45) are read.
-        reading: Reading,
-        /// Table 2 parameters (each defaults to the paper's value).
-        #[serde(default)]
-        parameters: HydraulicParams,
-    },
-    /// Matrices per region.
-    Matrices {
-        /// `[[plant.region]]`: `a`, `b`, optional `c`.
-        region: Vec<PlantRegion>,
-    },
+#[serde(deny_unknown_fields)]
+pub struct PlantSection {
+    /// The kind of plant.
+    pub kind: PlantKind,
+    /// `hydraulic`: how eqs. (43)-(45) are read.
+    #[serde(default)]
+    pub reading: Option<Reading>,
+    /// `hydraulic`: Table 2 parameters (each defaults to the paper's value).
+    #[serde(default)]
+    pub parameters: Option<HydraulicParams>,
+    /// `matrices`: `[[plant.region]]` with `a`, `b`, optional `c`.
+    #[serde(default)]
+    pub region: Option<Vec<PlantRegion>>,
 }
 
 /// `[plant.parameters]`: Table 2 with per-field defaults.
@@ -165,24 +174,33 @@ pub struct PlantRegion {
     pub c: Option<Vec<f64>>,
 }
 
-/// `[regions]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum RegionsSection {
+/// Partition kinds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RegionsKind {
     /// One region: a linear plant.
     Single,
     /// Two regions split on one state: region 1 `x_state <= value`, region 2 above.
-    Threshold {
-        /// State index, from 1.
-        state: usize,
-        /// Threshold (state units).
-        value: f64,
-    },
-    /// Polyhedra `H x <= h`, first match wins.
-    Polyhedra {
-        /// `[[regions.region]]`.
-        region: Vec<PolyRegion>,
-    },
+    Threshold,
+    /// Polyhedra `H x <= h` (`[[regions.region]]`), first match wins.
+    Polyhedra,
+}
+
+/// `[regions]`. Which keys apply depends on `kind`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionsSection {
+    /// The kind of partition.
+    pub kind: RegionsKind,
+    /// `threshold`: state index, from 1.
+    #[serde(default)]
+    pub state: Option<usize>,
+    /// `threshold`: the threshold (state units).
+    #[serde(default)]
+    pub value: Option<f64>,
+    /// `polyhedra`: the regions.
+    #[serde(default)]
+    pub region: Option<Vec<PolyRegion>>,
 }
 
 /// `[[regions.region]]`.
@@ -487,77 +505,77 @@ pub struct SwitchSection {
     pub t_max: Option<f64>,
 }
 
-/// `[reference]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ReferenceSection {
+/// Reference signal kinds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReferenceKind {
     /// `r = value`.
-    Constant {
-        /// The value.
-        value: f64,
-    },
-    /// `before` until `time`, `after` from then.
-    Step {
-        /// Step time (s).
-        time: f64,
-        /// Value before.
-        before: f64,
-        /// Value after.
-        after: f64,
-        /// Value at exactly `time`.
-        #[serde(default)]
-        at_break: AtBreak,
-    },
-    /// Piecewise constant.
-    Piecewise {
-        /// Breakpoints (s).
-        times: Vec<f64>,
-        /// Values (one more than breakpoints).
-        values: Vec<f64>,
-        /// Value at exactly a breakpoint.
-        #[serde(default)]
-        at_break: AtBreak,
-    },
-    /// Square wave.
-    Square {
-        /// Amplitude.
-        amplitude: f64,
-        /// Period (s).
-        period: f64,
-        /// Offset.
-        #[serde(default)]
-        offset: f64,
-    },
-    /// Sine.
-    Sine {
-        /// Amplitude.
-        amplitude: f64,
-        /// Frequency (Hz).
-        frequency: f64,
-        /// Phase (rad).
-        #[serde(default)]
-        phase: f64,
-        /// Offset.
-        #[serde(default)]
-        offset: f64,
-    },
-    /// Ramp.
-    Ramp {
-        /// Slope (per s).
-        slope: f64,
-        /// Start (s).
-        #[serde(default)]
-        start: f64,
-        /// Offset.
-        #[serde(default)]
-        offset: f64,
-    },
-    /// Samples from a CSV file with a header row and columns `t` and `r` (linear
-    /// interpolation; the path is relative to the scenario file).
-    Csv {
-        /// The CSV file.
-        path: PathBuf,
-    },
+    Constant,
+    /// `before` until `time`, `after` from then (`at_break` at exactly `time`).
+    Step,
+    /// Piecewise constant: `times`, `values` (one more), `at_break`.
+    Piecewise,
+    /// Square wave: `amplitude`, `period`, `offset`.
+    Square,
+    /// Sine: `amplitude`, `frequency` (Hz), `phase` (rad), `offset`.
+    Sine,
+    /// Ramp: `slope`, `start`, `offset`.
+    Ramp,
+    /// Samples from a CSV file (`path`, columns `t` and `r`, linear interpolation).
+    Csv,
+}
+
+/// `[reference]`. Which keys apply depends on `kind` (see [`ReferenceKind`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceSection {
+    /// The kind of signal.
+    pub kind: ReferenceKind,
+    /// `constant`: the value.
+    #[serde(default)]
+    pub value: Option<f64>,
+    /// `step`: step time (s).
+    #[serde(default)]
+    pub time: Option<f64>,
+    /// `step`: value before.
+    #[serde(default)]
+    pub before: Option<f64>,
+    /// `step`: value after.
+    #[serde(default)]
+    pub after: Option<f64>,
+    /// `piecewise`: breakpoints (s).
+    #[serde(default)]
+    pub times: Option<Vec<f64>>,
+    /// `piecewise`: values.
+    #[serde(default)]
+    pub values: Option<Vec<f64>>,
+    /// `step`, `piecewise`: the value at exactly a breakpoint (default `left`).
+    #[serde(default)]
+    pub at_break: Option<AtBreak>,
+    /// `square`, `sine`: amplitude.
+    #[serde(default)]
+    pub amplitude: Option<f64>,
+    /// `square`: period (s).
+    #[serde(default)]
+    pub period: Option<f64>,
+    /// `sine`: frequency (Hz).
+    #[serde(default)]
+    pub frequency: Option<f64>,
+    /// `sine`: phase (rad, default 0).
+    #[serde(default)]
+    pub phase: Option<f64>,
+    /// `square`, `sine`, `ramp`: offset (default 0).
+    #[serde(default)]
+    pub offset: Option<f64>,
+    /// `ramp`: slope (per s).
+    #[serde(default)]
+    pub slope: Option<f64>,
+    /// `ramp`: start time (s, default 0).
+    #[serde(default)]
+    pub start: Option<f64>,
+    /// `csv`: the file, relative to the scenario file.
+    #[serde(default)]
+    pub path: Option<PathBuf>,
 }
 
 /// Solver names.
@@ -720,6 +738,35 @@ impl Ctx<'_> {
         Ok(DMatrix::from_fn(n, n, |i, j| m[i][j]))
     }
 
+    /// Checks the keys of a section whose meaning depends on its `kind`: every required key
+    /// present, no key that the kind does not use.
+    fn keys(
+        &self,
+        section: &str,
+        kind: &str,
+        required: &[&str],
+        optional: &[&str],
+        present: &[(&str, bool)],
+    ) -> Result<(), ScenarioError> {
+        for r in required {
+            if !present.iter().any(|(k, p)| k == r && *p) {
+                return Err(self.err(
+                    format!("{section}.{r}"),
+                    format!("missing key `{r}` (needed by kind `{kind}`)"),
+                ));
+            }
+        }
+        for (k, p) in present {
+            if *p && !required.contains(k) && !optional.contains(k) {
+                return Err(self.err(
+                    format!("{section}.{k}"),
+                    format!("key `{k}` is not used by kind `{kind}`"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn count(&self, key: &str, found: usize, l: usize) -> Result<(), ScenarioError> {
         if found == l {
             Ok(())
@@ -836,24 +883,36 @@ impl Scenario {
             ));
         }
         // Regions.
-        let regions: Vec<Vec<(Vec<f64>, f64)>> = match &raw.regions {
-            RegionsSection::Single => vec![vec![]],
-            RegionsSection::Threshold { state, value } => {
-                if *state == 0 || *state > n {
+        let rs = &raw.regions;
+        let rpresent = [
+            ("state", rs.state.is_some()),
+            ("value", rs.value.is_some()),
+            ("region", rs.region.is_some()),
+        ];
+        let regions: Vec<Vec<(Vec<f64>, f64)>> = match rs.kind {
+            RegionsKind::Single => {
+                ctx.keys("regions", "single", &[], &[], &rpresent)?;
+                vec![vec![]]
+            }
+            RegionsKind::Threshold => {
+                ctx.keys("regions", "threshold", &["state", "value"], &[], &rpresent)?;
+                let (state, value) = (rs.state.unwrap_or(0), rs.value.unwrap_or(f64::NAN));
+                if state == 0 || state > n {
                     return Err(ctx.err(
                         "regions.state",
                         format!("must be a state index from 1 to {n}, found {state}"),
                     ));
                 }
-                ctx.finite("regions.value", *value)?;
+                ctx.finite("regions.value", value)?;
                 let mut e = vec![0.0; n];
                 e[state - 1] = 1.0;
                 let ne = e.iter().map(|v| -v).collect();
-                vec![vec![(e, *value)], vec![(ne, -*value)]]
+                vec![vec![(e, value)], vec![(ne, -value)]]
             }
-            RegionsSection::Polyhedra { region } => {
+            RegionsKind::Polyhedra => {
+                ctx.keys("regions", "polyhedra", &["region"], &[], &rpresent)?;
                 let mut out = Vec::new();
-                for (i, r) in region.iter().enumerate() {
+                for (i, r) in rs.region.iter().flatten().enumerate() {
                     if r.halfspace.len() > MAX_HALFSPACES {
                         return Err(ctx.err(
                             format!("regions.region[{i}].halfspace"),
@@ -896,11 +955,21 @@ impl Scenario {
             bm.push(ctx.vector(&format!("reference_model.region[{i}].b"), &r.b, n)?);
         }
         // Plant.
-        let plant = match &raw.plant {
-            PlantSection::Hydraulic {
-                reading,
-                parameters,
-            } => {
+        let pl = &raw.plant;
+        let present = [
+            ("reading", pl.reading.is_some()),
+            ("parameters", pl.parameters.is_some()),
+            ("region", pl.region.is_some()),
+        ];
+        let plant = match pl.kind {
+            PlantKind::Hydraulic => {
+                ctx.keys(
+                    "plant",
+                    "hydraulic",
+                    &["reading"],
+                    &["parameters"],
+                    &present,
+                )?;
                 if n != 2 || l != 2 {
                     return Err(ctx.err(
                         "plant.kind",
@@ -909,11 +978,11 @@ impl Scenario {
                         ),
                     ));
                 }
-                let p = parameters;
+                let p = pl.parameters.unwrap_or_default();
                 for (k, v) in [
                     ("k", p.k),
-                    ("gamma[0]", p.gamma[0]),
-                    ("gamma[1]", p.gamma[1]),
+                    ("gamma", p.gamma[0]),
+                    ("gamma", p.gamma[1]),
                     ("s", p.s),
                     ("s1", p.s1),
                     ("s2", p.s2),
@@ -925,7 +994,7 @@ impl Scenario {
                     ctx.finite(&format!("plant.parameters.{k}"), v)?;
                 }
                 for (k, v) in [("m", p.m), ("d_p", p.d_p), ("s", p.s)] {
-                    if !(v > 0.0) || !v.is_finite() {
+                    if !(v > 0.0) {
                         return Err(ctx.err(
                             format!("plant.parameters.{k}"),
                             format!("must be a positive physical value, found {v}"),
@@ -940,9 +1009,12 @@ impl Scenario {
                         ));
                     }
                 }
-                Hydraulic::from(*p).plant(*reading)
+                let reading = pl.reading.unwrap_or(Reading::Eq43);
+                Hydraulic::from(p).plant(reading)
             }
-            PlantSection::Matrices { region } => {
+            PlantKind::Matrices => {
+                ctx.keys("plant", "matrices", &["region"], &[], &present)?;
+                let region = pl.region.as_deref().unwrap_or(&[]);
                 ctx.count("plant.region", region.len(), l)?;
                 let mut p = PwlPlant {
                     a: vec![],
@@ -1007,7 +1079,13 @@ impl Scenario {
         let mut windows = vec![Window::all()];
         for (k, w) in raw.metrics.window.iter().enumerate() {
             let key = format!("metrics.window[{k}]");
-            if w.start.is_nan() || w.end.is_nan() || w.start > w.end {
+            if w.start.is_nan() {
+                return Err(ctx.err(format!("{key}.start"), "must be a number, found NaN"));
+            }
+            if w.end.is_nan() {
+                return Err(ctx.err(format!("{key}.end"), "must be a number, found NaN"));
+            }
+            if w.start > w.end {
                 return Err(ctx.err(
                     key,
                     format!("needs start <= end, found [{}, {}]", w.start, w.end),
@@ -1101,24 +1179,46 @@ fn signal(
     r: &ReferenceSection,
     base: Option<&Path>,
 ) -> Result<Signal, ScenarioError> {
-    let fin = |k: &str, v: f64| ctx.finite(&format!("reference.{k}"), v);
-    Ok(match r {
-        ReferenceSection::Constant { value } => Signal::Constant(fin("value", *value)?),
-        ReferenceSection::Step {
-            time,
-            before,
-            after,
+    use ReferenceKind as K;
+    let present = [
+        ("value", r.value.is_some()),
+        ("time", r.time.is_some()),
+        ("before", r.before.is_some()),
+        ("after", r.after.is_some()),
+        ("times", r.times.is_some()),
+        ("values", r.values.is_some()),
+        ("at_break", r.at_break.is_some()),
+        ("amplitude", r.amplitude.is_some()),
+        ("period", r.period.is_some()),
+        ("frequency", r.frequency.is_some()),
+        ("phase", r.phase.is_some()),
+        ("offset", r.offset.is_some()),
+        ("slope", r.slope.is_some()),
+        ("start", r.start.is_some()),
+        ("path", r.path.is_some()),
+    ];
+    let (name, req, opt): (&str, &[&str], &[&str]) = match r.kind {
+        K::Constant => ("constant", &["value"], &[]),
+        K::Step => ("step", &["time", "before", "after"], &["at_break"]),
+        K::Piecewise => ("piecewise", &["times", "values"], &["at_break"]),
+        K::Square => ("square", &["amplitude", "period"], &["offset"]),
+        K::Sine => ("sine", &["amplitude", "frequency"], &["phase", "offset"]),
+        K::Ramp => ("ramp", &["slope"], &["start", "offset"]),
+        K::Csv => ("csv", &["path"], &[]),
+    };
+    ctx.keys("reference", name, req, opt, &present)?;
+    let num = |k: &str, v: Option<f64>| ctx.finite(&format!("reference.{k}"), v.unwrap_or(0.0));
+    let at_break = r.at_break.unwrap_or_default();
+    Ok(match r.kind {
+        K::Constant => Signal::Constant(num("value", r.value)?),
+        K::Step => Signal::Piecewise {
+            times: vec![num("time", r.time)?],
+            values: vec![num("before", r.before)?, num("after", r.after)?],
             at_break,
-        } => Signal::Piecewise {
-            times: vec![fin("time", *time)?],
-            values: vec![fin("before", *before)?, fin("after", *after)?],
-            at_break: *at_break,
         },
-        ReferenceSection::Piecewise {
-            times,
-            values,
-            at_break,
-        } => {
+        K::Piecewise => {
+            let times = r.times.clone().unwrap_or_default();
+            let values = r.values.clone().unwrap_or_default();
             if values.len() != times.len() + 1 {
                 return Err(ctx.err(
                     "reference.values",
@@ -1130,66 +1230,56 @@ fn signal(
                 ));
             }
             for (k, v) in times.iter().enumerate() {
-                fin(&format!("times[{k}]"), *v)?;
+                ctx.finite(&format!("reference.times[{k}]"), *v)?;
             }
             for (k, v) in values.iter().enumerate() {
-                fin(&format!("values[{k}]"), *v)?;
+                ctx.finite(&format!("reference.values[{k}]"), *v)?;
             }
             if times.windows(2).any(|w| w[1] <= w[0]) {
                 return Err(ctx.err("reference.times", "breakpoints must be strictly increasing"));
             }
             Signal::Piecewise {
-                times: times.clone(),
-                values: values.clone(),
-                at_break: *at_break,
+                times,
+                values,
+                at_break,
             }
         }
-        ReferenceSection::Square {
-            amplitude,
-            period,
-            offset,
-        } => {
-            if !(*period > 0.0) || !period.is_finite() {
+        K::Square => {
+            let period = num("period", r.period)?;
+            if !(period > 0.0) {
                 return Err(ctx.err("reference.period", format!("must be > 0, found {period}")));
             }
             Signal::Square {
-                amplitude: fin("amplitude", *amplitude)?,
-                period: *period,
-                offset: fin("offset", *offset)?,
+                amplitude: num("amplitude", r.amplitude)?,
+                period,
+                offset: num("offset", r.offset)?,
             }
         }
-        ReferenceSection::Sine {
-            amplitude,
-            frequency,
-            phase,
-            offset,
-        } => {
-            if !(*frequency >= 0.0) || !frequency.is_finite() {
+        K::Sine => {
+            let frequency = num("frequency", r.frequency)?;
+            if frequency < 0.0 {
                 return Err(ctx.err(
                     "reference.frequency",
                     format!("must be >= 0, found {frequency}"),
                 ));
             }
             Signal::Sine {
-                amplitude: fin("amplitude", *amplitude)?,
-                frequency: *frequency,
-                phase: fin("phase", *phase)?,
-                offset: fin("offset", *offset)?,
+                amplitude: num("amplitude", r.amplitude)?,
+                frequency,
+                phase: num("phase", r.phase)?,
+                offset: num("offset", r.offset)?,
             }
         }
-        ReferenceSection::Ramp {
-            slope,
-            start,
-            offset,
-        } => Signal::Ramp {
-            slope: fin("slope", *slope)?,
-            start: fin("start", *start)?,
-            offset: fin("offset", *offset)?,
+        K::Ramp => Signal::Ramp {
+            slope: num("slope", r.slope)?,
+            start: num("start", r.start)?,
+            offset: num("offset", r.offset)?,
         },
-        ReferenceSection::Csv { path } => {
+        K::Csv => {
+            let path = r.path.clone().unwrap_or_default();
             let full = match base {
-                Some(b) if path.is_relative() => b.join(path),
-                _ => path.clone(),
+                Some(b) if path.is_relative() => b.join(&path),
+                _ => path,
             };
             let (t, r) = read_samples(&full).map_err(|e| ctx.err("reference.path", e))?;
             Signal::Samples { t, r }
