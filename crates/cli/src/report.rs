@@ -112,20 +112,19 @@ pub fn run(sc: &Scenario, kind: ControllerKind, r: &RunResult, windows: &[Metric
     );
     let _ = writeln!(
         s,
-        "  {:<12} {:>12} {:>12} {:>10} {:>10} {:>10} {:>10}",
-        "window", "MSE x1", "MSE x2", "IAE x1", "settle s", "max |u|", "overshoot%"
+        "  {:<12} {:>12} {:>12} {:>10} {:>10} {:>10}",
+        "window", "MSE x1", "MSE x2", "IAE x1", "settle s", "max |u|"
     );
     for m in windows {
         let _ = writeln!(
             s,
-            "  {:<12} {:>12.4e} {:>12.4e} {:>10.4} {:>10} {:>10.3} {:>10.2}",
+            "  {:<12} {:>12} {:>12} {:>10} {:>10} {:>10}",
             m.window,
-            m.mse.first().copied().unwrap_or(f64::NAN),
-            m.mse.get(1).copied().unwrap_or(f64::NAN),
-            m.iae.first().copied().unwrap_or(f64::NAN),
+            g(m.mse.first().copied().unwrap_or(f64::NAN), 4),
+            g(m.mse.get(1).copied().unwrap_or(f64::NAN), 4),
+            g(m.iae.first().copied().unwrap_or(f64::NAN), 4),
             opt(m.settling_time),
-            m.max_abs_u,
-            m.overshoot
+            g(m.max_abs_u, 4),
         );
     }
     let h = r.trace.handovers();

@@ -1,0 +1,239 @@
+//! End-to-end tests of the real `pwlctl` binary.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+include!("../../sim/tests/data/presets_expected.rs");
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn pwlctl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pwlctl"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pwlctl-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// An error is one line on stderr, names what it must name, exits non-zero, never panics.
+fn assert_clean_error(o: &Output, must_name: &str) {
+    let e = stderr(o);
+    assert!(
+        !o.status.success(),
+        "expected failure, got success; stderr: {e}"
+    );
+    assert!(
+        !e.contains("panicked") && !e.contains("RUST_BACKTRACE"),
+        "panic: {e}"
+    );
+    assert_eq!(e.trim_end().lines().count(), 1, "not one line: {e}");
+    assert!(e.contains(must_name), "does not name `{must_name}`: {e}");
+}
+
+const CASE1: &str = "examples/paper/eq43-case1.toml";
+
+#[test]
+fn validate_accepts_the_presets() {
+    for f in ["eq43-case1", "eq43-case2", "eq45-case1", "eq45-case2"] {
+        let o = pwlctl(&["validate", &format!("examples/paper/{f}.toml")]);
+        assert!(o.status.success(), "{f}: {}", stderr(&o));
+        assert!(String::from_utf8_lossy(&o.stdout).starts_with("ok: "));
+    }
+}
+
+#[test]
+fn every_example_validates_and_runs() {
+    let mut files = Vec::new();
+    for dir in ["examples", "examples/paper", "examples/switching"] {
+        let Ok(rd) = std::fs::read_dir(root().join(dir)) else {
+            continue;
+        };
+        for e in rd {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                files.push(p);
+            }
+        }
+    }
+    assert!(files.len() >= 6, "examples: {files:?}");
+    for f in files {
+        let fs = f.to_str().unwrap();
+        let o = pwlctl(&["validate", fs]);
+        assert!(o.status.success(), "validate {fs}: {}", stderr(&o));
+        let out = tmp(&format!("ex-{}", f.file_stem().unwrap().to_string_lossy()));
+        let o = pwlctl(&["run", fs, "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "run {fs}: {}", stderr(&o));
+        for file in ["trace.csv", "summary.json"] {
+            assert!(out.join(file).is_file(), "{fs}: no {file}");
+        }
+    }
+}
+
+fn write_bad(name: &str, edit: impl Fn(String) -> String) -> PathBuf {
+    let d = tmp(name);
+    let p = d.join("bad.toml");
+    let text = std::fs::read_to_string(root().join(CASE1)).unwrap();
+    let changed = edit(text.clone());
+    assert_ne!(changed, text, "{name}: the edit changed nothing");
+    std::fs::write(&p, changed).unwrap();
+    p
+}
+
+#[test]
+fn malformed_scenarios_fail_cleanly_in_validate_and_run() {
+    let cases: Vec<(&str, Box<dyn Fn(String) -> String>, &str)> = vec![
+        (
+            "negative-step",
+            Box::new(|s| s.replace("dt = 0.01", "dt = -0.01")),
+            "simulation.dt",
+        ),
+        (
+            "nan",
+            Box::new(|s| s.replace("eps = 0.01", "eps = nan")),
+            "controller.switch.eps",
+        ),
+        (
+            "wrong-type",
+            Box::new(|s| s.replace("t_end = 40.0", "t_end = \"forty\"")),
+            "simulation.t_end",
+        ),
+        (
+            "unknown-key",
+            Box::new(|s| s.replace("dt = 0.01", "dt = 0.01\nstep_size = 0.01")),
+            "step_size",
+        ),
+        (
+            "missing-key",
+            Box::new(|s| s.replace("dt = 0.01\n", "")),
+            "dt",
+        ),
+        (
+            "wrong-length-matrix",
+            Box::new(|s| {
+                s.replacen(
+                    "a = [[0.0, 1.0], [-10.0, -5.0]]",
+                    "a = [[0.0, 1.0, 2.0], [-10.0, -5.0]]",
+                    1,
+                )
+            }),
+            "reference_model.region[0].a",
+        ),
+        (
+            "not-hurwitz",
+            Box::new(|s| {
+                s.replacen(
+                    "a = [[0.0, 1.0], [-5.0, -5.0]]",
+                    "a = [[0.0, 1.0], [5.0, -5.0]]",
+                    1,
+                )
+            }),
+            "reference_model.region[1].a",
+        ),
+        (
+            "syntax",
+            Box::new(|s| s.replace("[simulation]", "[simulation")),
+            "syntax",
+        ),
+    ];
+    for (name, edit, key) in cases {
+        let p = write_bad(name, edit);
+        let ps = p.to_str().unwrap();
+        assert_clean_error(&pwlctl(&["validate", ps]), key);
+        let out = p.parent().unwrap().join("out");
+        assert_clean_error(&pwlctl(&["run", ps, "--out", out.to_str().unwrap()]), key);
+        assert!(
+            stderr(&pwlctl(&["validate", ps])).contains("bad.toml"),
+            "{name}: file not named"
+        );
+    }
+}
+
+#[test]
+fn missing_file_and_bad_options() {
+    assert_clean_error(
+        &pwlctl(&["validate", "no/such/file.toml"]),
+        "no/such/file.toml",
+    );
+    let o = pwlctl(&["run", CASE1, "--controller", "lqr"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("lqr"), "{}", stderr(&o));
+    let o = pwlctl(&["reproduce", "--frobnicate"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--frobnicate"));
+}
+
+#[test]
+fn reproduce_json_gives_the_presets_tables_and_run_gives_the_same_trace() {
+    let out = tmp("reproduce");
+    let o = pwlctl(&["reproduce", "--json", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for &(preset, table, ctl, win, x1, x2) in EXPECTED {
+        let t = &v["presets"][preset][format!("table{table}")][ctl];
+        let t = if win.is_empty() { t } else { &t[win] };
+        for (k, e) in [("x1", x1), ("x2", x2)] {
+            let g = t[k]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{preset} {table} {ctl} {win} {k}: {t}"));
+            assert!(
+                ((g - e) / e).abs() <= REL,
+                "{preset} table {table} {ctl} {win} {k}: {g} vs {e}"
+            );
+        }
+    }
+    // The paper's own numbers ride along, e.g. Table 3 PID x1 = 0.616.
+    assert!((v["paper"]["table3"]["pid"]["x1"].as_f64().unwrap() - 0.616).abs() < 1e-12);
+    for p in ["eq43", "eq45"] {
+        for c in ["1", "2"] {
+            for k in ["pid", "mrac", "switch"] {
+                assert!(out.join(p).join(format!("case{c}_{k}.csv")).is_file());
+            }
+        }
+    }
+    assert!(out.join("tables.json").is_file());
+    // `run` on the preset file writes the same trace as `reproduce`.
+    let run_out = tmp("run-mrac");
+    let o = pwlctl(&[
+        "run",
+        CASE1,
+        "--controller",
+        "mrac",
+        "--out",
+        run_out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let a = std::fs::read(run_out.join("trace.csv")).unwrap();
+    let b = std::fs::read(out.join("eq43/case1_mrac.csv")).unwrap();
+    assert!(a == b, "run and reproduce traces differ");
+}
+
+#[test]
+fn run_json_summary() {
+    let out = tmp("run-json");
+    let o = pwlctl(&["run", CASE1, "--json", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["controller"], "switch");
+    assert_eq!(v["status"]["status"], "completed");
+    // PRESETS.md: eq43 Case 1, region 1 reaches MRAC at t = 0.
+    assert_eq!(v["handovers"][0]["region"], 1);
+    assert_eq!(v["handovers"][0]["t"].as_f64(), Some(0.0));
+    let all = &v["metrics"][0];
+    assert_eq!(all["window"], "all");
+    assert!((all["mse"][0].as_f64().unwrap() - 0.0352267).abs() / 0.0352267 < 1e-5);
+    assert_eq!(Path::new(&out).join("summary.json").is_file(), true);
+}
