@@ -3,6 +3,27 @@
 //! A thin binary over the library crates; every error is one line on stderr naming the file,
 //! the key and what is wrong, with a non-zero exit code.
 
+/// `print!` that stops quietly when stdout is closed (`pwlctl ... | head`) instead of panicking.
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let mut o = std::io::stdout().lock();
+        if let Err(e) = write!(o, $($t)*).and_then(|()| o.flush()) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(0);
+            }
+        }
+    }};
+}
+
+/// `println!` with the behaviour of [`out!`].
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        out!($($t)*);
+        out!("\n");
+    }};
+}
+
 mod figures;
 mod report;
 
@@ -130,7 +151,7 @@ fn reproduce(preset: PresetArg, out: &Path, json: bool) -> Result<()> {
         figures::reproduce(&dir, p.name, &runs)?;
         let t = tables(&runs);
         if !json {
-            print!("{}", report::tables(p.name, &t, &paper, &runs));
+            out!("{}", report::tables(p.name, &t, &paper, &runs));
         }
         all.insert(p.name.to_string(), serde_json::to_value(&t)?);
     }
@@ -139,9 +160,9 @@ fn reproduce(preset: PresetArg, out: &Path, json: bool) -> Result<()> {
     std::fs::write(&path, serde_json::to_string_pretty(&doc)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&doc)?);
+        outln!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
-        println!("Traces, figures and tables.json are in {}", out.display());
+        outln!("Traces, figures and tables.json are in {}", out.display());
     }
     Ok(())
 }
@@ -190,10 +211,10 @@ fn run(
     .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
     figures::run(&out, &sc.name, kind, &result)?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        outln!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
-        print!("{}", report::run(&sc, kind, &result, &windows));
-        println!(
+        out!("{}", report::run(&sc, kind, &result, &windows));
+        outln!(
             "Wrote trace.csv, summary.json and plots to {}",
             out.display()
         );
@@ -223,7 +244,7 @@ fn validate(path: &Path) -> Result<()> {
             sc.file
         );
     }
-    println!(
+    outln!(
         "ok: {}: {} states, {} regions, {} samples of {} s; controller {} (sections: {})",
         sc.file,
         sc.n,

@@ -87,6 +87,11 @@ pub enum ConfigError {
     },
     /// A bumpless transfer onto gains whose integral gain is zero is impossible.
     BumplessImpossible,
+    /// Two settings that cannot be used together.
+    Incompatible {
+        /// What is incompatible.
+        what: &'static str,
+    },
 }
 
 impl fmt::Display for ConfigError {
@@ -148,6 +153,7 @@ impl fmt::Display for ConfigError {
             Self::BumplessImpossible => {
                 write!(f, "bumpless transfer needs a non-zero integral gain")
             }
+            Self::Incompatible { what } => write!(f, "{what}"),
         }
     }
 }

@@ -55,6 +55,9 @@ pub enum MracInit {
     Continue,
     /// Restart from `F_i = 0`, `K_i = 0`.
     Zero,
+    /// The certainty-equivalence gains of the matching conditions (8) from the identifier's
+    /// estimate (needs [`Criterion::Identifier`]).
+    CertaintyEquivalence,
 }
 
 /// The hand-over test evaluated while a region is in its PID stage.
@@ -68,6 +71,22 @@ pub enum Criterion<T: Real> {
         pinv_zero: bool,
         /// The test is skipped when `0 < F F^T <= singular_guard` (`>= 0`).
         singular_guard: T,
+    },
+    /// Learn the plant's last row with a series-parallel identifier, then hand over with the
+    /// certainty-equivalence gains of the matching conditions (8).
+    Identifier {
+        /// Threshold on the normalised prediction error `nu` (> 0).
+        eps_id: T,
+        /// Predictor pole `lambda` (1/s, > 0).
+        lambda: T,
+        /// Adaptation gain `gamma` (> 0).
+        gamma: T,
+        /// Lower bound `b_min` on the input gain estimate (> 0, in the plant's input-gain unit).
+        b_min: T,
+        /// Initial value of every entry of the row estimate `a_hat` (default 0).
+        a0: T,
+        /// Initial input-gain estimate `b_hat` (> `b_min`, default 4).
+        b0: T,
     },
     /// The residual of the MRAC law against the PID output.
     Residual {
@@ -88,6 +107,19 @@ impl<T: Real> Criterion<T> {
             eps: c(0.01),
             pinv_zero: true,
             singular_guard: c(1e-12),
+        }
+    }
+
+    /// The identifier test with its defaults: `eps_id = 0.01`, `lambda = 20 1/s`,
+    /// `gamma = 200`, `b_min = 0.5`, `a_hat(0) = 0`, `b_hat(0) = 4`.
+    pub fn identifier() -> Self {
+        Self::Identifier {
+            eps_id: c(0.01),
+            lambda: c(20.0),
+            gamma: c(200.0),
+            b_min: c(0.5),
+            a0: T::zero(),
+            b0: c(4.0),
         }
     }
 
@@ -148,6 +180,21 @@ impl<T: Real> SwitchSpec<T> {
         }
     }
 
+    /// The identifier criterion with its defaults: `T_min = 0.05 s`, `T_hold = 0.5 s`,
+    /// `T_blend = 0.5 s`, no adaptation in the PID stage, certainty-equivalence gains at the
+    /// hand-over.
+    pub fn identifier() -> Self {
+        Self {
+            criterion: Criterion::identifier(),
+            mrac_init: MracInit::CertaintyEquivalence,
+            adapt_in_pid: false,
+            t_min: c(0.05),
+            t_hold: c(0.5),
+            t_blend: c(0.5),
+            ..Self::paper()
+        }
+    }
+
     fn validate(&self) -> Result<(), ConfigError> {
         let pos = |v: T, what| {
             if v > T::zero() && v.is_finite() {
@@ -183,6 +230,37 @@ impl<T: Real> SwitchSpec<T> {
                 pos(eps_rel, "eps_rel")?;
                 pos(u_floor, "u_floor")?;
             }
+            Criterion::Identifier {
+                eps_id,
+                lambda,
+                gamma,
+                b_min,
+                a0,
+                b0,
+            } => {
+                pos(eps_id, "eps_id")?;
+                pos(lambda, "lambda")?;
+                pos(gamma, "gamma")?;
+                pos(b_min, "b_min")?;
+                if !a0.is_finite() {
+                    return Err(ConfigError::NonFinite {
+                        what: "a0",
+                        region: None,
+                    });
+                }
+                if !(b0 > b_min) || !b0.is_finite() {
+                    return Err(ConfigError::BoundsOrder {
+                        what: "b0 must exceed b_min",
+                    });
+                }
+            }
+        }
+        if self.mrac_init == MracInit::CertaintyEquivalence
+            && !matches!(self.criterion, Criterion::Identifier { .. })
+        {
+            return Err(ConfigError::Incompatible {
+                what: "certainty-equivalence initialisation needs the identifier criterion",
+            });
         }
         nonneg(self.t_min, "T_min")?;
         nonneg(self.t_hold, "T_hold")?;
@@ -234,6 +312,8 @@ pub struct SwitchCont<T: Real, const N: usize, const L: usize> {
     pub pid: PidCont<T, N, L>,
     /// Adaptive parameters.
     pub mrac: MracCont<T, N, L>,
+    /// Identifier state (integrated only with [`Criterion::Identifier`]).
+    pub ident: IdentCont<T, N, L>,
 }
 
 impl<T: Real, const N: usize, const L: usize> Continuous<T> for SwitchCont<T, N, L> {
@@ -241,6 +321,50 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for SwitchCont<T, N,
         self.xm.axpy(a, &d.xm, T::one());
         self.pid.axpy(a, &d.pid);
         self.mrac.axpy(a, &d.mrac);
+        self.ident.axpy(a, &d.ident);
+    }
+}
+
+/// State of the series-parallel identifier of the companion-form plant's last row
+/// `x_n' = a_i x + b_i u` (the other rows are the known shift structure):
+///
+/// ```text
+/// xn_hat' = -lambda (xn_hat - x_n) + a_i x + b_i u          (one predictor, shared)
+/// a_i'    = -gamma (xn_hat - x_n) x^T / (1 + |x|^2 + u^2)   (region i only, both stages)
+/// b_i'    = -gamma (xn_hat - x_n) u   / (1 + |x|^2 + u^2)   (0 when b_i <= b_min and falling)
+/// ```
+///
+/// (Ioannou & Sun, *Robust Adaptive Control*, 5.2.2: series-parallel model, normalised
+/// gradient law, projection.)
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdentCont<T: Real, const N: usize, const L: usize> {
+    /// Predictor state `xn_hat` (unit of `x_n`).
+    pub xn_hat: T,
+    /// Row estimates `a_i` per region.
+    pub a: [RowSVector<T, N>; L],
+    /// Input-gain estimates `b_i` per region.
+    pub b: [T; L],
+}
+
+impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, L> {
+    fn axpy(&mut self, a: T, d: &Self) {
+        self.xn_hat += a * d.xn_hat;
+        for (x, dx) in self.a.iter_mut().zip(d.a.iter()) {
+            *x += dx * a;
+        }
+        for (x, dx) in self.b.iter_mut().zip(d.b.iter()) {
+            *x += a * *dx;
+        }
+    }
+}
+
+impl<T: Real, const N: usize, const L: usize> IdentCont<T, N, L> {
+    fn zero() -> Self {
+        Self {
+            xn_hat: T::zero(),
+            a: [RowSVector::zeros(); L],
+            b: [T::zero(); L],
+        }
     }
 }
 
@@ -346,7 +470,27 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
                 };
                 (nonzero && rho <= thr, None, Some(rho))
             }
+            Criterion::Identifier { eps_id, b_min, .. } => {
+                let xn = x[N - 1];
+                let m = (T::one() + x.norm_squared() + u_pid * u_pid).sqrt();
+                let nu = (cont.ident.xn_hat - xn).abs() / m;
+                (nu <= eps_id && cont.ident.b[i] > b_min, None, Some(nu))
+            }
         }
+    }
+
+    /// The certainty-equivalence gains of region `i` from the identifier's estimate: the
+    /// least-squares solution of (8) with the known shift rows, `F_i = (a_m,n - a_hat) / b_hat`,
+    /// `K_i = b_m,n / b_hat` (`a_m,n`, `b_m,n`: the last rows of `A_mi`, `b_mi`).
+    pub fn certainty_equivalence(
+        &self,
+        ident: &IdentCont<T, N, L>,
+        i: usize,
+    ) -> (RowSVector<T, N>, T) {
+        let b = ident.b[i];
+        let am = self.rm.a(i).row(N - 1).into_owned();
+        let bm = self.rm.b(i)[N - 1];
+        ((am - ident.a[i]) / b, bm / b)
     }
 }
 
@@ -362,6 +506,14 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
                 xm: SVector::zeros(),
                 pid: PidCont::zero(),
                 mrac: self.mrac.initial(),
+                ident: match self.spec.criterion {
+                    Criterion::Identifier { a0, b0, .. } => IdentCont {
+                        xn_hat: T::zero(),
+                        a: [RowSVector::from_element(a0); L],
+                        b: [b0; L],
+                    },
+                    _ => IdentCont::zero(),
+                },
             },
             SwitchDisc {
                 regions: RegionState::default(),
@@ -428,12 +580,20 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
                 disc.t_switch[i] = t;
                 disc.handover = true;
                 disc.pass_since = None;
-                if self.spec.mrac_init == MracInit::Zero {
-                    let s = self.mrac.set(i);
-                    cont.mrac.f[s] = RowSVector::zeros();
-                    cont.mrac.k[s] = T::zero();
-                    self.mrac.constrain(&mut cont.mrac);
+                let s = self.mrac.set(i);
+                match self.spec.mrac_init {
+                    MracInit::Continue => {}
+                    MracInit::Zero => {
+                        cont.mrac.f[s] = RowSVector::zeros();
+                        cont.mrac.k[s] = T::zero();
+                    }
+                    MracInit::CertaintyEquivalence => {
+                        let (f, k) = self.certainty_equivalence(&cont.ident, i);
+                        cont.mrac.f[s] = f;
+                        cont.mrac.k[s] = k;
+                    }
                 }
+                self.mrac.constrain(&mut cont.mrac);
             }
         }
         disc.blend = if disc.stage[i] == Stage::Mrac {
@@ -490,7 +650,30 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             saturated: out.saturated,
         };
         let adapt = disc.stage[i] == Stage::Mrac || self.spec.adapt_in_pid;
+        let mut ident = IdentCont::zero();
+        if let Criterion::Identifier {
+            lambda,
+            gamma,
+            b_min,
+            ..
+        } = self.spec.criterion
+        {
+            let id = &cont.ident;
+            let u = out.u;
+            let err = id.xn_hat - x[N - 1];
+            let m2 = T::one() + x.norm_squared() + u * u;
+            ident.xn_hat = -lambda * err + (id.a[i] * x)[0] + id.b[i] * u;
+            let g = -gamma * err / m2;
+            ident.a[i] = x.transpose() * g;
+            let db = g * u;
+            ident.b[i] = if id.b[i] <= b_min && db < T::zero() {
+                T::zero()
+            } else {
+                db
+            };
+        }
         SwitchCont {
+            ident,
             xm: self.rm.derivative(disc.regions.ref_region, &cont.xm, r),
             pid: self.pid.derivative(&cont.pid, i, &e, &parts),
             mrac: if adapt {

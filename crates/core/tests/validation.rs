@@ -176,8 +176,8 @@ fn non_finite_pid_gains_and_limits() {
         }),
         nf("k_d", Some(1))
     );
-    assert_eq!(pid_err(|s| s.u_max = NAN), nf("output limit", None));
-    assert_eq!(pid_err(|s| s.u_min = NAN), nf("output limit", None));
+    assert_eq!(pid_err(|s| s.u_max = NAN), nf("u_max", None));
+    assert_eq!(pid_err(|s| s.u_min = NAN), nf("u_min", None));
 }
 
 #[test]
@@ -276,11 +276,8 @@ fn non_finite_mrac_settings() {
     assert_eq!(mrac_err(|s| s.k0[0] = INF), nf("K_0", Some(0)));
     assert_eq!(mrac_err(|s| s.f_max[0] = NAN), nf("projection bound", None));
     assert_eq!(mrac_err(|s| s.k_min = NAN), nf("projection bound", None));
-    assert_eq!(mrac_err(|s| s.sigma = INF), nf("sigma / dead zone", None));
-    assert_eq!(
-        mrac_err(|s| s.dead_zone = NAN),
-        nf("sigma / dead zone", None)
-    );
+    assert_eq!(mrac_err(|s| s.sigma = INF), nf("sigma", None));
+    assert_eq!(mrac_err(|s| s.dead_zone = NAN), nf("dead zone", None));
 }
 
 #[test]
@@ -348,6 +345,51 @@ fn switch_settings() {
     assert_eq!(switch_err(|s| s.t_blend = -1.0), neg("T_blend"));
     assert_eq!(switch_err(|s| s.t_max = 0.0), np("T_max"));
     assert_eq!(switch_err(|s| s.t_max = NAN), np("T_max"));
+}
+
+#[test]
+fn identifier_settings() {
+    let ident = |edit: fn(&mut f64, &mut f64, &mut f64)| {
+        let mut c = Criterion::identifier();
+        if let Criterion::Identifier {
+            eps_id, b_min, b0, ..
+        } = &mut c
+        {
+            edit(eps_id, b_min, b0);
+        }
+        switch_err(|s| {
+            *s = SwitchSpec::identifier();
+            s.criterion = c;
+        })
+    };
+    assert_eq!(
+        ident(|e, _, _| *e = 0.0),
+        ConfigError::NotPositive { what: "eps_id" }
+    );
+    // b_hat(0) must start above its projection floor b_min.
+    assert!(matches!(
+        ident(|_, bmin, b0| *b0 = *bmin),
+        ConfigError::BoundsOrder { .. }
+    ));
+    assert!(
+        Switch::try_new(
+            ref_model::<f64>(),
+            pid_spec(),
+            mrac_spec(),
+            SwitchSpec::identifier()
+        )
+        .is_ok()
+    );
+}
+
+#[test]
+fn incompatible_settings() {
+    // Certainty-equivalence gains come from the identifier; with another criterion there are
+    // none.
+    assert!(matches!(
+        switch_err(|s| s.mrac_init = MracInit::CertaintyEquivalence),
+        ConfigError::Incompatible { .. }
+    ));
 }
 
 #[test]
@@ -547,4 +589,34 @@ fn reference_state_outside_the_partition_is_refused() {
         Err(StepError::ReferenceOutsidePartition)
     );
     assert_eq!(fingerprint(&ctl), before);
+}
+
+/// Compile-time guard: a new `ConfigError` variant breaks this exhaustive match, a reminder to
+/// add a test above that reaches it through the public API.
+fn tested_by(e: ConfigError) -> &'static str {
+    match e {
+        ConfigError::RegionCount { .. } => "region_count",
+        ConfigError::TooManyHalfSpaces { .. } => "too_many_half_spaces",
+        ConfigError::StateIndex { .. } => "state_index",
+        ConfigError::NonFinite { .. } => "non_finite_*",
+        ConfigError::ZeroHalfSpace { .. } => "zero_half_space",
+        ConfigError::NotHurwitz { .. } => "not_hurwitz",
+        ConfigError::NotSymmetric { .. } => "not_symmetric_p",
+        ConfigError::NotPositiveDefinite { .. } => "not_positive_definite_p",
+        ConfigError::NotPositive { .. } => "not_positive_pid_settings, switch_settings",
+        ConfigError::Negative { .. } => "negative_mrac_settings, switch_settings",
+        ConfigError::BoundsOrder { .. } => "bounds_order",
+        ConfigError::InitialOutsideBounds { .. } => "initial_outside_bounds",
+        ConfigError::DerivativeNeedsFilter { .. } => "derivative_needs_filter",
+        ConfigError::BumplessImpossible => "bumpless_impossible",
+        ConfigError::Incompatible { .. } => "incompatible_settings",
+    }
+}
+
+#[test]
+fn every_config_error_variant_has_a_test() {
+    assert_eq!(
+        tested_by(ConfigError::BumplessImpossible),
+        "bumpless_impossible"
+    );
 }

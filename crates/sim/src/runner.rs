@@ -149,8 +149,13 @@ fn build<const N: usize>(sc: &Scenario, kind: ControllerKind) -> Result<Built<N>
             Built::Mrac(Mrac::try_new(rm, mrac_spec::<N>(sc)?).map_err(|e| map_err(sc, e))?)
         }
         ControllerKind::Switch => Built::Switch(
-            Switch::try_new(rm, pid_spec::<N>(sc)?, mrac_spec::<N>(sc)?, switch_spec(sc))
-                .map_err(|e| map_err(sc, e))?,
+            Switch::try_new(
+                rm,
+                pid_spec::<N>(sc)?,
+                mrac_spec::<N>(sc)?,
+                switch_spec(sc)?,
+            )
+            .map_err(|e| map_err(sc, e))?,
         ),
     })
 }
@@ -269,57 +274,100 @@ fn mrac_spec<const N: usize>(sc: &Scenario) -> Result<MracSpec<f64, N, L>, Scena
     Ok(spec)
 }
 
-fn switch_spec(sc: &Scenario) -> SwitchSpec<f64> {
+fn switch_spec(sc: &Scenario) -> Result<SwitchSpec<f64>, ScenarioError> {
     let Some(s) = &sc.raw.controller.switch else {
-        return SwitchSpec::paper();
+        return Ok(SwitchSpec::paper());
     };
-    let base = match s.criterion {
-        CriterionName::Paper => SwitchSpec::paper(),
-        CriterionName::Residual => SwitchSpec::residual(),
+    let (base, name, own): (SwitchSpec<f64>, &str, &[&str]) = match s.criterion {
+        CriterionName::Paper => (
+            SwitchSpec::paper(),
+            "paper",
+            &["eps", "pinv_zero", "singular_guard"],
+        ),
+        CriterionName::Residual => (
+            SwitchSpec::residual(),
+            "residual",
+            &["eps_u", "eps_rel", "u_floor"],
+        ),
+        CriterionName::Identifier => (
+            SwitchSpec::identifier(),
+            "identifier",
+            &["eps_id", "lambda", "gamma", "b_min", "a0", "b0"],
+        ),
     };
-    let criterion = match (s.criterion, base.criterion) {
-        (
-            CriterionName::Paper,
-            Criterion::Paper {
-                eps,
-                pinv_zero,
-                singular_guard,
-            },
-        ) => Criterion::Paper {
+    let present = [
+        ("eps", s.eps.is_some()),
+        ("pinv_zero", s.pinv_zero.is_some()),
+        ("singular_guard", s.singular_guard.is_some()),
+        ("eps_u", s.eps_u.is_some()),
+        ("eps_rel", s.eps_rel.is_some()),
+        ("u_floor", s.u_floor.is_some()),
+        ("eps_id", s.eps_id.is_some()),
+        ("lambda", s.lambda.is_some()),
+        ("gamma", s.gamma.is_some()),
+        ("b_min", s.b_min.is_some()),
+        ("a0", s.a0.is_some()),
+        ("b0", s.b0.is_some()),
+    ];
+    if let Some((k, _)) = present.iter().find(|(k, p)| *p && !own.contains(k)) {
+        return Err(sc.error(
+            format!("controller.switch.{k}"),
+            format!("key `{k}` is not used by criterion `{name}`"),
+        ));
+    }
+    let criterion = match base.criterion {
+        Criterion::Paper {
+            eps,
+            pinv_zero,
+            singular_guard,
+        } => Criterion::Paper {
             eps: s.eps.unwrap_or(eps),
             pinv_zero: s.pinv_zero.unwrap_or(pinv_zero),
             singular_guard: s.singular_guard.unwrap_or(singular_guard),
         },
-        (
-            CriterionName::Residual,
-            Criterion::Residual {
-                eps_u,
-                eps_rel,
-                u_floor,
-            },
-        ) => Criterion::Residual {
+        Criterion::Residual {
+            eps_u,
+            eps_rel,
+            u_floor,
+        } => Criterion::Residual {
             eps_u: s.eps_u.or(eps_u),
             eps_rel: s.eps_rel.unwrap_or(eps_rel),
             u_floor: s.u_floor.unwrap_or(u_floor),
         },
-        (_, c) => c,
+        Criterion::Identifier {
+            eps_id,
+            lambda,
+            gamma,
+            b_min,
+            a0,
+            b0,
+        } => Criterion::Identifier {
+            eps_id: s.eps_id.unwrap_or(eps_id),
+            lambda: s.lambda.unwrap_or(lambda),
+            gamma: s.gamma.unwrap_or(gamma),
+            b_min: s.b_min.unwrap_or(b_min),
+            a0: s.a0.unwrap_or(a0),
+            b0: s.b0.unwrap_or(b0),
+        },
     };
-    SwitchSpec {
+    Ok(SwitchSpec {
         criterion,
         latch: match s.latch {
             LatchName::Latched => Latch::Latched,
             LatchName::RestartOnEntry => Latch::RestartOnEntry,
         },
         mrac_init: match s.mrac_init {
-            MracInitName::Continue => MracInit::Continue,
-            MracInitName::Zero => MracInit::Zero,
+            None => base.mrac_init,
+            Some(MracInitName::Continue) => MracInit::Continue,
+            Some(MracInitName::Zero) => MracInit::Zero,
+            Some(MracInitName::CertaintyEquivalence) => MracInit::CertaintyEquivalence,
         },
-        adapt_in_pid: s.adapt_in_pid,
+        adapt_in_pid: s.adapt_in_pid.unwrap_or(base.adapt_in_pid),
         t_min: s.t_min.unwrap_or(base.t_min),
         t_hold: s.t_hold.unwrap_or(base.t_hold),
         t_blend: s.t_blend.unwrap_or(base.t_blend),
         t_max: s.t_max.unwrap_or(base.t_max),
-    }
+    })
 }
 
 /// The key path of a core configuration error.
@@ -339,6 +387,7 @@ fn map_err(sc: &Scenario, e: ConfigError) -> ScenarioError {
             ("sigma", _) => "controller.mrac.sigma".into(),
             ("dead zone", _) => "controller.mrac.dead_zone".into(),
             ("u_min", _) => "controller.pid.u_min".into(),
+            ("a0", _) => "controller.switch.a0".into(),
             ("u_max", _) => "controller.pid.u_max".into(),
             _ => "controller".into(),
         },
@@ -353,6 +402,7 @@ fn map_err(sc: &Scenario, e: ConfigError) -> ScenarioError {
         ),
         ConfigError::BoundsOrder { what } => match what {
             "output limits" => "controller.pid.u_min".into(),
+            "b0 must exceed b_min" => "controller.switch.b0".into(),
             _ => "controller.mrac.bounds".into(),
         },
         ConfigError::Negative { what } | ConfigError::NotPositive { what } => match what {
@@ -369,6 +419,10 @@ fn map_err(sc: &Scenario, e: ConfigError) -> ScenarioError {
             "T_hold" => "controller.switch.t_hold".into(),
             "T_blend" => "controller.switch.t_blend".into(),
             "T_max" => "controller.switch.t_max".into(),
+            "eps_id" => "controller.switch.eps_id".into(),
+            "lambda" => "controller.switch.lambda".into(),
+            "gamma" => "controller.switch.gamma".into(),
+            "b_min" => "controller.switch.b_min".into(),
             _ => "controller".into(),
         },
         ConfigError::DerivativeNeedsFilter { region } => {
@@ -379,6 +433,7 @@ fn map_err(sc: &Scenario, e: ConfigError) -> ScenarioError {
         | ConfigError::ZeroHalfSpace { .. }
         | ConfigError::StateIndex { .. } => "regions".into(),
         ConfigError::BumplessImpossible => "controller.pid".into(),
+        ConfigError::Incompatible { .. } => "controller.switch.mrac_init".into(),
     };
     sc.error(key, e.to_string())
 }

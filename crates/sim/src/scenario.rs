@@ -37,9 +37,6 @@ fn neg_inf() -> f64 {
 fn one() -> f64 {
     1.0
 }
-fn yes() -> bool {
-    true
-}
 
 /// The file as written.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -433,6 +430,8 @@ pub enum CriterionName {
     Paper,
     /// Residual of the MRAC law against the PID.
     Residual,
+    /// Series-parallel identifier, certainty-equivalence gains at the hand-over.
+    Identifier,
 }
 
 /// Latch names.
@@ -455,6 +454,8 @@ pub enum MracInitName {
     Continue,
     /// From zero.
     Zero,
+    /// Certainty-equivalence gains from the identifier.
+    CertaintyEquivalence,
 }
 
 /// `[controller.switch]`.
@@ -482,15 +483,34 @@ pub struct SwitchSection {
     /// Residual: floor of the relative scale (input units).
     #[serde(default)]
     pub u_floor: Option<f64>,
+    /// Identifier: threshold on the normalised prediction error.
+    #[serde(default)]
+    pub eps_id: Option<f64>,
+    /// Identifier: predictor pole (1/s).
+    #[serde(default)]
+    pub lambda: Option<f64>,
+    /// Identifier: adaptation gain.
+    #[serde(default)]
+    pub gamma: Option<f64>,
+    /// Identifier: lower bound of the input-gain estimate.
+    #[serde(default)]
+    pub b_min: Option<f64>,
+    /// Identifier: initial row estimate (every entry).
+    #[serde(default)]
+    pub a0: Option<f64>,
+    /// Identifier: initial input-gain estimate.
+    #[serde(default)]
+    pub b0: Option<f64>,
     /// Stage latching.
     #[serde(default)]
     pub latch: LatchName,
-    /// MRAC parameters at the hand-over.
+    /// MRAC parameters at the hand-over (default: `continue`, or `certainty_equivalence`
+    /// with the identifier).
     #[serde(default)]
-    pub mrac_init: MracInitName,
-    /// Laws (11) during the PID stage.
-    #[serde(default = "yes")]
-    pub adapt_in_pid: bool,
+    pub mrac_init: Option<MracInitName>,
+    /// Laws (11) during the PID stage (default: true, or false with the identifier).
+    #[serde(default)]
+    pub adapt_in_pid: Option<bool>,
     /// Minimum time in the region before a pass (s).
     #[serde(default)]
     pub t_min: Option<f64>,
