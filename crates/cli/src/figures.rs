@@ -16,3 +16,8 @@ pub fn reproduce(_dir: &Path, _preset: &str, _runs: &[PresetRun]) -> Result<()> 
 pub fn run(_dir: &Path, _name: &str, _kind: ControllerKind, _r: &RunResult) -> Result<()> {
     Ok(())
 }
+
+/// The overlay plot of `compare`.
+pub fn compare(_dir: &Path, _name: &str, _runs: &[(String, RunResult)]) -> Result<()> {
+    Ok(())
+}

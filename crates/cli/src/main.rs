@@ -99,6 +99,22 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run a scenario with several controller variants and compare them side by side.
+    Compare {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// A variant: pid, mrac, switch, switch:<criterion>, with overrides (mrac:R=10,
+        /// switch:identifier:t_hold=0.2). Repeat for each.
+        #[arg(long = "controller", required = true)]
+        variants: Vec<String>,
+        /// Output folder for traces, compare.json and the overlay plot (default:
+        /// out/compare/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the comparison as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Check a scenario file and report what it defines.
     Validate {
         /// The scenario file (TOML).
@@ -116,6 +132,12 @@ fn main() -> ExitCode {
             out,
             json,
         } => run(&scenario, controller.map(Into::into), out, json),
+        Command::Compare {
+            scenario,
+            variants,
+            out,
+            json,
+        } => compare(&scenario, &variants, out, json),
         Command::Validate { scenario } => validate(&scenario),
     };
     match res {
@@ -221,6 +243,53 @@ fn run(
     }
     if let RunStatus::Diverged { t } = result.status {
         eprintln!("warning: the closed loop diverged at t = {t} s; the trace stops there");
+    }
+    Ok(())
+}
+
+fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> Result<()> {
+    use pwlctl_sim::compare::{Variant, row, run_variant};
+    let sc = Scenario::load(path)?;
+    let variants = labels
+        .iter()
+        .map(|l| Variant::parse(&sc, l))
+        .collect::<Result<Vec<_>, _>>()?;
+    let out = out.unwrap_or_else(|| PathBuf::from(format!("out/compare/{}", sc.name)));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut rows = Vec::new();
+    let mut runs = Vec::new();
+    for v in &variants {
+        let r = run_variant(v)?;
+        let file: String = v
+            .label
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        write_trace(&out.join(format!("{file}.csv")), &r.trace)?;
+        rows.push(row(v, &r));
+        runs.push((v.label.clone(), r));
+    }
+    figures::compare(&out, &sc.name, &runs)?;
+    let doc = serde_json::json!({ "scenario": sc.file, "name": sc.name, "variants": rows });
+    std::fs::write(
+        out.join("compare.json"),
+        serde_json::to_string_pretty(&doc)? + "\n",
+    )
+    .with_context(|| format!("cannot write {}", out.join("compare.json").display()))?;
+    if json {
+        outln!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        out!("{}", report::compare(&sc, &rows));
+        outln!(
+            "Wrote the traces, compare.json and the overlay plot to {}",
+            out.display()
+        );
     }
     Ok(())
 }

@@ -137,3 +137,81 @@ pub fn run(sc: &Scenario, kind: ControllerKind, r: &RunResult, windows: &[Metric
     }
     s
 }
+
+/// The table of `pwlctl compare`.
+pub fn compare(sc: &Scenario, rows: &[pwlctl_sim::compare::Row]) -> String {
+    let mut s = String::new();
+    let n = sc.n;
+    let windows: Vec<String> = rows
+        .first()
+        .map(|r| r.window_mse.iter().map(|(w, _)| w.clone()).collect())
+        .unwrap_or_default();
+    let _ = writeln!(
+        s,
+        "{}: {} samples of {} s",
+        sc.name,
+        sc.steps + 1,
+        sc.raw.simulation.dt
+    );
+    let mut head = format!("  {:<26}", "variant");
+    for j in 1..=n {
+        head += &format!(" {:>10}", format!("MSE x{j}"));
+    }
+    for w in &windows {
+        for j in 1..=n {
+            head += &format!(" {:>13}", format!("x{j} {w}"));
+        }
+    }
+    head += &format!(" {:>9} {:>8} {:>9}", "IAE x1", "settle", "max|u|");
+    let _ = writeln!(s, "{head}");
+    for r in rows {
+        let mut line = format!("  {:<26}", r.variant);
+        for j in 0..n {
+            line += &format!(" {:>10}", g(r.mse.get(j).copied().unwrap_or(f64::NAN), 3));
+        }
+        for (_, m) in &r.window_mse {
+            for j in 0..n {
+                line += &format!(" {:>13}", g(m.get(j).copied().unwrap_or(f64::NAN), 3));
+            }
+        }
+        line += &format!(
+            " {:>9} {:>8} {:>9}",
+            g(r.iae.first().copied().unwrap_or(f64::NAN), 3),
+            opt(r.settling_time),
+            g(r.max_abs_u, 3)
+        );
+        let _ = writeln!(s, "{line}");
+    }
+    for r in rows {
+        let status = serde_json::to_value(&r.status)
+            .ok()
+            .and_then(|v| v.get("status").and_then(|x| x.as_str().map(String::from)))
+            .unwrap_or_default();
+        if status != "completed" {
+            let _ = writeln!(s, "  {}: run ended early ({status})", r.variant);
+        }
+        if !r.handovers.is_empty() {
+            let h: Vec<String> = r
+                .handovers
+                .iter()
+                .map(|j| format!("region {} at {} s (u jump {})", j.region, j.t, g(j.jump, 2)))
+                .collect();
+            let _ = writeln!(s, "  {}: hand-overs: {}", r.variant, h.join(", "));
+        }
+    }
+    let _ = writeln!(
+        s,
+        "  region-change jumps of u (not hand-overs): largest |du| per variant"
+    );
+    for r in rows {
+        let worst = r.region_jumps.iter().fold(0.0f64, |m, j| m.max(j.jump));
+        let _ = writeln!(
+            s,
+            "    {:<24} {} changes, max {}",
+            r.variant,
+            r.region_jumps.len(),
+            g(worst, 3)
+        );
+    }
+    s
+}

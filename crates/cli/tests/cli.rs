@@ -237,3 +237,94 @@ fn run_json_summary() {
     assert!((all["mse"][0].as_f64().unwrap() - 0.0352267).abs() / 0.0352267 < 1e-5);
     assert_eq!(Path::new(&out).join("summary.json").is_file(), true);
 }
+
+/// SWITCHING.md, "What to expect": whole-run MSE x1 / x2 of Case 1 with R = 10, and the
+/// hand-over times (region 1, region 2).
+#[test]
+fn compare_reproduces_switching_headlines() {
+    let cases: &[(&str, [(&str, f64, f64); 3], [f64; 2])] = &[
+        (
+            "examples/switching/eq45-case1-identifier.toml",
+            [
+                ("pid", 3.57e-5, 2.07e-4),
+                ("mrac", 2.03e-5, 1.31e-3),
+                ("switch", 9.55e-6, 1.06e-4),
+            ],
+            [23.62, 1.02],
+        ),
+        (
+            "examples/switching/eq43-case1-residual.toml",
+            [
+                ("pid", 0.0606, 0.381),
+                ("mrac", 7.50e-3, 0.0251),
+                ("switch", 7.37e-3, 0.0246),
+            ],
+            [0.50, 2.16],
+        ),
+    ];
+    for (file, expected, handovers) in cases {
+        let out = tmp("compare");
+        let o = pwlctl(&[
+            "compare",
+            file,
+            "--controller",
+            "pid",
+            "--controller",
+            "mrac",
+            "--controller",
+            "switch",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for (row, (label, x1, x2)) in v["variants"].as_array().unwrap().iter().zip(expected) {
+            assert_eq!(row["variant"], *label);
+            for (k, e) in [(0, x1), (1, x2)] {
+                let g = row["mse"][k].as_f64().unwrap();
+                // SWITCHING.md prints three significant digits: 1 % is the check's tolerance.
+                assert!(
+                    ((g - e) / e).abs() < 0.01,
+                    "{file} {label} x{}: {g} vs {e}",
+                    k + 1
+                );
+            }
+        }
+        let h = &v["variants"][2]["handovers"];
+        for (region, t) in [(1, handovers[0]), (2, handovers[1])] {
+            let found = h
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|j| j["region"] == region)
+                .unwrap();
+            assert!(
+                (found["t"].as_f64().unwrap() - t).abs() < 1e-9,
+                "{file}: region {region}: {found}"
+            );
+        }
+        assert!(out.join("compare.json").is_file());
+    }
+}
+
+#[test]
+fn compare_rejects_bad_variants() {
+    for (variant, names) in [
+        ("lqr", "lqr"),
+        ("mrac:bogus=1", "bogus"),
+        ("switch:fuzzy", "fuzzy"),
+        ("pid:identifier", "identifier"),
+    ] {
+        let out = tmp("compare-bad");
+        let o = pwlctl(&[
+            "compare",
+            CASE1,
+            "--controller",
+            variant,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_clean_error(&o, names);
+    }
+}

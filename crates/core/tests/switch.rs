@@ -84,6 +84,17 @@ fn estimated_state_is_the_pseudo_inverse_solution() {
 }
 
 #[test]
+#[ignore = "bug: src/switch.rs estimated_state (line ~288) tests `F F^T > 0` instead of `F == 0`: a \
+            non-zero F whose square underflows (|F| < 1.5e-162 in f64, < 3.7e-23 in f32) gets the \
+            F = 0 convention (x_hat = 0) instead of being skipped"]
+fn tiny_non_zero_f_is_skipped_not_treated_as_zero() {
+    // F = [1e-200, 0] is not zero, and 0 < F F^T = 1e-400 <= 1e-12 (mathematically), so the
+    // convention says: skip. In floating point F F^T underflows to 0.
+    assert!(estimated_state(&row(1e-200, 0.0), 0.0, 0.0, 0.0, true, 1e-12).is_none());
+    assert!(estimated_state(&row::<f32>(1e-30, 0.0), 0.0, 0.0, 0.0, true, 1e-12).is_none());
+}
+
+#[test]
 fn paper_test_with_f_zero_hands_region_1_over_at_t0() {
     // PRESETS.md: with pinv_zero, F = 0 gives x_hat = 0; at t = 0, x = 0 so
     // ||x_hat - x|| = 0 <= 0.01 and region 1 reaches MRAC at t = 0.

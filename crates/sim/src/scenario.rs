@@ -698,6 +698,8 @@ pub struct Scenario {
     pub steps: usize,
     /// Metric windows (the first is always `all`).
     pub windows: Vec<Window>,
+    /// The folder relative paths in the file (a CSV reference) are resolved against.
+    pub dir: Option<PathBuf>,
 }
 
 /// The most states the runner dispatches to (`n = 1..=MAX_STATES`).
@@ -1127,6 +1129,7 @@ impl Scenario {
             x0,
             steps: steps_f as usize,
             windows,
+            dir: base.map(Path::to_path_buf),
         };
         // Controller settings, through the core's validation.
         sc.check_controllers()?;

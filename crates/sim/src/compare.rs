@@ -1,0 +1,382 @@
+//! Controller variants and their side-by-side comparison (`pwlctl compare`).
+//!
+//! A variant is `KIND[:CRITERION][:KEY=VALUE[,KEY=VALUE...]]`: `pid`, `mrac`, `switch`,
+//! `switch:identifier`, `mrac:R=10`, `switch:residual:eps_rel=0.02,t_min=0.1`. A key is
+//!
+//! * `R`: both adaptation gains `gamma_f` and `gamma_k` of every MRAC region;
+//! * `gamma_f`, `gamma_k`, `f0`, `k0`, `p`: that key of every MRAC region;
+//! * any key of `[controller.switch]`, `[controller.mrac]` or `[controller.pid]` (looked up in
+//!   that order for `switch`, in the kind's own section otherwise);
+//! * or a full dotted path (`simulation.dt`, `controller.pid.region[0].kp`).
+//!
+//! Values are TOML (`10`, `true`, `"shared"`, `[1.0, 2.0]`); a bare word is read as a string.
+//! Changing the criterion drops the keys of the old criterion.
+
+use serde::Serialize;
+use toml::Value;
+
+use crate::metrics::{Window, metrics};
+use crate::runner;
+use crate::scenario::{ControllerKind, Scenario, ScenarioError};
+use crate::solver::RunResult;
+use crate::trace::Trace;
+
+/// A controller variant: a kind and the scenario with its overrides applied.
+#[derive(Debug, Clone)]
+pub struct Variant {
+    /// The text the user gave (`switch:identifier`).
+    pub label: String,
+    /// The controller kind.
+    pub kind: ControllerKind,
+    /// The scenario with the variant's settings.
+    pub scenario: Scenario,
+}
+
+const CRITERION_KEYS: [(&str, &[&str]); 3] = [
+    ("paper", &["eps", "pinv_zero", "singular_guard"]),
+    ("residual", &["eps_u", "eps_rel", "u_floor"]),
+    (
+        "identifier",
+        &["eps_id", "lambda", "gamma", "b_min", "a0", "b0"],
+    ),
+];
+
+const SWITCH_KEYS: &[&str] = &[
+    "criterion",
+    "eps",
+    "pinv_zero",
+    "singular_guard",
+    "eps_u",
+    "eps_rel",
+    "u_floor",
+    "eps_id",
+    "lambda",
+    "gamma",
+    "b_min",
+    "a0",
+    "b0",
+    "latch",
+    "mrac_init",
+    "adapt_in_pid",
+    "t_min",
+    "t_hold",
+    "t_blend",
+    "t_max",
+];
+const MRAC_KEYS: &[&str] = &["sharing", "bounds", "sigma", "dead_zone"];
+const MRAC_REGION_KEYS: &[&str] = &["gamma_f", "gamma_k", "f0", "k0", "p"];
+const PID_KEYS: &[&str] = &[
+    "integrator",
+    "anti_windup",
+    "tracking_time",
+    "u_min",
+    "u_max",
+    "derivative_filter",
+];
+
+fn verr(sc: &Scenario, label: &str, reason: impl Into<String>) -> ScenarioError {
+    sc.error(format!("--controller {label}"), reason)
+}
+
+fn parse_value(v: &str) -> Value {
+    toml::from_str::<toml::Table>(&format!("v = {v}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| Value::String(v.to_string()))
+}
+
+fn table<'a>(root: &'a mut Value, path: &[&str]) -> Option<&'a mut toml::Table> {
+    let mut cur = root;
+    for p in path {
+        let t = cur.as_table_mut()?;
+        cur = t
+            .entry(p.to_string())
+            .or_insert_with(|| Value::Table(toml::Table::new()));
+    }
+    cur.as_table_mut()
+}
+
+fn set_path(root: &mut Value, path: &str, v: Value) -> Result<(), String> {
+    let mut cur = root;
+    let parts: Vec<&str> = path.split('.').collect();
+    for (n, part) in parts.iter().enumerate() {
+        let (name, idx) = match part.find('[') {
+            Some(i) => {
+                let k: usize = part[i + 1..part.len().saturating_sub(1)]
+                    .parse()
+                    .map_err(|_| format!("bad index in `{path}`"))?;
+                (&part[..i], Some(k))
+            }
+            None => (*part, None),
+        };
+        let last = n + 1 == parts.len();
+        let t = cur
+            .as_table_mut()
+            .ok_or_else(|| format!("`{path}`: `{name}` is not inside a table"))?;
+        if last && idx.is_none() {
+            t.insert(name.to_string(), v);
+            return Ok(());
+        }
+        let next = t
+            .entry(name.to_string())
+            .or_insert_with(|| Value::Table(toml::Table::new()));
+        cur = match idx {
+            Some(k) => next
+                .as_array_mut()
+                .and_then(|a| a.get_mut(k))
+                .ok_or_else(|| format!("`{path}`: no element {k} of `{name}`"))?,
+            None => next,
+        };
+        if last {
+            *cur = v;
+            return Ok(());
+        }
+    }
+    Ok(())
+}
+
+impl Variant {
+    /// Parses a variant and applies it to `base`.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming the variant for an unknown kind, criterion or key, and the
+    /// scenario's own errors for a value it rejects.
+    pub fn parse(base: &Scenario, label: &str) -> Result<Self, ScenarioError> {
+        let mut parts = label.split(':');
+        let kind: ControllerKind = parts
+            .next()
+            .unwrap_or("")
+            .parse()
+            .map_err(|e: String| verr(base, label, e))?;
+        let mut doc = Value::try_from(&base.raw).map_err(|e| verr(base, label, e.to_string()))?;
+        for part in parts {
+            if part.contains('=') {
+                for kv in part.split(',') {
+                    let (k, v) = kv
+                        .split_once('=')
+                        .ok_or_else(|| verr(base, label, format!("`{kv}` is not KEY=VALUE")))?;
+                    apply(&mut doc, kind, k.trim(), parse_value(v.trim()))
+                        .map_err(|e| verr(base, label, e))?;
+                }
+            } else if kind == ControllerKind::Switch {
+                if !CRITERION_KEYS.iter().any(|(c, _)| *c == part) {
+                    return Err(verr(
+                        base,
+                        label,
+                        format!("unknown criterion `{part}` (paper, residual or identifier)"),
+                    ));
+                }
+                set_criterion(&mut doc, part);
+            } else {
+                return Err(verr(
+                    base,
+                    label,
+                    format!("`{part}`: only a switch takes a criterion"),
+                ));
+            }
+        }
+        let raw = doc
+            .try_into()
+            .map_err(|e: toml::de::Error| verr(base, label, e.message().to_string()))?;
+        let scenario = Scenario::from_file(raw, &base.file, &base.name, base.dir.as_deref())?;
+        scenario.require(kind)?;
+        Ok(Self {
+            label: label.to_string(),
+            kind,
+            scenario,
+        })
+    }
+}
+
+fn set_criterion(doc: &mut Value, name: &str) {
+    if let Some(sw) = table(doc, &["controller", "switch"]) {
+        for (c, keys) in CRITERION_KEYS {
+            if c != name {
+                for k in keys {
+                    sw.remove(*k);
+                }
+            }
+        }
+        // Stage defaults that depend on the criterion.
+        for k in ["t_min", "t_hold", "t_blend", "adapt_in_pid", "mrac_init"] {
+            sw.remove(k);
+        }
+        sw.insert("criterion".into(), Value::String(name.into()));
+    }
+}
+
+fn apply(doc: &mut Value, kind: ControllerKind, key: &str, v: Value) -> Result<(), String> {
+    if key.contains('.') {
+        return set_path(doc, key, v);
+    }
+    let regions = |doc: &mut Value, k: &str, v: &Value| -> Result<(), String> {
+        let m = table(doc, &["controller", "mrac"]).ok_or("no [controller.mrac]")?;
+        let rs = m
+            .get_mut("region")
+            .and_then(Value::as_array_mut)
+            .ok_or("no [[controller.mrac.region]]")?;
+        for r in rs {
+            if let Some(t) = r.as_table_mut() {
+                t.insert(k.to_string(), v.clone());
+            }
+        }
+        Ok(())
+    };
+    if key == "R" {
+        regions(doc, "gamma_f", &v)?;
+        return regions(doc, "gamma_k", &v);
+    }
+    if MRAC_REGION_KEYS.contains(&key) {
+        return regions(doc, key, &v);
+    }
+    if key == "criterion" {
+        let name = v.as_str().ok_or("criterion must be a name")?.to_string();
+        set_criterion(doc, &name);
+        return Ok(());
+    }
+    let order: &[(&str, &[&str])] = match kind {
+        ControllerKind::Switch => &[
+            ("switch", SWITCH_KEYS),
+            ("mrac", MRAC_KEYS),
+            ("pid", PID_KEYS),
+        ],
+        ControllerKind::Mrac => &[("mrac", MRAC_KEYS)],
+        ControllerKind::Pid => &[("pid", PID_KEYS)],
+    };
+    for (section, keys) in order {
+        if keys.contains(&key) {
+            let t = table(doc, &["controller", section]).ok_or("bad controller section")?;
+            t.insert(key.to_string(), v);
+            return Ok(());
+        }
+    }
+    Err(format!(
+        "unknown setting `{key}` for `{}` (see docs/scenario-format.md, or give a dotted path)",
+        kind.as_str()
+    ))
+}
+
+/// A jump of `u` (input units) at a time, in a region.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Jump {
+    /// Time (s).
+    pub t: f64,
+    /// Region (1-based) entered or handing over.
+    pub region: usize,
+    /// Size of the jump.
+    pub jump: f64,
+}
+
+/// One row of the comparison.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Row {
+    /// The variant.
+    pub variant: String,
+    /// Why the run ended.
+    pub status: crate::solver::RunStatus,
+    /// Whole-run MSE per state.
+    pub mse: Vec<f64>,
+    /// MSE per state over each of the scenario's windows, by name.
+    pub window_mse: Vec<(String, Vec<f64>)>,
+    /// Whole-run IAE per state.
+    pub iae: Vec<f64>,
+    /// Settling time of state 1 over the whole run (s).
+    pub settling_time: Option<f64>,
+    /// Largest `|u|`.
+    pub max_abs_u: f64,
+    /// Hand-overs with the jump each introduced (see [`handover_jumps`]).
+    pub handovers: Vec<Jump>,
+    /// Jumps of `u` at region changes (not hand-overs).
+    pub region_jumps: Vec<Jump>,
+}
+
+/// The jump of `u` that each hand-over introduces: the largest one-sample change of
+/// `u - u_PID` from the hand-over sample until the blend is complete (`t_blend` after it), in
+/// the same region visit. Before the hand-over `u = u_PID`, so without a blend it is
+/// `u_MRAC - u_PID` at the hand-over.
+pub fn handover_jumps(trace: &Trace, t_blend: f64) -> Vec<Jump> {
+    let s = &trace.samples;
+    let mut out = Vec::new();
+    for (k, h) in s.iter().enumerate().filter(|(_, h)| h.handover) {
+        let mut prev = 0.0;
+        let mut worst: f64 = 0.0;
+        for x in s[k..]
+            .iter()
+            .take_while(|x| x.region == h.region && x.t <= h.t + t_blend + 1e-9)
+        {
+            let d = x.u - x.u_pid;
+            worst = worst.max((d - prev).abs());
+            prev = d;
+        }
+        out.push(Jump {
+            t: h.t,
+            region: h.region,
+            jump: worst,
+        });
+    }
+    out
+}
+
+/// The jumps `|u(t_k) - u(t_(k-1))|` at the samples where the plant's region changed.
+pub fn region_jumps(trace: &Trace) -> Vec<Jump> {
+    trace
+        .samples
+        .windows(2)
+        .filter(|w| w[0].region != w[1].region)
+        .map(|w| Jump {
+            t: w[1].t,
+            region: w[1].region,
+            jump: (w[1].u - w[0].u).abs(),
+        })
+        .collect()
+}
+
+/// Runs a variant.
+///
+/// # Errors
+/// As [`runner::run`].
+pub fn run_variant(v: &Variant) -> Result<RunResult, ScenarioError> {
+    runner::run(&v.scenario, v.kind)
+}
+
+/// The comparison row of a variant's run.
+pub fn row(v: &Variant, r: &RunResult) -> Row {
+    let all = metrics(&r.trace, &Window::all());
+    let t_blend = v
+        .scenario
+        .raw
+        .controller
+        .switch
+        .as_ref()
+        .and_then(|s| s.t_blend)
+        .unwrap_or_else(|| {
+            match v
+                .scenario
+                .raw
+                .controller
+                .switch
+                .as_ref()
+                .map(|s| s.criterion)
+            {
+                Some(crate::scenario::CriterionName::Identifier) => 0.5,
+                _ => 0.0,
+            }
+        });
+    Row {
+        variant: v.label.clone(),
+        status: r.status.clone(),
+        mse: all.as_ref().map(|m| m.mse.clone()).unwrap_or_default(),
+        window_mse: v
+            .scenario
+            .windows
+            .iter()
+            .skip(1)
+            .filter_map(|w| metrics(&r.trace, w).map(|m| (w.name.clone(), m.mse)))
+            .collect(),
+        iae: all.as_ref().map(|m| m.iae.clone()).unwrap_or_default(),
+        settling_time: all.as_ref().and_then(|m| m.settling_time),
+        max_abs_u: all.as_ref().map_or(f64::NAN, |m| m.max_abs_u),
+        handovers: handover_jumps(&r.trace, t_blend),
+        region_jumps: region_jumps(&r.trace),
+    }
+}
