@@ -21,15 +21,19 @@
 //!
 //! 1. **Dominant structure.** The eigenvalues with `Re >= max Re - delta` (`delta = cluster_tol *
 //!    max(1, ||A||_F)`) are grouped (single linkage at distance `delta`; conjugate pairs are
-//!    handled through the upper half-plane). For each group with centre `mu` and size `m` the SVD
-//!    of `A - mu I` gives the geometric multiplicity (singular values `<= delta`). If it is below
-//!    `m`, the dominant eigenvalue has a Jordan block of size > 1: `phi(t)` grows like a
-//!    polynomial and no finite `a` exists, which is reported as [`Constant::Unbounded`]
+//!    handled through the upper half-plane). For each group with centre `mu` and size `m`, the
+//!    real matrix `N = A - mu I` (or `N = (A - mu I)(A - conj(mu) I)` for a complex pair, whose
+//!    kernel is the real invariant subspace of the pair) has a kernel of dimension `k = m` (or
+//!    `2m`) exactly when the eigenvalue is semisimple; the dimension is read off a Jacobi SVD of
+//!    `N` (singular values `<= delta`, scaled by `||A|| + |mu|` for pairs). If it is below `k`,
+//!    the dominant eigenvalue has a Jordan block of size > 1: `phi(t)` grows like a polynomial
+//!    and no finite `a` exists, which is reported as [`Constant::Unbounded`]
 //!    ([`DominantKind::Defective`]). Eigenvalues closer than `delta` count as one, so a matrix
 //!    within about `delta` of a defective one is reported as defective (its true `a` is then
 //!    huge, of the order of `1 / delta`).
 //! 2. **Asymptotic part.** Otherwise the spectral projector `Pi` onto the dominant invariant
-//!    subspace is built from the singular vectors (`Pi_k = V_k (W_k^H V_k)^-1 W_k^H` per group),
+//!    subspace is `sum_k V_k (W_k^T V_k)^-1 W_k^T` with `V_k`, `W_k` orthonormal bases of
+//!    `ker N_k` and `ker N_k^T` (checked to be idempotent and to commute with `A`),
 //!    and `exp(B t) = D(t) + R(t)` with `D(t) = exp(B t) Pi` almost periodic and `R(t) =
 //!    exp(B t)(I - Pi) -> 0`. `L = sup_t ||D(t)||` equals `limsup_{t -> oo} phi(t)` and is a
 //!    lower bound of `a`: `||Pi||` when the dominant eigenvalues are real
@@ -40,13 +44,15 @@
 //! 3. **Stopping horizon with proof.** With `h` doubled until `rho = ||R(h)|| <= 1/2` and `M_h >=
 //!    sup_{[0, h]} ||R||` (branch and bound), the semigroup property `R(k h + s) = R(h)^k R(s)`
 //!    gives `sup_{s >= 0} ||R(s)|| <= M_h` and `sup_{s >= T} ||R(s)|| <= M_h ||R(T)||`. `T` is
-//!    doubled until `eps = M_h ||R(T)|| <= rel_tol L / 2`; then `phi(t) <= L + eps` for all `t >=
-//!    T`.
+//!    doubled until `eps = M_h ||R(T)|| <= rel_tol L / 2` (or, for nearly defective matrices
+//!    whose projector carries visible rounding, until `eps` stops decreasing); then
+//!    `phi(t) <= L + eps` for all `t >= T`.
 //! 4. **Branch and bound on `[0, T]`.** On an interval `[t, t + d]` with `E = exp(B t)`:
-//!    `exp(B (t + s)) = E + s B E + (exp(B s) - I - s B) E`, and the norm of the linear part is
-//!    convex in `s`, so
-//!    `phi <= max(||E||, ||E + d B E||) + (e^{d b} - 1 - d b) ||E||` with `b = ||B||_2`
-//!    (second-order tight); also `phi <= e^{w d} ||E||` with `w` the logarithmic norm
+//!    `exp(B (t + s)) = E + s B E + sum_{k >= 2} s^k B^{k-2} (B^2 E) / k!`, the norm of the
+//!    linear part is convex in `s`, so
+//!    `phi <= max(||E||, ||E + d B E||) + ||B^2 E|| (e^{d b} - 1 - d b) / b^2` with `b = ||B||_2`
+//!    (second-order tight, and the remainder vanishes with `R(t)` when the dominant eigenvalues
+//!    are real, since then `B Pi = 0`); also `phi <= e^{w d} ||E||` with `w` the logarithmic norm
 //!    `lambda_max((B + B^T)/2)`, and `phi <= L + e^{w d} ||E (I - Pi)||`. Intervals whose bound
 //!    exceeds `(1 + rel_tol)` times the best value found are bisected best-first (children reuse
 //!    `exp(B d / 2)` from a per-depth cache), the rest are discarded.
@@ -59,13 +65,14 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use nalgebra::{Complex, DMatrix, SVD};
+use nalgebra::{Complex, DMatrix};
 use serde::{Deserialize, Serialize};
 
 use crate::AnalysisError;
 use crate::constant::Constant;
 use crate::linalg::{
-    MAX_EXPM_NORM, check_square, eig_complex, expm, one_norm, spectral_norm, symmetric_eigenvalues,
+    MAX_EXPM_NORM, check_square, eig_complex, expm, jacobi_svd, one_norm, spectral_norm,
+    symmetric_eigenvalues,
 };
 use crate::lyapunov::SpdCheck;
 
@@ -215,11 +222,11 @@ fn cluster(points: &[Complex<f64>], delta: f64) -> Vec<Vec<Complex<f64>>> {
         }
     }
     let mut groups: Vec<(usize, Vec<Complex<f64>>)> = Vec::new();
-    for i in 0..k {
+    for (i, &p) in points.iter().enumerate() {
         let r = root(&mut label, i);
         match groups.iter_mut().find(|(g, _)| *g == r) {
-            Some((_, v)) => v.push(points[i]),
-            None => groups.push((r, vec![points[i]])),
+            Some((_, v)) => v.push(p),
+            None => groups.push((r, vec![p])),
         }
     }
     groups.into_iter().map(|(_, v)| v).collect()
@@ -251,51 +258,63 @@ fn dominant_groups(eig: &[Complex<f64>], max_re: f64, delta: f64) -> Vec<Group> 
     out
 }
 
-/// The spectral projector onto the eigenspace of `mu` (multiplicity `m`), or `None` when the
-/// eigenvalue is (numerically) defective.
+/// The real spectral projector onto the invariant subspace of `mu` (and of `conj(mu)` when
+/// `Im mu > 0`), each of algebraic multiplicity `m`, along the other eigenvalues; `None` when
+/// the eigenvalue is (numerically) defective.
+///
+/// Works in real arithmetic: with `N = A - mu I` for real `mu` and `N = (A - mu I)(A - conj(mu)
+/// I) = A^2 - 2 Re(mu) A + |mu|^2 I` for a complex one, the eigenvalue is semisimple iff
+/// `dim ker N` equals the algebraic multiplicity `k` (`m`, or `2m` for a pair). Then with
+/// orthonormal bases `V` of `ker N` and `W` of `ker N^T` (the last singular vectors of `N`),
+/// `Pi = V (W^T V)^-1 W^T`.
 fn spectral_projector(
     a: &DMatrix<f64>,
     mu: Complex<f64>,
     m: usize,
-    rank_tol: f64,
-) -> Result<Option<DMatrix<Complex<f64>>>, AnalysisError> {
+    delta: f64,
+) -> Result<Option<DMatrix<f64>>, AnalysisError> {
     let n = a.nrows();
-    let c = DMatrix::from_fn(n, n, |i, j| {
-        let d = if i == j { mu } else { Complex::new(0.0, 0.0) };
-        Complex::new(a[(i, j)], 0.0) - d
-    });
-    let no_conv = AnalysisError::NoConvergence {
-        what: "complex singular value decomposition",
+    let id = DMatrix::<f64>::identity(n, n);
+    let (nmat, k, tol) = if mu.im > 0.0 {
+        let q = a * a - a * (2.0 * mu.re) + &id * mu.norm_sqr();
+        (q, 2 * m, delta * (spectral_norm(a)? + mu.norm()).max(1.0))
+    } else {
+        (a - &id * mu.re, m, delta)
     };
-    let svd = SVD::try_new(c, true, true, f64::EPSILON, 10_000).ok_or(no_conv.clone())?;
-    let geometric = svd
-        .singular_values
-        .iter()
-        .filter(|&&s| s <= rank_tol)
-        .count();
-    if geometric < m || m == 0 || m > n {
+    if k == 0 || k > n {
         return Ok(None);
     }
-    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
-        return Err(no_conv);
-    };
-    let k0 = n - m;
-    let vk: DMatrix<Complex<f64>> = vt.rows(k0, m).adjoint();
-    let wk: DMatrix<Complex<f64>> = u.columns(k0, m).into_owned();
-    let g = wk.adjoint() * &vk;
-    let gsv = SVD::try_new(g.clone(), false, false, f64::EPSILON, 10_000).ok_or(no_conv)?;
-    let gmin = gsv
-        .singular_values
-        .iter()
-        .copied()
-        .fold(f64::INFINITY, f64::min);
+    // Right singular vectors of N (Jacobi SVD, ascending from the end) and of N^T (the left
+    // singular vectors of N).
+    let (sv, vr) = jacobi_svd(&nmat)?;
+    let geometric = sv.iter().filter(|&&s| s <= tol).count();
+    if geometric < k {
+        return Ok(None);
+    }
+    let (_, vl) = jacobi_svd(&nmat.transpose())?;
+    let v: DMatrix<f64> = vr.columns(n - k, k).into_owned();
+    let w: DMatrix<f64> = vl.columns(n - k, k).into_owned();
+    let g = w.transpose() * &v;
+    // V and W have orthonormal columns, so the singular values of G lie in [0, 1]; a tiny one
+    // means an eigenvalue condition number near 1/sqrt(eps): numerically defective.
+    let (gsv, _) = jacobi_svd(&g)?;
+    let gmin = gsv.last().copied().unwrap_or(0.0);
     if gmin <= f64::EPSILON.sqrt() {
         return Ok(None);
     }
-    let Some(x) = g.lu().solve(&wk.adjoint()) else {
+    let Some(x) = g.lu().solve(&w.transpose()) else {
         return Ok(None);
     };
-    Ok(Some(vk * x))
+    Ok(Some(v * x))
+}
+
+/// `(e^x - 1 - x) / x^2` for `x >= 0` (`1/2` at 0): the Taylor tail factor.
+fn taylor2(x: f64) -> f64 {
+    if x < 1e-4 {
+        0.5 + x / 6.0
+    } else {
+        (x.exp_m1() - x) / (x * x)
+    }
 }
 
 /// `exp(B t)`, refusing arguments whose norm is beyond [`MAX_EXPM_NORM`].
@@ -363,10 +382,11 @@ impl Gen<'_> {
         phi: f64,
         tail: Option<&Tail<'_>>,
     ) -> Result<Seg, AnalysisError> {
-        let lin_end = spectral_norm(&(&m + (self.b * &m) * delta))?;
-        let x = delta * self.norm;
-        let rem = if phi > 0.0 {
-            (x.exp_m1() - x) * phi
+        let bm = self.b * &m;
+        let lin_end = spectral_norm(&(&m + &bm * delta))?;
+        let b2m = spectral_norm(&(self.b * &bm))?;
+        let rem = if b2m > 0.0 {
+            b2m * delta * delta * taylor2(delta * self.norm)
         } else {
             0.0
         };
@@ -491,6 +511,9 @@ fn defective(lambda: f64) -> SpectralBound {
     }
 }
 
+/// Relative accuracy demanded of the computed spectral projector (idempotency, commutation).
+const PROJECTOR_TOL: f64 = 1e-6;
+
 /// Relative tolerance of the auxiliary bound `M_h >= sup_{[0, h]} ||R||` (only an upper bound is
 /// needed, so a coarse one suffices).
 const AUX_TOL: f64 = 1e-3;
@@ -519,8 +542,7 @@ pub fn spectral_bound(a: &DMatrix<f64>, opts: &SupOptions) -> Result<SpectralBou
         let Some(p) = spectral_projector(a, g.center, g.count, delta)? else {
             return Ok(defective(lambda));
         };
-        let weight = if g.center.im > 0.0 { 2.0 } else { 1.0 };
-        parts.push((g.center.im, p.map(|z| weight * z.re)));
+        parts.push((g.center.im, p));
     }
     let rest_max = eig
         .iter()
@@ -535,6 +557,15 @@ pub fn spectral_bound(a: &DMatrix<f64>, opts: &SupOptions) -> Result<SpectralBou
     } else {
         id.clone()
     };
+    // Sanity check of the projector (idempotent, commuting with A) before relying on it.
+    let pin = spectral_norm(&pi)?.max(1.0);
+    let idem = spectral_norm(&(&pi * &pi - &pi))?;
+    let comm = spectral_norm(&(a * &pi - &pi * a))?;
+    if idem > PROJECTOR_TOL * pin * pin || comm > PROJECTOR_TOL * pin * a.norm().max(1.0) {
+        return Err(AnalysisError::NoConvergence {
+            what: "spectral projector (not idempotent or not commuting with A)",
+        });
+    }
     let freqs: Vec<Complex<f64>> = parts
         .iter()
         .filter(|(w, _)| *w > 0.0)
@@ -637,24 +668,34 @@ pub fn spectral_bound(a: &DMatrix<f64>, opts: &SupOptions) -> Result<SpectralBou
     let mut eps = f64::INFINITY;
     if certified {
         let m_h = gen_.sup(&c, h, None, 0.0, AUX_TOL, &mut evaluations)?.upper;
+        // In exact arithmetic ||R(2t)|| <= ||R(t)||^2 < 1 for t >= h, so each doubling squares
+        // the bound; when the computed value stops decreasing, rounding in Pi has been reached
+        // and the smallest value found is used (a looser but still valid tail bound).
         let target = 0.5 * tol * l_low.max(1.0);
-        certified = false;
+        let mut t = t_end;
         for _ in 0..64 {
-            if !fits(t_end) {
+            if !fits(t) {
                 break;
             }
-            let e = m_h * spectral_norm(&(exp_bt(&b, t_end)? * &c))?;
-            if e <= target {
+            let e = m_h * spectral_norm(&(exp_bt(&b, t)? * &c))?;
+            if e < eps {
                 eps = e;
-                certified = true;
+                t_end = t;
+            } else {
                 break;
             }
-            t_end *= 2.0;
+            if e <= target {
+                break;
+            }
+            t *= 2.0;
         }
-        t_end = t_end.min(MAX_EXPM_NORM / bnorm1.max(1e-300));
+        certified = eps.is_finite();
     }
 
     // 4. Branch and bound on [0, T].
+    if !certified {
+        t_end = t_end.min(64.0 * h);
+    }
     let tail = Tail { c: &c, l_up };
     let main = gen_.sup(&id, t_end, Some(&tail), l_low, tol, &mut evaluations)?;
     let lower = main.best.max(l_low);
@@ -726,27 +767,49 @@ mod tests {
     }
 
     #[test]
+    fn quasi_periodic_gives_a_valid_bracket() {
+        // blockdiag([[-1, 4], [-1, -1]], [[-1, 9], [-1, -1]]): eigenvalues -1 +- 2i and -1 +- 3i.
+        // Each block is S_k Rot S_k^-1 + (-1) I with S_k = diag(2, 1), diag(3, 1) (see the
+        // periodic test), and the norm of a block-diagonal matrix is the largest block norm, so
+        // a = max(cond S_1, cond S_2) = 3. With two distinct dominant frequencies the method only
+        // brackets the limit: a_lower <= 3 <= a, the upper end from the triangle inequality.
+        let a = dmatrix![
+            -1.0, 4.0, 0.0, 0.0;
+            -1.0, -1.0, 0.0, 0.0;
+            0.0, 0.0, -1.0, 9.0;
+            0.0, 0.0, -1.0, -1.0
+        ];
+        let s = bound(&a);
+        assert_eq!(s.dominant, DominantKind::QuasiPeriodic);
+        let upper = s.a.value().unwrap();
+        let lower = s.a_lower.unwrap();
+        assert!(lower <= 3.0 * (1.0 + 1e-12) && upper >= 3.0 * (1.0 - 1e-12));
+        assert_relative_eq!(lower, 3.0, max_relative = A_TOL);
+        assert!(upper <= 5.0 * (1.0 + 1e-8));
+    }
+
+    #[test]
     fn interior_maximum_against_brute_force() {
         // A = diag(-1, [[-2, c], [0, -3]]), lambda = 1: the 2x2 block contributes
         // e^t [[e^-2t, c (e^-2t - e^-3t)], [0, e^-3t]] whose norm peaks at finite t and then
-        // decays; for c = 50 the peak (~ 50 * 4/27 ~ 7.4) dominates the limit 1. Reference: an
-        // independent dense grid (step 1e-4 on [0, 10]) refined by golden-section search.
+        // decays; for c = 50 the peak (~ 12.5) dominates the limit 1. Reference: an independent
+        // dense grid (step 2.5e-4 on [0, 5]) refined by golden-section search.
         let c = 50.0;
         let a = dmatrix![-1.0, 0.0, 0.0; 0.0, -2.0, c; 0.0, 0.0, -3.0];
         let phi = |t: f64| {
             let e = (a.clone() * t).exp() * t.exp();
-            e.singular_values().max()
+            spectral_norm(&e).unwrap()
         };
         let (mut best_t, mut best) = (0.0, 0.0);
-        for k in 0..=100_000 {
-            let t = k as f64 * 1e-4;
+        for k in 0..=20_000 {
+            let t = k as f64 * 2.5e-4;
             let v = phi(t);
             if v > best {
                 best = v;
                 best_t = t;
             }
         }
-        let (mut lo, mut hi) = (best_t - 1e-4, best_t + 1e-4);
+        let (mut lo, mut hi) = (best_t - 2.5e-4, best_t + 2.5e-4);
         let g = (5.0_f64.sqrt() - 1.0) / 2.0;
         for _ in 0..100 {
             let x1 = hi - g * (hi - lo);
@@ -797,7 +860,7 @@ mod tests {
         let aa = s.a.value().unwrap();
         for k in 0..2000 {
             let t = k as f64 * 0.01;
-            let v = (a.clone() * t).exp().singular_values().max();
+            let v = spectral_norm(&(a.clone() * t).exp()).unwrap();
             assert!(v <= aa * (-s.lambda * t).exp() * (1.0 + 1e-12));
         }
         assert!(s.converged);

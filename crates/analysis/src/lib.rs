@@ -101,7 +101,10 @@ pub use linalg::{eigenvalues, expm, is_hurwitz, spectral_norm, symmetric_eigenva
 pub use lyapunov::{
     LyapunovSolution, SpdCheck, check_spd, implied_q, lyapunov_residual, solve_lyapunov,
 };
-pub use matching::{Matching, MatchingResidual, matching_conditions, pi_closed_loop_matrix};
+pub use matching::{
+    Matching, MatchingResidual, matching_conditions, pi_closed_loop_matrix,
+    pi_closed_loop_reduced_matrix,
+};
 pub use region::{AnalysisOptions, RegionAnalysis, RegionBounds, RegionInput, analyze_region};
 pub use set::{
     Analysis, Convention, DwellTime, ProjectionBox, ProjectionConstant, ProjectionWeights,

@@ -5,11 +5,16 @@
 //!   matrix after diagonal balancing by powers of two (Parlett and Reinsch; exact in floating
 //!   point and similarity-preserving, so the spectrum is unchanged while its conditioning
 //!   improves for badly scaled plants).
+//! * Singular values and symmetric eigenvalues come from Jacobi methods written here (one-sided
+//!   Hestenes-Jacobi for the SVD, cyclic Jacobi for symmetric matrices): they converge for every
+//!   input, are accurate also for tiny singular values, and avoid nalgebra 0.35's bidiagonal SVD,
+//!   which can return wrong singular values and vectors when one of them is near zero
+//!   (dimforge/nalgebra#1072, #1172; reproduced here on a 2x2 rank-one matrix).
 //! * [`expm`] is nalgebra's `Matrix::exp`, the scaling-and-squaring Padé algorithm of Al-Mohy and
 //!   Higham (2009, the algorithm behind SciPy's `expm`), behind a guard that rejects non-finite
 //!   input and norms so large that the squaring phase would overflow.
 
-use nalgebra::{Complex, DMatrix, DVector, SVD, Schur, SymmetricEigen};
+use nalgebra::{Complex, DMatrix, DVector, Schur};
 
 use crate::AnalysisError;
 
@@ -18,7 +23,7 @@ use crate::AnalysisError;
 pub const MAX_DIM: usize = 32;
 
 /// Largest entry magnitude accepted (so that products of a few matrices stay finite).
-pub const MAX_ENTRY: f64 = 1e100;
+pub const MAX_ENTRY: f64 = 1e50;
 
 /// Largest 1-norm for which [`expm`] runs (beyond it the squaring phase would overflow).
 pub const MAX_EXPM_NORM: f64 = 1e12;
@@ -194,7 +199,16 @@ pub(crate) fn eig_complex(
             what: "real Schur decomposition",
         },
     )?;
-    Ok(schur.complex_eigenvalues().iter().copied().collect())
+    let eig: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
+    // Sanity check of the decomposition: the eigenvalues must sum to the trace.
+    let sum: Complex<f64> = eig.iter().sum();
+    let trace = a.trace();
+    if (sum.re - trace).abs() > 1e-8 * (n as f64) * a.norm().max(1.0) || !sum.re.is_finite() {
+        return Err(AnalysisError::NoConvergence {
+            what: "real Schur decomposition (eigenvalues do not sum to the trace)",
+        });
+    }
+    Ok(eig)
 }
 
 /// Sorts complex eigenvalues by real part, then imaginary part (ascending), as `[re, im]` pairs.
@@ -236,37 +250,135 @@ pub(crate) fn hurwitz_from(eig: &[Complex<f64>], frobenius: f64) -> bool {
     eig.iter().all(|z| z.re < -tol)
 }
 
-/// Spectral norm `||M||_2` (largest singular value).
+/// Sweeps allowed to the Jacobi methods before reporting non-convergence (they converge
+/// quadratically; 5-10 sweeps are typical).
+const MAX_SWEEPS: usize = 100;
+
+/// One-sided (Hestenes) Jacobi SVD of an `m x n` matrix: the singular values in descending order
+/// and the matrix `V` whose columns are the corresponding right singular vectors.
+pub(crate) fn jacobi_svd(a: &DMatrix<f64>) -> Result<(Vec<f64>, DMatrix<f64>), AnalysisError> {
+    let (m, n) = a.shape();
+    let mut u = a.clone();
+    let mut v = DMatrix::<f64>::identity(n, n);
+    let tol = (m.max(1) as f64) * f64::EPSILON;
+    let mut converged = n <= 1;
+    for _ in 0..MAX_SWEEPS {
+        if converged {
+            break;
+        }
+        let mut rotated = false;
+        for p in 0..n {
+            for q in (p + 1)..n {
+                let alpha = u.column(p).norm_squared();
+                let beta = u.column(q).norm_squared();
+                let gamma = u.column(p).dot(&u.column(q));
+                if alpha <= 0.0 || beta <= 0.0 || gamma.abs() <= tol * (alpha * beta).sqrt() {
+                    continue;
+                }
+                rotated = true;
+                let zeta = (beta - alpha) / (2.0 * gamma);
+                let sign = if zeta >= 0.0 { 1.0 } else { -1.0 };
+                let t = sign / (zeta.abs() + zeta.hypot(1.0));
+                let c = 1.0 / t.hypot(1.0);
+                let s = c * t;
+                for mat in [&mut u, &mut v] {
+                    for i in 0..mat.nrows() {
+                        let (xp, xq) = (mat[(i, p)], mat[(i, q)]);
+                        mat[(i, p)] = c * xp - s * xq;
+                        mat[(i, q)] = s * xp + c * xq;
+                    }
+                }
+            }
+        }
+        converged = !rotated;
+    }
+    if !converged {
+        return Err(AnalysisError::NoConvergence {
+            what: "Jacobi singular value decomposition",
+        });
+    }
+    let mut order: Vec<(f64, usize)> = (0..n).map(|j| (u.column(j).norm(), j)).collect();
+    order.sort_by(|x, y| y.0.total_cmp(&x.0));
+    let sv = order.iter().map(|&(s, _)| s).collect();
+    let vs = DMatrix::from_fn(n, n, |i, k| v[(i, order[k].1)]);
+    Ok((sv, vs))
+}
+
+/// Spectral norm `||M||_2` (largest singular value, by one-sided Jacobi).
 ///
 /// # Errors
 ///
-/// [`AnalysisError::NoConvergence`] if the SVD does not converge.
+/// [`AnalysisError::NoConvergence`] if the Jacobi iteration does not converge (not observed in
+/// practice), [`AnalysisError::NonFinite`] for non-finite input.
 pub fn spectral_norm(m: &DMatrix<f64>) -> Result<f64, AnalysisError> {
     if m.is_empty() {
         return Ok(0.0);
     }
-    let svd = SVD::try_new(m.clone(), false, false, f64::EPSILON, 10_000).ok_or(
-        AnalysisError::NoConvergence {
-            what: "singular value decomposition",
-        },
-    )?;
-    Ok(svd.singular_values.iter().copied().fold(0.0, f64::max))
+    check_finite("matrix", m)?;
+    // Orthogonalise the columns of the thinner orientation.
+    let (sv, _) = if m.nrows() < m.ncols() {
+        jacobi_svd(&m.transpose())?
+    } else {
+        jacobi_svd(m)?
+    };
+    Ok(sv.first().copied().unwrap_or(0.0))
 }
 
-/// Eigenvalues of the symmetric part `(M + M^T) / 2`, ascending.
+/// Eigenvalues (ascending) of the symmetric part `(M + M^T) / 2`, by cyclic Jacobi.
 ///
 /// # Errors
 ///
-/// [`AnalysisError::NoConvergence`] if the symmetric eigen-solver does not converge.
+/// [`AnalysisError::NoConvergence`] if the Jacobi iteration does not converge (not observed in
+/// practice), validation errors for non-square or non-finite input.
 pub fn symmetric_eigenvalues(m: &DMatrix<f64>) -> Result<Vec<f64>, AnalysisError> {
-    let s = (m + m.transpose()) * 0.5;
-    let n = s.nrows();
-    let eig = SymmetricEigen::try_new(s, f64::EPSILON, 10_000 + 1_000 * n).ok_or(
-        AnalysisError::NoConvergence {
-            what: "symmetric eigen-decomposition",
-        },
-    )?;
-    let mut v: Vec<f64> = eig.eigenvalues.iter().copied().collect();
+    let n = check_square("matrix", m)?;
+    let mut a = (m + m.transpose()) * 0.5;
+    let scale = a.norm();
+    let mut converged = n <= 1 || scale <= 0.0;
+    for _ in 0..MAX_SWEEPS {
+        if converged {
+            break;
+        }
+        let mut off = 0.0;
+        for p in 0..n {
+            for q in (p + 1)..n {
+                off += a[(p, q)] * a[(p, q)];
+            }
+        }
+        if off.sqrt() <= f64::EPSILON * scale {
+            converged = true;
+            break;
+        }
+        for p in 0..n {
+            for q in (p + 1)..n {
+                let apq = a[(p, q)];
+                if apq.abs() <= f64::MIN_POSITIVE {
+                    continue;
+                }
+                let theta = (a[(q, q)] - a[(p, p)]) / (2.0 * apq);
+                let sign = if theta >= 0.0 { 1.0 } else { -1.0 };
+                let t = sign / (theta.abs() + theta.hypot(1.0));
+                let c = 1.0 / t.hypot(1.0);
+                let s = c * t;
+                for k in 0..n {
+                    let (xp, xq) = (a[(k, p)], a[(k, q)]);
+                    a[(k, p)] = c * xp - s * xq;
+                    a[(k, q)] = s * xp + c * xq;
+                }
+                for k in 0..n {
+                    let (xp, xq) = (a[(p, k)], a[(q, k)]);
+                    a[(p, k)] = c * xp - s * xq;
+                    a[(q, k)] = s * xp + c * xq;
+                }
+            }
+        }
+    }
+    if !converged {
+        return Err(AnalysisError::NoConvergence {
+            what: "Jacobi symmetric eigen-decomposition",
+        });
+    }
+    let mut v: Vec<f64> = (0..n).map(|i| a[(i, i)]).collect();
     v.sort_by(f64::total_cmp);
     Ok(v)
 }
@@ -349,6 +461,40 @@ mod tests {
     }
 
     #[test]
+    fn jacobi_svd_on_nalgebra_failure_case() {
+        // N = A - mu I for the 2x2 that nalgebra 0.35's SVD gets wrong (recomposition error ~1):
+        // rank one, so sigma_1 = ||N||_F and sigma_2 = 0 up to rounding.
+        let a = DMatrix::from_vec(
+            2,
+            2,
+            vec![
+                -2.9447359631212113,
+                1.2149174449110514,
+                1.5038809760774103,
+                -3.8383546744284454,
+            ],
+        );
+        let mu = eigenvalues(&a).unwrap()[1][0];
+        let n = &a - DMatrix::identity(2, 2) * mu;
+        let (sv, v) = jacobi_svd(&n).unwrap();
+        assert_relative_eq!(sv[0], n.norm(), max_relative = 1e-14);
+        assert!(sv[1] < 1e-14);
+        // The last right singular vector spans the null space.
+        assert!((&n * v.column(1)).norm() < 1e-14);
+        // ||[[1, 2], [3, 4]]||_2 = sqrt(15 + sqrt(221)) (eigenvalues of M^T M: 15 +- sqrt(221)).
+        let m = dmatrix![1.0, 2.0; 3.0, 4.0];
+        assert_relative_eq!(
+            spectral_norm(&m).unwrap(),
+            (15.0 + 221.0_f64.sqrt()).sqrt(),
+            max_relative = 1e-15
+        );
+        // Symmetric eigenvalues of [[2, 1], [1, 2]]: 1 and 3.
+        let e = symmetric_eigenvalues(&dmatrix![2.0, 1.0; 1.0, 2.0]).unwrap();
+        assert_relative_eq!(e[0], 1.0, max_relative = 1e-15);
+        assert_relative_eq!(e[1], 3.0, max_relative = 1e-15);
+    }
+
+    #[test]
     fn bad_input_is_an_error() {
         assert!(matches!(
             eigenvalues(&DMatrix::zeros(2, 3)),
@@ -366,6 +512,9 @@ mod tests {
             eigenvalues(&DMatrix::zeros(0, 0)),
             Err(AnalysisError::Empty { .. })
         ));
+        // Marginally stable: eigenvalues +-i are not Hurwitz.
+        assert!(!is_hurwitz(&dmatrix![0.0, 1.0; -1.0, 0.0]).unwrap());
+        assert!(is_hurwitz(&dmatrix![-1e-3, 1.0; -1.0, -1e-3]).unwrap());
         assert!(matches!(
             expm(&dmatrix![1e13, 0.0; 0.0, 0.0]),
             Err(AnalysisError::OutOfRange { .. })

@@ -32,7 +32,19 @@
 //! ```
 //!
 //! a block-triangular `3n x 3n` matrix whose spectrum is that of `A_m` together with that of the
-//! `2n x 2n` loop `[[A - b kp, b ki], [-I, 0]]`.
+//! `2n x 2n` loop `[[A - b kp, b ki], [-I, 0]]`. Because the integral gain is a single row, the
+//! `n - 1` components of `z` in the kernel of `ki` never reach `u`: they are pure integrators of
+//! the error and give `n - 1` structural zero eigenvalues. Stability of the loop is therefore
+//! judged on the minimal state `(x, w = ki z, x_m)`, `w' = ki (x_m - x)`,
+//!
+//! ```text
+//!        [ A - b kp   b   b kp ]
+//! d/dt = [   -ki      0    ki  ] (x, w, x_m)          (2n + 1 states; 2n when ki = 0)
+//!        [    0       0   A_m  ]
+//! ```
+//!
+//! ([`pi_closed_loop_reduced_matrix`]), whose spectrum is that of the `3n x 3n` matrix without
+//! the structural zeros.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -135,6 +147,38 @@ pub fn pi_closed_loop_matrix(
     Ok(m)
 }
 
+/// The PI-stage matrix on the minimal state `(x, w = ki z, x_m)` (`2n + 1` states, or `2n` when
+/// `ki = 0`); see the module docs.
+///
+/// # Errors
+///
+/// As [`pi_closed_loop_matrix`].
+pub fn pi_closed_loop_reduced_matrix(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    kp: &DMatrix<f64>,
+    ki: &DMatrix<f64>,
+    am: &DMatrix<f64>,
+) -> Result<DMatrix<f64>, AnalysisError> {
+    let n = check_square("A", a)?;
+    check_vector("b", b, n)?;
+    check_shape("kp", kp, 1, n)?;
+    check_shape("ki", ki, 1, n)?;
+    check_shape("A_m", am, n, n)?;
+    let bkp = b * kp;
+    let w = usize::from(ki.iter().any(|&k| k.abs() > 0.0));
+    let mut m = DMatrix::<f64>::zeros(2 * n + w, 2 * n + w);
+    m.view_mut((0, 0), (n, n)).copy_from(&(a - &bkp));
+    m.view_mut((0, n + w), (n, n)).copy_from(&bkp);
+    m.view_mut((n + w, n + w), (n, n)).copy_from(am);
+    if w == 1 {
+        m.view_mut((0, n), (n, 1)).copy_from(b);
+        m.view_mut((n, 0), (1, n)).copy_from(&(-ki));
+        m.view_mut((n, n + 1), (1, n)).copy_from(ki);
+    }
+    Ok(m)
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
@@ -197,6 +241,28 @@ mod tests {
         assert_relative_eq!(ev[0][0], -4.0, epsilon = 1e-12);
         assert_relative_eq!(ev[1][0], -1.5, epsilon = 1e-12);
         assert_relative_eq!(ev[2][1], 3.0_f64.sqrt() / 2.0, epsilon = 1e-12);
+        // n = 2 with a row ki: one structural zero in the 3n x 3n matrix, none in the reduced
+        // one. A = [[0, 1], [0, 0]], b = (0, 1), kp = (2, 3), ki = (1, 0), A_m = -I: the loop
+        // x1' = x2, x2' = -2 x1 - 3 x2 + w, w' = -x1 has characteristic polynomial
+        // s^3 + 3 s^2 + 2 s + 1 (Routh: 3 * 2 > 1, stable).
+        let (a2, b2) = (dmatrix![0.0, 1.0; 0.0, 0.0], dvector![0.0, 1.0]);
+        let (kp2, ki2, am2) = (
+            dmatrix![2.0, 3.0],
+            dmatrix![1.0, 0.0],
+            -DMatrix::identity(2, 2),
+        );
+        let full =
+            eigenvalues(&pi_closed_loop_matrix(&a2, &b2, &kp2, &ki2, &am2).unwrap()).unwrap();
+        assert_eq!(
+            full.iter()
+                .filter(|z| z[0].abs() < 1e-12 && z[1].abs() < 1e-12)
+                .count(),
+            1
+        );
+        let red = pi_closed_loop_reduced_matrix(&a2, &b2, &kp2, &ki2, &am2).unwrap();
+        assert_eq!(red.nrows(), 5);
+        let ev = eigenvalues(&red).unwrap();
+        assert!(ev.iter().all(|z| z[0] < -1e-3));
         assert!(matches!(
             pi_closed_loop_matrix(
                 &dmatrix![-1.0],

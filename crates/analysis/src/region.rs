@@ -10,7 +10,9 @@ use crate::linalg::{
     check_shape, check_square, check_vector, eig_complex, hurwitz_from, sorted_pairs,
 };
 use crate::lyapunov::{check_spd, implied_q, lyapunov_residual, solve_lyapunov};
-use crate::matching::{Matching, matching_conditions, pi_closed_loop_matrix};
+use crate::matching::{
+    Matching, matching_conditions, pi_closed_loop_matrix, pi_closed_loop_reduced_matrix,
+};
 use crate::{AnalysisError, Warning};
 
 /// The data of one region `i` (all matrices finite; `n` is the state dimension).
@@ -134,9 +136,11 @@ pub struct RegionAnalysis {
     pub am_hurwitz: bool,
     /// Eigenvalues of the plant `A_i`.
     pub plant_eigenvalues: Vec<[f64; 2]>,
-    /// Eigenvalues of the `3n x 3n` PI-stage closed loop with the region frozen.
+    /// Eigenvalues of the `3n x 3n` PI-stage closed loop with the region frozen, on the state
+    /// `(x, z, x_m)`; they include `n - 1` structural zeros when `ki != 0` (see [`crate::matching`]).
     pub pi_closed_loop_eigenvalues: Vec<[f64; 2]>,
-    /// Whether that closed loop is Hurwitz.
+    /// Whether the PI loop is asymptotically stable on its minimal state `(x, ki z, x_m)`, that
+    /// is, whether all eigenvalues other than the structural zeros have negative real part.
     pub pi_closed_loop_hurwitz: bool,
     /// Whether `P_mi` is symmetric (see [`AnalysisOptions::symmetry_tol`]).
     pub p_symmetric: bool,
@@ -211,7 +215,8 @@ fn analyze_region_inner(
     let plant_eig = eig_complex("A", &r.a)?;
     let pi = pi_closed_loop_matrix(&r.a, &r.b, &r.kp, &r.ki, &r.am)?;
     let pi_eig = eig_complex("PI closed loop", &pi)?;
-    let pi_hurwitz = hurwitz_from(&pi_eig, pi.norm());
+    let pi_red = pi_closed_loop_reduced_matrix(&r.a, &r.b, &r.kp, &r.ki, &r.am)?;
+    let pi_hurwitz = hurwitz_from(&eig_complex("PI closed loop", &pi_red)?, pi_red.norm());
     if !pi_hurwitz {
         warnings.push(Warning::PiClosedLoopNotHurwitz { region: index });
     }

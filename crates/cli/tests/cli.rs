@@ -1,5 +1,10 @@
 //! End-to-end tests of the real `pwlctl` binary.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::type_complexity
+)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -235,7 +240,7 @@ fn run_json_summary() {
     let all = &v["metrics"][0];
     assert_eq!(all["window"], "all");
     assert!((all["mse"][0].as_f64().unwrap() - 0.0352267).abs() / 0.0352267 < 1e-5);
-    assert_eq!(Path::new(&out).join("summary.json").is_file(), true);
+    assert!(Path::new(&out).join("summary.json").is_file());
 }
 
 /// SWITCHING.md, "What to expect": whole-run MSE x1 / x2 of Case 1 with R = 10, and the

@@ -201,7 +201,7 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
         dt: T,
         observe: impl FnOnce(&B::Cont, &B::Disc, &Output<T, N>),
     ) -> Result<Output<T, N>, StepError> {
-        if !(dt > T::zero()) || !dt.is_finite() {
+        if !crate::positive_finite(dt) {
             return Err(StepError::BadTimeStep);
         }
         self.block

@@ -79,6 +79,18 @@ pub(crate) fn is_nan<T: Real>(v: T) -> bool {
     v.partial_cmp(&v).is_none()
 }
 
+/// `v > 0` (false for NaN).
+#[inline]
+pub(crate) fn positive<T: Real>(v: T) -> bool {
+    v > T::zero()
+}
+
+/// `0 < v < inf` (false for NaN).
+#[inline]
+pub(crate) fn positive_finite<T: Real>(v: T) -> bool {
+    positive(v) && v.is_finite()
+}
+
 /// Positive infinity in `T`.
 #[inline]
 pub(crate) fn inf<T: Real>() -> T {

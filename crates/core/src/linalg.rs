@@ -54,7 +54,7 @@ pub fn is_hurwitz<T: Real, const N: usize>(a: &SMatrix<T, N, N>) -> bool {
     // Rows 0..=N; row 0 leads with a_0 = 1 > 0.
     for _ in 1..=N {
         let lead = r1[0];
-        if !(lead > T::zero()) || !lead.is_finite() {
+        if !crate::positive_finite(lead) {
             return false;
         }
         let mut next = [T::zero(); N];
@@ -83,7 +83,7 @@ pub fn is_positive_definite<T: Real, const N: usize>(p: &SMatrix<T, N, N>) -> bo
         for k in 0..j {
             d -= l[(j, k)] * l[(j, k)];
         }
-        if !(d > T::zero()) || !d.is_finite() {
+        if !crate::positive_finite(d) {
             return false;
         }
         let dj = d.sqrt();

@@ -150,7 +150,7 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
     ) -> Result<Self, ConfigError> {
         let nf = |what, region| Err(ConfigError::NonFinite { what, region });
         let mut bp = [RowSVector::zeros(); L];
-        for i in 0..rm.regions() {
+        for (i, bpi) in bp.iter_mut().enumerate().take(rm.regions()) {
             let p = &spec.p[i];
             if p.iter().any(|v| !v.is_finite()) {
                 return nf("P_m", Some(i));
@@ -179,7 +179,7 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
             if !spec.k0[i].is_finite() {
                 return nf("K_0", Some(i));
             }
-            bp[i] = rm.b(i).transpose() * p;
+            *bpi = rm.b(i).transpose() * p;
         }
         if spec
             .f_min

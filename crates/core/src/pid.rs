@@ -130,7 +130,7 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
                 return Err(ConfigError::DerivativeNeedsFilter { region: i });
             }
         }
-        if !(self.derivative_filter > T::zero()) {
+        if !crate::positive(self.derivative_filter) {
             return Err(ConfigError::NotPositive {
                 what: "derivative filter N",
             });
@@ -152,12 +152,12 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
                 what: "output limits",
             });
         }
-        if let AntiWindup::BackCalculation { tracking_time } = self.anti_windup {
-            if !(tracking_time > T::zero()) || !tracking_time.is_finite() {
-                return Err(ConfigError::NotPositive {
-                    what: "anti-windup tracking time",
-                });
-            }
+        if let AntiWindup::BackCalculation { tracking_time } = self.anti_windup
+            && !crate::positive_finite(tracking_time)
+        {
+            return Err(ConfigError::NotPositive {
+                what: "anti-windup tracking time",
+            });
         }
         Ok(())
     }
@@ -372,7 +372,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Pid<T, N, L, H> {
         let new_u = new.spec.parts(&state.pid, i, &e).unsat;
         let ki = new.spec.gains[i].ki;
         let n2 = ki.norm_squared();
-        if !(n2 > T::zero()) {
+        if !crate::positive(n2) {
             return Err(ConfigError::BumplessImpossible);
         }
         let zi = new.spec.z_index(i);

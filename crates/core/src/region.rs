@@ -39,8 +39,8 @@ impl<T: Real, const N: usize, const H: usize> Region<T, N, H> {
     /// Adds the half-space `row x <= rhs`.
     ///
     /// # Errors
-    /// [`ConfigError::TooManyHalfSpaces`] past the capacity `H` (reported for region 0: the
-    /// partition re-labels it), [`ConfigError::NonFinite`] for a non-finite row or a NaN bound
+    /// [`ConfigError::TooManyHalfSpaces`] past the capacity `H` (a region does not know its
+    /// index, so the error names region 0), [`ConfigError::NonFinite`] for a non-finite row or a NaN bound
     /// (`rhs = +inf` is allowed and means no constraint).
     pub fn with(mut self, row: RowSVector<T, N>, rhs: T) -> Result<Self, ConfigError> {
         if self.used >= H {
@@ -84,7 +84,11 @@ impl<T: Real, const N: usize, const H: usize> Region<T, N, H> {
     /// Whether `x` satisfies every inequality (closed region). False for a NaN `x`.
     #[inline]
     pub fn contains(&self, x: &SVector<T, N>) -> bool {
-        (0..self.used).all(|k| self.rows.row(k).dot(&x.transpose()) <= self.rhs[k])
+        self.rows
+            .row_iter()
+            .zip(self.rhs.iter())
+            .take(self.used)
+            .all(|(row, h)| row.dot(&x.transpose()) <= *h)
     }
 
     /// The largest violation `max_k (H_k x - h_k)` (`<= 0` inside). `-inf` for the whole
@@ -182,8 +186,9 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Partition<T, N, L,
     /// The first region containing `x` (0-based), or `None` when no region does.
     #[inline]
     pub fn classify(&self, x: &SVector<T, N>) -> Option<usize> {
-        self.regions[..self.count]
+        self.regions
             .iter()
+            .take(self.count)
             .position(|r| r.contains(x))
     }
 }

@@ -25,11 +25,12 @@
 //! an optional time-out `T_max` hands over after `T_max` in the region whatever the criterion.
 //! Stages latch per region ([`Latch::Latched`]: once MRAC, always MRAC, also on re-entry) or
 //! restart on each region entry ([`Latch::RestartOnEntry`]). The PI integrator keeps integrating
-//! in both stages. Times are compared with a tolerance of `1e-9` s.
+//! in both stages. Times are compared with a tolerance of `1e-9` s plus 16 rounding units of `T`
+//! at the time compared (`f32` sample times accumulate rounding).
 //!
 //! Units: `eps` in state units; `eps_u`, `u_floor` in input units; times in s.
 
-use nalgebra::{RowSVector, SVector};
+use nalgebra::{RowSVector, SMatrix, SVector};
 
 use crate::block::{Block, Continuous};
 use crate::mrac::{MracCont, MracLaw, MracSpec};
@@ -87,6 +88,8 @@ pub enum Criterion<T: Real> {
         a0: T,
         /// Initial input-gain estimate `b_hat` (> `b_min`, default 4).
         b0: T,
+        /// Recursive least squares instead of the gradient law (`gamma` is then unused).
+        rls: Option<Rls<T>>,
     },
     /// The residual of the MRAC law against the PID output.
     Residual {
@@ -98,6 +101,25 @@ pub enum Criterion<T: Real> {
         /// Floor of the relative form's scale (input units, > 0).
         u_floor: T,
     },
+}
+
+/// Settings of the continuous-time recursive-least-squares identifier (Ioannou & Sun,
+/// *Robust Adaptive Control*, 4.3.6, least squares with forgetting and a covariance bound):
+///
+/// ```text
+/// theta_i' = -P_i phi (xn_hat - x_n) / m^2,    m^2 = 1 + |x|^2 + u^2
+/// P_i'     = beta P_i - P_i phi phi^T P_i / m^2   (beta = 0 while tr P_i >= p_max)
+/// ```
+///
+/// with `P_i(0) = p0 I` per region and the same `b >= b_min` projection as the gradient law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rls<T: Real> {
+    /// Forgetting rate `beta` (1/s, `>= 0`).
+    pub forgetting: T,
+    /// Initial covariance `p0` (> 0).
+    pub p0: T,
+    /// Covariance bound on `tr P` (`>= (n + 1) p0`).
+    pub p_max: T,
 }
 
 impl<T: Real> Criterion<T> {
@@ -120,6 +142,7 @@ impl<T: Real> Criterion<T> {
             b_min: c(0.5),
             a0: T::zero(),
             b0: c(4.0),
+            rls: None,
         }
     }
 
@@ -237,7 +260,17 @@ impl<T: Real> SwitchSpec<T> {
                 b_min,
                 a0,
                 b0,
+                rls,
             } => {
+                if let Some(r) = rls {
+                    nonneg(r.forgetting, "forgetting")?;
+                    pos(r.p0, "p0")?;
+                    if r.p_max < r.p0 || !r.p_max.is_finite() {
+                        return Err(ConfigError::BoundsOrder {
+                            what: "p_max must be at least p0",
+                        });
+                    }
+                }
                 pos(eps_id, "eps_id")?;
                 pos(lambda, "lambda")?;
                 pos(gamma, "gamma")?;
@@ -248,7 +281,7 @@ impl<T: Real> SwitchSpec<T> {
                         region: None,
                     });
                 }
-                if !(b0 > b_min) || !b0.is_finite() {
+                if b0 <= b_min || !b0.is_finite() {
                     return Err(ConfigError::BoundsOrder {
                         what: "b0 must exceed b_min",
                     });
@@ -265,7 +298,7 @@ impl<T: Real> SwitchSpec<T> {
         nonneg(self.t_min, "T_min")?;
         nonneg(self.t_hold, "T_hold")?;
         nonneg(self.t_blend, "T_blend")?;
-        if !(self.t_max > T::zero()) {
+        if !crate::positive(self.t_max) {
             return Err(ConfigError::NotPositive { what: "T_max" });
         }
         Ok(())
@@ -284,10 +317,12 @@ pub fn estimated_state<T: Real, const N: usize>(
     pinv_zero: bool,
     singular_guard: T,
 ) -> Option<SVector<T, N>> {
+    if f.iter().all(|v| *v == T::zero()) {
+        return pinv_zero.then(SVector::zeros);
+    }
+    // A non-zero F whose square underflows to 0 is singular, not zero: skipped.
     let ff = f.norm_squared();
-    if !(ff > T::zero()) {
-        pinv_zero.then(SVector::zeros)
-    } else if ff <= singular_guard {
+    if ff <= singular_guard || !crate::positive(ff) {
         None
     } else {
         Some(f.transpose() * ((u_pid - k * r) / ff))
@@ -344,6 +379,12 @@ pub struct IdentCont<T: Real, const N: usize, const L: usize> {
     pub a: [RowSVector<T, N>; L],
     /// Input-gain estimates `b_i` per region.
     pub b: [T; L],
+    /// RLS covariance per region, block `P_aa` (N x N) of `P = [[P_aa, p_ab], [p_ab^T, p_bb]]`.
+    pub paa: [SMatrix<T, N, N>; L],
+    /// RLS covariance block `p_ab`.
+    pub pab: [SVector<T, N>; L],
+    /// RLS covariance block `p_bb`.
+    pub pbb: [T; L],
 }
 
 impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, L> {
@@ -355,6 +396,15 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, 
         for (x, dx) in self.b.iter_mut().zip(d.b.iter()) {
             *x += a * *dx;
         }
+        for (x, dx) in self.paa.iter_mut().zip(d.paa.iter()) {
+            *x += dx * a;
+        }
+        for (x, dx) in self.pab.iter_mut().zip(d.pab.iter()) {
+            *x += dx * a;
+        }
+        for (x, dx) in self.pbb.iter_mut().zip(d.pbb.iter()) {
+            *x += a * *dx;
+        }
     }
 }
 
@@ -364,6 +414,9 @@ impl<T: Real, const N: usize, const L: usize> IdentCont<T, N, L> {
             xn_hat: T::zero(),
             a: [RowSVector::zeros(); L],
             b: [T::zero(); L],
+            paa: [SMatrix::zeros(); L],
+            pab: [SVector::zeros(); L],
+            pbb: [T::zero(); L],
         }
     }
 }
@@ -494,7 +547,12 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
     }
 }
 
-const TIME_TOL: f64 = 1e-9;
+/// The tolerance of time comparisons at `t`: 1e-9 s plus a few rounding units of `T` at `t`
+/// (so that `f32` sample times, accumulated with rounding, still meet `T_min` on time).
+#[inline]
+fn time_tol<T: Real>(t: T) -> T {
+    c::<T>(1e-9) + T::default_epsilon() * c::<T>(16.0) * (t.abs() + T::one())
+}
 
 impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Switch<T, N, L, H> {
     type Cont = SwitchCont<T, N, L>;
@@ -507,11 +565,17 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
                 pid: PidCont::zero(),
                 mrac: self.mrac.initial(),
                 ident: match self.spec.criterion {
-                    Criterion::Identifier { a0, b0, .. } => IdentCont {
-                        xn_hat: T::zero(),
-                        a: [RowSVector::from_element(a0); L],
-                        b: [b0; L],
-                    },
+                    Criterion::Identifier { a0, b0, rls, .. } => {
+                        let p0 = rls.map_or(T::zero(), |r| r.p0);
+                        IdentCont {
+                            xn_hat: T::zero(),
+                            a: [RowSVector::from_element(a0); L],
+                            b: [b0; L],
+                            paa: [SMatrix::identity() * p0; L],
+                            pab: [SVector::zeros(); L],
+                            pbb: [p0; L],
+                        }
+                    }
                     _ => IdentCont::zero(),
                 },
             },
@@ -547,7 +611,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             x,
         )?;
         let i = disc.regions.region;
-        let tol = c::<T>(TIME_TOL);
+        let tol = time_tol(t);
         if entered {
             disc.t_entry = t;
             disc.pass_since = None;
@@ -655,6 +719,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             lambda,
             gamma,
             b_min,
+            rls,
             ..
         } = self.spec.criterion
         {
@@ -663,9 +728,29 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             let err = id.xn_hat - x[N - 1];
             let m2 = T::one() + x.norm_squared() + u * u;
             ident.xn_hat = -lambda * err + (id.a[i] * x)[0] + id.b[i] * u;
-            let g = -gamma * err / m2;
-            ident.a[i] = x.transpose() * g;
-            let db = g * u;
+            let db = match rls {
+                None => {
+                    let g = -gamma * err / m2;
+                    ident.a[i] = x.transpose() * g;
+                    g * u
+                }
+                Some(r) => {
+                    // g = P phi with phi = (x, u), in blocks.
+                    let ga = id.paa[i] * x + id.pab[i] * u;
+                    let gb = id.pab[i].dot(x) + id.pbb[i] * u;
+                    let k = -err / m2;
+                    ident.a[i] = ga.transpose() * k;
+                    let beta = if id.paa[i].trace() + id.pbb[i] >= r.p_max {
+                        T::zero()
+                    } else {
+                        r.forgetting
+                    };
+                    ident.paa[i] = id.paa[i] * beta - ga * ga.transpose() / m2;
+                    ident.pab[i] = id.pab[i] * beta - ga * (gb / m2);
+                    ident.pbb[i] = id.pbb[i] * beta - gb * gb / m2;
+                    gb * k
+                }
+            };
             ident.b[i] = if id.b[i] <= b_min && db < T::zero() {
                 T::zero()
             } else {

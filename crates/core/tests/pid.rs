@@ -263,7 +263,8 @@ fn back_calculation_by_hand_and_its_steady_state() {
     p.sample(&mut st, &mut disc, 0.0, 0.0, &x).unwrap();
     let out = p.output(&st, &disc, 0.0, &x);
     let d = p.derivative(&st, &disc, 0.0, &x, &out);
-    // z' = e + k_i^T (u_sat - u_unsat) / (|k_i|^2 T_t) = [0.5, -0.2] + [10, 1] (5 - 9.8) / (101*0.5)
+    // z' = e + k_i^T (u_sat - u_unsat) / (|k_i|^2 T_t)
+    //    = [0.5, -0.2] + [10, 1] (5 - 9.8) / (101 * 0.5)
     //    = [0.5 - 0.950495049504950, -0.2 - 0.095049504950495].
     assert_abs_diff_eq!(
         d.pid.z[0],

@@ -84,9 +84,6 @@ fn estimated_state_is_the_pseudo_inverse_solution() {
 }
 
 #[test]
-#[ignore = "bug: src/switch.rs estimated_state (line ~288) tests `F F^T > 0` instead of `F == 0`: a \
-            non-zero F whose square underflows (|F| < 1.5e-162 in f64, < 3.7e-23 in f32) gets the \
-            F = 0 convention (x_hat = 0) instead of being skipped"]
 fn tiny_non_zero_f_is_skipped_not_treated_as_zero() {
     // F = [1e-200, 0] is not zero, and 0 < F F^T = 1e-400 <= 1e-12 (mathematically), so the
     // convention says: skip. In floating point F F^T underflows to 0.
@@ -323,9 +320,6 @@ fn t_min_counts_from_region_entry() {
 }
 
 #[test]
-#[ignore = "bug: src/switch.rs:353 TIME_TOL = 1e-9 s is below f32 resolution; in f32 the 5th \
-            sample time is 0.049999997 and T_min = 0.050000001, so the hand-over comes one \
-            sample late (same for T_hold, T_max at lines 424-425)"]
 fn t_min_f32_matches_f64() {
     // The same rule in f32 (times accumulate as f32 sums of dt = 0.01): the sample times are
     // 0.01 * k up to rounding, and the doc promises a time tolerance, so the hand-over must come

@@ -37,7 +37,18 @@ const CRITERION_KEYS: [(&str, &[&str]); 3] = [
     ("residual", &["eps_u", "eps_rel", "u_floor"]),
     (
         "identifier",
-        &["eps_id", "lambda", "gamma", "b_min", "a0", "b0"],
+        &[
+            "eps_id",
+            "lambda",
+            "gamma",
+            "b_min",
+            "a0",
+            "b0",
+            "estimator",
+            "forgetting",
+            "p0",
+            "p_max",
+        ],
     ),
 ];
 
@@ -55,6 +66,10 @@ const SWITCH_KEYS: &[&str] = &[
     "b_min",
     "a0",
     "b0",
+    "estimator",
+    "forgetting",
+    "p0",
+    "p_max",
     "latch",
     "mrac_init",
     "adapt_in_pid",
@@ -233,6 +248,12 @@ fn apply(doc: &mut Value, kind: ControllerKind, key: &str, v: Value) -> Result<(
         let name = v.as_str().ok_or("criterion must be a name")?.to_string();
         set_criterion(doc, &name);
         return Ok(());
+    }
+    if key == "estimator"
+        && v.as_str() == Some("rls")
+        && let Some(sw) = table(doc, &["controller", "switch"])
+    {
+        sw.remove("gamma");
     }
     let order: &[(&str, &[&str])] = match kind {
         ControllerKind::Switch => &[

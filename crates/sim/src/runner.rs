@@ -10,13 +10,13 @@ use pwlctl_core::mrac::{Mrac, MracSpec, ParamSharing};
 use pwlctl_core::pid::{AntiWindup, IntegratorPolicy, Pid, PidGains, PidSpec};
 use pwlctl_core::refmodel::{RefRegionSource, ReferenceModel};
 use pwlctl_core::region::{Partition, Region};
-use pwlctl_core::switch::{Criterion, Latch, MracInit, Switch, SwitchSpec};
+use pwlctl_core::switch::{Criterion, Latch, MracInit, Rls, Switch, SwitchSpec};
 
 use crate::plant::FixedPlant;
 use crate::scenario::{
-    AntiWindupName, ControllerKind, CriterionName, IntegratorName, LatchName, MAX_HALFSPACES,
-    MAX_REGIONS, MAX_STATES, MethodName, MracInitName, RefSource, Scenario, ScenarioError,
-    SharingName, SolverName,
+    AntiWindupName, ControllerKind, CriterionName, EstimatorName, IntegratorName, LatchName,
+    MAX_HALFSPACES, MAX_REGIONS, MAX_STATES, MethodName, MracInitName, RefSource, Scenario,
+    ScenarioError, SharingName, SolverName,
 };
 use crate::solver::{RunResult, RunSpec, Solver, run as run_solver};
 
@@ -292,7 +292,28 @@ fn switch_spec(sc: &Scenario) -> Result<SwitchSpec<f64>, ScenarioError> {
         CriterionName::Identifier => (
             SwitchSpec::identifier(),
             "identifier",
-            &["eps_id", "lambda", "gamma", "b_min", "a0", "b0"],
+            match s.estimator.unwrap_or_default() {
+                EstimatorName::Gradient => &[
+                    "eps_id",
+                    "lambda",
+                    "gamma",
+                    "b_min",
+                    "a0",
+                    "b0",
+                    "estimator",
+                ],
+                EstimatorName::Rls => &[
+                    "eps_id",
+                    "lambda",
+                    "b_min",
+                    "a0",
+                    "b0",
+                    "estimator",
+                    "forgetting",
+                    "p0",
+                    "p_max",
+                ],
+            },
         ),
     };
     let present = [
@@ -308,6 +329,10 @@ fn switch_spec(sc: &Scenario) -> Result<SwitchSpec<f64>, ScenarioError> {
         ("b_min", s.b_min.is_some()),
         ("a0", s.a0.is_some()),
         ("b0", s.b0.is_some()),
+        ("estimator", s.estimator.is_some()),
+        ("forgetting", s.forgetting.is_some()),
+        ("p0", s.p0.is_some()),
+        ("p_max", s.p_max.is_some()),
     ];
     if let Some((k, _)) = present.iter().find(|(k, p)| *p && !own.contains(k)) {
         return Err(sc.error(
@@ -341,7 +366,19 @@ fn switch_spec(sc: &Scenario) -> Result<SwitchSpec<f64>, ScenarioError> {
             b_min,
             a0,
             b0,
+            ..
         } => Criterion::Identifier {
+            rls: match s.estimator.unwrap_or_default() {
+                EstimatorName::Gradient => None,
+                EstimatorName::Rls => {
+                    let p0 = s.p0.unwrap_or(100.0);
+                    Some(Rls {
+                        forgetting: s.forgetting.unwrap_or(0.0),
+                        p0,
+                        p_max: s.p_max.unwrap_or(1e3 * (sc.n as f64 + 1.0) * p0.max(1.0)),
+                    })
+                }
+            },
             eps_id: s.eps_id.unwrap_or(eps_id),
             lambda: s.lambda.unwrap_or(lambda),
             gamma: s.gamma.unwrap_or(gamma),
@@ -403,6 +440,7 @@ fn map_err(sc: &Scenario, e: ConfigError) -> ScenarioError {
         ConfigError::BoundsOrder { what } => match what {
             "output limits" => "controller.pid.u_min".into(),
             "b0 must exceed b_min" => "controller.switch.b0".into(),
+            "p_max must be at least p0" => "controller.switch.p_max".into(),
             _ => "controller.mrac.bounds".into(),
         },
         ConfigError::Negative { what } | ConfigError::NotPositive { what } => match what {
@@ -423,6 +461,8 @@ fn map_err(sc: &Scenario, e: ConfigError) -> ScenarioError {
             "lambda" => "controller.switch.lambda".into(),
             "gamma" => "controller.switch.gamma".into(),
             "b_min" => "controller.switch.b_min".into(),
+            "forgetting" => "controller.switch.forgetting".into(),
+            "p0" => "controller.switch.p0".into(),
             _ => "controller".into(),
         },
         ConfigError::DerivativeNeedsFilter { region } => {

@@ -434,6 +434,17 @@ pub enum CriterionName {
     Identifier,
 }
 
+/// Identifier estimator names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorName {
+    /// Normalised gradient law (SWITCHING.md).
+    #[default]
+    Gradient,
+    /// Recursive least squares with forgetting and a covariance bound.
+    Rls,
+}
+
 /// Latch names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -501,6 +512,18 @@ pub struct SwitchSection {
     /// Identifier: initial input-gain estimate.
     #[serde(default)]
     pub b0: Option<f64>,
+    /// Identifier: `gradient` (default) or `rls`.
+    #[serde(default)]
+    pub estimator: Option<EstimatorName>,
+    /// Identifier, `rls`: forgetting rate (1/s).
+    #[serde(default)]
+    pub forgetting: Option<f64>,
+    /// Identifier, `rls`: initial covariance.
+    #[serde(default)]
+    pub p0: Option<f64>,
+    /// Identifier, `rls`: bound on the covariance's trace.
+    #[serde(default)]
+    pub p_max: Option<f64>,
     /// Stage latching.
     #[serde(default)]
     pub latch: LatchName,
@@ -1016,7 +1039,7 @@ impl Scenario {
                     ctx.finite(&format!("plant.parameters.{k}"), v)?;
                 }
                 for (k, v) in [("m", p.m), ("d_p", p.d_p), ("s", p.s)] {
-                    if !(v > 0.0) {
+                    if v.is_nan() || v <= 0.0 {
                         return Err(ctx.err(
                             format!("plant.parameters.{k}"),
                             format!("must be a positive physical value, found {v}"),
@@ -1058,13 +1081,13 @@ impl Scenario {
         let signal = signal(&ctx, &raw.reference, base)?;
         // Simulation.
         let sim = &raw.simulation;
-        if !(sim.dt > 0.0) || !sim.dt.is_finite() {
+        if sim.dt.is_nan() || sim.dt <= 0.0 || !sim.dt.is_finite() {
             return Err(ctx.err(
                 "simulation.dt",
                 format!("must be a finite number > 0, found {}", sim.dt),
             ));
         }
-        if !(sim.t_end >= 0.0) || !sim.t_end.is_finite() {
+        if sim.t_end.is_nan() || sim.t_end < 0.0 || !sim.t_end.is_finite() {
             return Err(ctx.err(
                 "simulation.t_end",
                 format!("must be a finite number >= 0, found {}", sim.t_end),
@@ -1090,7 +1113,7 @@ impl Scenario {
             return Err(ctx.err("simulation.substeps", "must be >= 1"));
         }
         for (k, v) in [("simulation.rtol", sim.rtol), ("simulation.atol", sim.atol)] {
-            if !(v > 0.0) || !v.is_finite() {
+            if v.is_nan() || v <= 0.0 || !v.is_finite() {
                 return Err(ctx.err(k, format!("must be a finite number > 0, found {v}")));
             }
         }
@@ -1269,7 +1292,7 @@ fn signal(
         }
         K::Square => {
             let period = num("period", r.period)?;
-            if !(period > 0.0) {
+            if period.is_nan() || period <= 0.0 {
                 return Err(ctx.err("reference.period", format!("must be > 0, found {period}")));
             }
             Signal::Square {

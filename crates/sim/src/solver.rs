@@ -228,7 +228,7 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                     }
                     let h = h_next.min(t_end - tc);
                     let (xn, cn, err) = dp45(&f, &x, &cont, ip, h, rtol, atol);
-                    if !(err <= 1.0) {
+                    if err.is_nan() || err > 1.0 {
                         h_next = h * (0.9 * err.powf(-0.2)).clamp(0.1, 0.9);
                         if !err.is_finite() {
                             h_next = h * 0.1;

@@ -256,10 +256,10 @@ fn unknown_key_in_each_table() {
     );
     // Elements of arrays of tables too.
     for (p, v) in all_paths() {
-        if let Value::Array(a) = v {
-            if a.iter().all(Value::is_table) {
-                tables.extend((0..a.len()).map(|i| format!("{p}[{i}]")));
-            }
+        if let Value::Array(a) = v
+            && a.iter().all(Value::is_table)
+        {
+            tables.extend((0..a.len()).map(|i| format!("{p}[{i}]")));
         }
     }
     for t in tables {

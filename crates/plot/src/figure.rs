@@ -1,0 +1,791 @@
+//! The figure model (panels of line series over a shared time axis) and its drawing on any
+//! plotters backend; [`render`] draws a scene twice, to SVG and to PNG.
+
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::register_font;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use pwlctl_sim::trace::{Sample, StageName, Trace};
+
+use crate::{FONT_FAMILY, PALETTE, PlotError, SIZE, TIMELINE_SIZE};
+
+/// The bundled DejaVu Sans (assets/README.md).
+static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+// Font sizes (px).
+const TITLE_FONT: u32 = 28;
+const DESC_FONT: u32 = 22;
+const TICK_FONT: u32 = 18;
+const LEGEND_FONT: u32 = 20;
+const MARKER_FONT: u32 = 17;
+
+// Panel layout (px).
+const MARGIN_LEFT: u32 = 12;
+const MARGIN_RIGHT: u32 = 28;
+const Y_LABEL_AREA: u32 = 88;
+const X_LABEL_AREA: u32 = 34;
+const X_DESC_EXTRA: u32 = 30;
+const LEGEND_ROW: u32 = 30;
+const MARKER_ROW: u32 = 22;
+
+const LINE_WIDTH: u32 = 2;
+/// Columns of the min/max decimation (about one per pixel of the plotting width).
+const BUCKETS: f64 = SIZE.0 as f64;
+
+/// Registers the bundled font under [`FONT_FAMILY`] and `sans-serif` (once per process).
+fn ensure_font(stem: &Path) -> Result<(), PlotError> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        register_font(FONT_FAMILY, FontStyle::Normal, FONT_BYTES).is_ok()
+            && register_font("sans-serif", FontStyle::Normal, FONT_BYTES).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(PlotError::Font {
+            stem: stem.to_path_buf(),
+        })
+    }
+}
+
+fn font(size: u32) -> TextStyle<'static> {
+    (FONT_FAMILY, size).into_font().color(&BLACK)
+}
+
+/// `<stem>.<ext>`, the suffix appended (a stem's own dots are kept).
+fn with_suffix(stem: &Path, ext: &str) -> PathBuf {
+    let mut s: OsString = stem.as_os_str().to_owned();
+    s.push(".");
+    s.push(ext);
+    PathBuf::from(s)
+}
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+/// Something drawable on any backend.
+pub(crate) trait Scene {
+    /// Canvas size (px).
+    fn size(&self) -> (u32, u32);
+    /// Draws on a white canvas.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
+
+    /// Writes `<stem>.svg` and `<stem>.png`.
+    fn render(&self, stem: &Path) -> Result<(), PlotError>
+    where
+        Self: Sized,
+    {
+        ensure_font(stem)?;
+        if let Some(dir) = stem.parent()
+            && !dir.as_os_str().is_empty()
+        {
+            std::fs::create_dir_all(dir).map_err(|source| PlotError::Io {
+                dir: dir.to_path_buf(),
+                source,
+            })?;
+        }
+        let svg = with_suffix(stem, "svg");
+        let root = SVGBackend::new(&svg, self.size()).into_drawing_area();
+        draw_all(self, &root).map_err(|e| PlotError::Draw {
+            file: svg.clone(),
+            reason: e.to_string(),
+        })?;
+        drop(root);
+        let png = with_suffix(stem, "png");
+        let root = BitMapBackend::new(&png, self.size()).into_drawing_area();
+        draw_all(self, &root).map_err(|e| PlotError::Draw {
+            file: png.clone(),
+            reason: e.to_string(),
+        })
+    }
+}
+
+fn draw_all<DB: DrawingBackend, S: Scene>(
+    scene: &S,
+    root: &DrawingArea<DB, Shift>,
+) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    scene.draw(root)?;
+    root.present()
+}
+
+/// A line (possibly broken at non-finite samples) or a legend entry.
+#[derive(Debug, Clone)]
+pub(crate) struct Series {
+    pub(crate) label: String,
+    pub(crate) color: RGBColor,
+    pub(crate) dashed: bool,
+    /// Finite polylines in time order.
+    pub(crate) segments: Vec<Vec<(f64, f64)>>,
+}
+
+impl Series {
+    /// A legend entry without data.
+    pub(crate) fn legend_only(label: &str, color: RGBColor, dashed: bool) -> Self {
+        Self {
+            label: label.to_string(),
+            color,
+            dashed,
+            segments: Vec::new(),
+        }
+    }
+
+    /// `value` of the samples of `tr` with `t` in `window`, broken where it is missing or not
+    /// finite, min/max-decimated to [`BUCKETS`] columns over the window.
+    pub(crate) fn from_trace(
+        tr: &Trace,
+        window: (f64, f64),
+        color: RGBColor,
+        value: impl Fn(&Sample) -> Option<f64>,
+    ) -> Self {
+        let mut segments = Vec::new();
+        let mut cur: Vec<(f64, f64)> = Vec::new();
+        for s in &tr.samples {
+            if !(s.t >= window.0 && s.t <= window.1) {
+                continue;
+            }
+            match value(s) {
+                Some(v) if v.is_finite() => cur.push((s.t, v)),
+                _ => {
+                    if !cur.is_empty() {
+                        segments.push(decimate(std::mem::take(&mut cur), window));
+                    }
+                }
+            }
+        }
+        if !cur.is_empty() {
+            segments.push(decimate(cur, window));
+        }
+        Self {
+            label: String::new(),
+            color,
+            dashed: false,
+            segments,
+        }
+    }
+
+    fn style(&self) -> ShapeStyle {
+        ShapeStyle {
+            color: self.color.to_rgba(),
+            filled: false,
+            stroke_width: LINE_WIDTH,
+        }
+    }
+}
+
+/// Keeps, per column of `window` ([`BUCKETS`] columns), the first, lowest, highest and last
+/// point in time order: the drawn envelope is unchanged while long traces stay small.
+fn decimate(points: Vec<(f64, f64)>, window: (f64, f64)) -> Vec<(f64, f64)> {
+    if (points.len() as f64) <= 4.0 * BUCKETS {
+        return points;
+    }
+    let width = window.1 - window.0;
+    let column = |t: f64| ((t - window.0) / width * BUCKETS).floor() as i64;
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < points.len() {
+        let c = column(points[i].0);
+        let mut j = i;
+        let (mut lo, mut hi) = (i, i);
+        while j < points.len() && column(points[j].0) == c {
+            if points[j].1 < points[lo].1 {
+                lo = j;
+            }
+            if points[j].1 > points[hi].1 {
+                hi = j;
+            }
+            j += 1;
+        }
+        let mut keep = [i, lo, hi, j - 1];
+        keep.sort_unstable();
+        let mut last = usize::MAX;
+        for k in keep {
+            if k != last {
+                out.push(points[k]);
+                last = k;
+            }
+        }
+        i = j;
+    }
+    out
+}
+
+/// One chart of a figure.
+#[derive(Debug, Clone)]
+pub(crate) struct Panel {
+    y_desc: String,
+    series: Vec<Series>,
+}
+
+impl Panel {
+    pub(crate) fn new(y_desc: String, series: Vec<Series>) -> Self {
+        Self { y_desc, series }
+    }
+
+    /// The finite data range, padded by 6 % (or by a fixed amount for constant data).
+    fn y_range(&self) -> (f64, f64) {
+        let (lo, hi) = self
+            .series
+            .iter()
+            .flat_map(|s| s.segments.iter().flatten())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p.1), hi.max(p.1))
+            });
+        if !(lo.is_finite() && hi.is_finite()) {
+            return (-1.0, 1.0);
+        }
+        // Keep the span finite for absurd (diverged) values.
+        let (lo, hi) = (lo.max(-1e300), hi.min(1e300));
+        let span = hi - lo;
+        if span <= 1e-12 * lo.abs().max(hi.abs()).max(1e-300) {
+            let pad = (lo.abs() * 0.1).max(0.5);
+            return (lo - pad, hi + pad);
+        }
+        (lo - 0.06 * span, hi + 0.06 * span)
+    }
+}
+
+/// Stacked panels over one time axis, a title, a legend strip, and optional marker lines.
+#[derive(Debug, Clone)]
+pub(crate) struct Figure {
+    title: String,
+    legend: Vec<Series>,
+    panels: Vec<Panel>,
+    x: (f64, f64),
+    /// Labelled vertical lines (label, time).
+    pub(crate) markers: Vec<(String, f64)>,
+}
+
+impl Figure {
+    pub(crate) fn new(title: &str, legend: Vec<Series>, panels: Vec<Panel>, x: (f64, f64)) -> Self {
+        Self {
+            title: title.to_string(),
+            legend,
+            panels,
+            x,
+            markers: Vec::new(),
+        }
+    }
+
+    /// Horizontal position (px, in a full-width panel) of time `t` in the plotting area.
+    fn x_pixel(&self, width: u32, t: f64) -> i32 {
+        let left = f64::from(MARGIN_LEFT + Y_LABEL_AREA);
+        let right = f64::from(width.saturating_sub(MARGIN_RIGHT));
+        (left + (t - self.x.0) / (self.x.1 - self.x.0) * (right - left)).round() as i32
+    }
+}
+
+impl Scene for Figure {
+    fn size(&self) -> (u32, u32) {
+        SIZE
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let area = root.titled(&self.title, font(TITLE_FONT))?;
+        let (width, _) = area.dim_in_pixel();
+
+        // Legend strip: entries left to right, wrapped into rows.
+        let left = (MARGIN_LEFT + Y_LABEL_AREA) as i32;
+        let right = width.saturating_sub(MARGIN_RIGHT) as i32;
+        let mut placed = Vec::new();
+        let (mut x, mut row) = (left, 0u32);
+        for s in &self.legend {
+            let (tw, _) = area.estimate_text_size(&s.label, &font(LEGEND_FONT))?;
+            let w = 44 + tw as i32;
+            if x + w > right && x > left {
+                x = left;
+                row += 1;
+            }
+            placed.push((s, x, row));
+            x += w + 28;
+        }
+        let legend_h = if placed.is_empty() {
+            0
+        } else {
+            (row + 1) * LEGEND_ROW + 8
+        };
+        let (legend_area, rest) = area.split_vertically(legend_h);
+        for (s, x, row) in placed {
+            let y = (row * LEGEND_ROW + LEGEND_ROW / 2 + 2) as i32;
+            draw_sample_line(&legend_area, s, (x, y), 36)?;
+            legend_area.draw(&Text::new(
+                s.label.clone(),
+                (x + 44, y),
+                font(LEGEND_FONT).pos(Pos::new(HPos::Left, VPos::Center)),
+            ))?;
+        }
+
+        // Marker label strip: each label right of its line, stacked in rows where they meet.
+        let mut labels = Vec::new();
+        let mut row_ends: Vec<i32> = Vec::new();
+        for (label, t) in &self.markers {
+            let (tw, _) = area.estimate_text_size(label, &font(MARKER_FONT))?;
+            let px = self.x_pixel(width, *t);
+            let tw = tw as i32;
+            let x0 = if px + 4 + tw > width as i32 {
+                px - 4 - tw
+            } else {
+                px + 4
+            };
+            let r = row_ends
+                .iter()
+                .position(|&end| end + 8 < x0)
+                .unwrap_or(row_ends.len());
+            if r == row_ends.len() {
+                row_ends.push(x0 + tw);
+            } else {
+                row_ends[r] = x0 + tw;
+            }
+            labels.push((label, px, x0, r));
+        }
+        let strip_h = row_ends.len() as u32 * MARKER_ROW;
+        let (strip, rest) = rest.split_vertically(strip_h);
+        let grey = RGBColor(90, 90, 90);
+        for (label, px, x0, r) in labels {
+            let y = (r as u32 * MARKER_ROW + MARKER_ROW / 2) as i32;
+            strip.draw(&Text::new(
+                label.clone(),
+                (x0, y),
+                font(MARKER_FONT)
+                    .color(&grey)
+                    .pos(Pos::new(HPos::Left, VPos::Center)),
+            ))?;
+            strip.draw(&PathElement::new(
+                vec![(px, y - 6), (px, strip_h as i32)],
+                ShapeStyle::from(grey).stroke_width(1),
+            ))?;
+        }
+
+        // Panels: equal plotting heights, the last one taller by the axis description.
+        let k = self.panels.len().max(1) as u32;
+        let (_, h) = rest.dim_in_pixel();
+        let base = h.saturating_sub(X_DESC_EXTRA) / k;
+        let breaks: Vec<u32> = (1..k).map(|i| i * base).collect();
+        let areas = rest.split_by_breakpoints(Vec::<u32>::new(), breaks);
+        for (i, (p, a)) in self.panels.iter().zip(&areas).enumerate() {
+            self.draw_panel(a, p, i + 1 == self.panels.len())?;
+        }
+        Ok(())
+    }
+}
+
+impl Figure {
+    fn draw_panel<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        p: &Panel,
+        last: bool,
+    ) -> DrawResult<DB> {
+        let (y0, y1) = p.y_range();
+        let mut chart = ChartBuilder::on(area)
+            .margin_top(8)
+            .margin_bottom(4)
+            .margin_left(MARGIN_LEFT)
+            .margin_right(MARGIN_RIGHT)
+            .x_label_area_size(X_LABEL_AREA + if last { X_DESC_EXTRA } else { 0 })
+            .y_label_area_size(Y_LABEL_AREA)
+            .build_cartesian_2d(self.x.0..self.x.1, y0..y1)?;
+        let yf = |v: &f64| tick(*v, y1 - y0);
+        let xf = |v: &f64| tick(*v, self.x.1 - self.x.0);
+        let mut mesh = chart.configure_mesh();
+        mesh.label_style(font(TICK_FONT))
+            .axis_desc_style(font(DESC_FONT))
+            .y_desc(p.y_desc.clone())
+            .x_labels(12)
+            .y_labels(6)
+            .x_label_formatter(&xf)
+            .y_label_formatter(&yf)
+            .max_light_lines(2)
+            .light_line_style(RGBColor(240, 240, 240))
+            .bold_line_style(RGBColor(215, 215, 215))
+            .axis_style(RGBColor(60, 60, 60));
+        if last {
+            mesh.x_desc("t [s]");
+        }
+        mesh.draw()?;
+
+        if y0 < 0.0 && y1 > 0.0 {
+            chart.draw_series(LineSeries::new(
+                [(self.x.0, 0.0), (self.x.1, 0.0)],
+                ShapeStyle::from(RGBColor(150, 150, 150)).stroke_width(1),
+            ))?;
+        }
+        let grey = RGBColor(90, 90, 90);
+        for (_, t) in &self.markers {
+            chart.draw_series(DashedLineSeries::new(
+                [(*t, y0), (*t, y1)],
+                6,
+                4,
+                ShapeStyle::from(grey).stroke_width(1),
+            ))?;
+        }
+        // Keep absurd values near the plot so no backend rasterises enormous lines.
+        let (lo, hi) = (y0 - (y1 - y0), y1 + (y1 - y0));
+        for s in &p.series {
+            for seg in &s.segments {
+                let pts: Vec<(f64, f64)> = seg.iter().map(|&(t, v)| (t, v.clamp(lo, hi))).collect();
+                for piece in split_sharp(&pts, |p| chart.backend_coord(p)) {
+                    if s.dashed {
+                        chart.draw_series(DashedLineSeries::new(piece, 10, 6, s.style()))?;
+                    } else {
+                        chart.draw_series(LineSeries::new(piece, s.style()))?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Splits a polyline into pieces at the vertices where it turns back by more than 120 degrees
+/// in pixel space (`px` maps a point to its pixel), dropping points on the previous point's
+/// pixel. plotters rasterises a thick line as one polygon with mitred joins, which spike far
+/// out of the plot at such turns (a chattering signal); the pieces share their end points.
+fn split_sharp(seg: &[(f64, f64)], px: impl Fn(&(f64, f64)) -> (i32, i32)) -> Vec<Vec<(f64, f64)>> {
+    let mut out = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
+    let mut cur_px: Vec<(i32, i32)> = Vec::new();
+    for p in seg {
+        let q = px(p);
+        if cur_px.last() == Some(&q) {
+            continue;
+        }
+        if let [.., a, b] = cur_px.as_slice() {
+            let u = (f64::from(b.0 - a.0), f64::from(b.1 - a.1));
+            let v = (f64::from(q.0 - b.0), f64::from(q.1 - b.1));
+            let dot = u.0 * v.0 + u.1 * v.1;
+            if dot < -0.5 * u.0.hypot(u.1) * v.0.hypot(v.1) {
+                let b = *b;
+                let last = cur.last().copied();
+                out.push(std::mem::take(&mut cur));
+                cur_px.clear();
+                if let Some(last) = last {
+                    cur.push(last);
+                    cur_px.push(b);
+                }
+            }
+        }
+        cur.push(*p);
+        cur_px.push(q);
+    }
+    if cur.len() > 1 {
+        out.push(cur);
+    }
+    out
+}
+
+/// A short line in the series' style at `(x, y)`, `len` px long (a legend key).
+fn draw_sample_line<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    s: &Series,
+    (x, y): (i32, i32),
+    len: i32,
+) -> DrawResult<DB> {
+    let style = ShapeStyle {
+        stroke_width: 3,
+        ..s.style()
+    };
+    if s.dashed {
+        let mut a = x;
+        while a < x + len {
+            let b = (a + 9).min(x + len);
+            area.draw(&PathElement::new(vec![(a, y), (b, y)], style))?;
+            a += 14;
+        }
+        Ok(())
+    } else {
+        area.draw(&PathElement::new(vec![(x, y), (x + len, y)], style))
+    }
+}
+
+/// A tick label: plain decimals with as many digits as the axis span needs, scientific
+/// notation for very large or very small magnitudes.
+fn tick(v: f64, span: f64) -> String {
+    let a = v.abs();
+    if a < 1e-12 * span.abs().max(1e-300) {
+        return "0".to_string();
+    }
+    if !(1e-3..1e5).contains(&a) {
+        return format!("{v:.2e}");
+    }
+    // Decimals to resolve a tenth of the span.
+    let decimals = (-(span / 10.0).log10()).ceil().clamp(0.0, 6.0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// The plant region, reference-model region and stage of one run against time.
+#[derive(Debug, Clone)]
+pub(crate) struct TimelineFigure {
+    title: String,
+    region: Vec<(f64, i32)>,
+    ref_region: Vec<(f64, i32)>,
+    stage: Vec<(f64, i32)>,
+    regions: i32,
+    x: (f64, f64),
+}
+
+/// The step plot of `f` over the samples: a point at the start, two at every change, one at
+/// the end unless a change is there (samples with non-finite time skipped).
+fn steps(tr: &Trace, f: impl Fn(&Sample) -> i32) -> Vec<(f64, i32)> {
+    let mut out: Vec<(f64, i32)> = Vec::new();
+    let mut last: Option<(f64, i32)> = None;
+    for s in tr.samples.iter().filter(|s| s.t.is_finite()) {
+        let v = f(s);
+        match last {
+            None => out.push((s.t, v)),
+            Some((_, prev)) if prev != v => {
+                out.push((s.t, prev));
+                out.push((s.t, v));
+            }
+            Some(_) => {}
+        }
+        last = Some((s.t, v));
+    }
+    if let Some(end) = last
+        && out.last() != Some(&end)
+    {
+        out.push(end);
+    }
+    out
+}
+
+impl TimelineFigure {
+    pub(crate) fn new(title: &str, tr: &Trace) -> Self {
+        let stage = |s: &Sample| match s.stage {
+            StageName::Pid => 0,
+            StageName::Mrac => 1,
+        };
+        let region = steps(tr, |s| region_value(s.region));
+        let (t0, t1) = region
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p.0), hi.max(p.0))
+            });
+        let x = if t1 > t0 {
+            (t0, t1)
+        } else if t0.is_finite() {
+            (t0 - 0.5, t0 + 0.5)
+        } else {
+            (0.0, 1.0)
+        };
+        let regions = tr
+            .samples
+            .iter()
+            .map(|s| s.region.max(s.ref_region))
+            .max()
+            .map_or(1, region_value)
+            .max(1);
+        Self {
+            title: title.to_string(),
+            region,
+            ref_region: steps(tr, |s| region_value(s.ref_region)),
+            stage: steps(tr, stage),
+            regions,
+            x,
+        }
+    }
+
+    /// One step-plot row over the integer levels `lo..=hi` (one level of padding each side).
+    #[allow(clippy::too_many_arguments)]
+    fn draw_row<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        desc: &str,
+        points: &[(f64, i32)],
+        color: RGBColor,
+        (lo, hi): (i32, i32),
+        names: &dyn Fn(i32) -> String,
+        last: bool,
+    ) -> DrawResult<DB> {
+        let mut chart = ChartBuilder::on(area)
+            .margin_top(8)
+            .margin_bottom(4)
+            .margin_left(MARGIN_LEFT)
+            .margin_right(MARGIN_RIGHT)
+            .x_label_area_size(X_LABEL_AREA + if last { X_DESC_EXTRA } else { 0 })
+            .y_label_area_size(Y_LABEL_AREA)
+            .build_cartesian_2d(self.x.0..self.x.1, (lo - 1)..(hi + 1))?;
+        let yf = |v: &i32| {
+            if (lo..=hi).contains(v) {
+                names(*v)
+            } else {
+                String::new()
+            }
+        };
+        let xf = |v: &f64| tick(*v, self.x.1 - self.x.0);
+        let mut mesh = chart.configure_mesh();
+        mesh.label_style(font(TICK_FONT))
+            .axis_desc_style(font(DESC_FONT))
+            .y_desc(desc)
+            .x_labels(12)
+            .y_labels((hi - lo + 3) as usize)
+            .x_label_formatter(&xf)
+            .y_label_formatter(&yf)
+            .max_light_lines(2)
+            .light_line_style(RGBColor(240, 240, 240))
+            .bold_line_style(RGBColor(215, 215, 215))
+            .axis_style(RGBColor(60, 60, 60));
+        if last {
+            mesh.x_desc("t [s]");
+        }
+        mesh.draw()?;
+        let style = ShapeStyle {
+            color: color.to_rgba(),
+            filled: false,
+            stroke_width: LINE_WIDTH + 1,
+        };
+        chart.draw_series(LineSeries::new(points.iter().copied(), style))?;
+        Ok(())
+    }
+}
+
+/// A 1-based region as a plot level (saturating; regions are few).
+fn region_value(r: usize) -> i32 {
+    i32::try_from(r).unwrap_or(i32::MAX - 1)
+}
+
+impl Scene for TimelineFigure {
+    fn size(&self) -> (u32, u32) {
+        TIMELINE_SIZE
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let area = root.titled(&self.title, font(TITLE_FONT))?;
+        let (_, h) = area.dim_in_pixel();
+        let base = h.saturating_sub(X_DESC_EXTRA) / 3;
+        let rows = area.split_by_breakpoints(Vec::<u32>::new(), vec![base, 2 * base]);
+        let levels = (1, self.regions);
+        let region_name = |v: i32| v.to_string();
+        let stage_name = |v: i32| if v > 0 { "mrac" } else { "pid" }.to_string();
+        if let [a, b, c] = rows.as_slice() {
+            let (region, model) = (&self.region, &self.ref_region);
+            self.draw_row(
+                a,
+                "plant region",
+                region,
+                PALETTE[0],
+                levels,
+                &region_name,
+                false,
+            )?;
+            self.draw_row(
+                b,
+                "model region",
+                model,
+                PALETTE[1],
+                levels,
+                &region_name,
+                false,
+            )?;
+            self.draw_row(
+                c,
+                "stage",
+                &self.stage,
+                PALETTE[2],
+                (0, 1),
+                &stage_name,
+                true,
+            )?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+    use super::*;
+
+    #[test]
+    fn suffix_is_appended() {
+        let p = with_suffix(Path::new("out/case1.mrac"), "svg");
+        assert_eq!(p, PathBuf::from("out/case1.mrac.svg"));
+    }
+
+    #[test]
+    fn ticks_read_well() {
+        // Span 0.6: a tenth is 0.06, so 2 decimals, trailing zeros trimmed.
+        assert_eq!(tick(0.2, 0.6), "0.2");
+        assert_eq!(tick(-0.25, 0.6), "-0.25");
+        // Span 40: whole numbers.
+        assert_eq!(tick(35.0, 40.0), "35");
+        // Round-off near zero is zero.
+        assert_eq!(tick(1e-17, 0.6), "0");
+        assert_eq!(tick(2.5e7, 1e8), "2.50e7");
+    }
+
+    #[test]
+    fn decimation_keeps_extremes_in_order() {
+        // 10 000 points of a spike train on [0, 1]: far more than 4 per column.
+        let pts: Vec<(f64, f64)> = (0..10_000)
+            .map(|k| {
+                let t = f64::from(k) / 9_999.0;
+                (t, if k == 5_000 { 7.0 } else { 0.0 })
+            })
+            .collect();
+        let d = decimate(pts.clone(), (0.0, 1.0));
+        assert!(d.len() <= (4.0 * BUCKETS) as usize + 4, "{}", d.len());
+        assert!(
+            d.iter().any(|p| (p.1 - 7.0).abs() < 1e-12),
+            "the spike is kept"
+        );
+        assert!(d.windows(2).all(|w| w[0].0 <= w[1].0), "time order");
+        assert_eq!(d.first(), pts.first());
+        assert_eq!(d.last(), pts.last());
+    }
+
+    #[test]
+    fn sharp_turns_split_the_line() {
+        // Pixels = points: up, down (a reversal), right (a right angle is kept).
+        let pts = [
+            (0.0, 0.0),
+            (0.0, 10.0),
+            (1.0, 0.0),
+            (11.0, 0.0),
+            (11.0, 0.0),
+        ];
+        let pieces = split_sharp(&pts, |p| (p.0 as i32, p.1 as i32));
+        assert_eq!(
+            pieces,
+            vec![
+                vec![(0.0, 0.0), (0.0, 10.0)],
+                vec![(0.0, 10.0), (1.0, 0.0), (11.0, 0.0)]
+            ]
+        );
+    }
+
+    #[test]
+    fn steps_have_two_points_per_change() {
+        let mut tr = Trace::new(1);
+        for (k, region) in [1, 1, 2, 2, 1].into_iter().enumerate() {
+            tr.samples.push(Sample {
+                t: k as f64,
+                r: 0.0,
+                region,
+                ref_region: 1,
+                stage: StageName::Pid,
+                handover: false,
+                u: 0.0,
+                u_pid: 0.0,
+                u_mrac: 0.0,
+                x: vec![0.0],
+                xm: vec![0.0],
+                e: vec![0.0],
+                params: None,
+                xhat: None,
+                residual: None,
+            });
+        }
+        let s = steps(&tr, |s| region_value(s.region));
+        assert_eq!(s, vec![(0.0, 1), (2.0, 1), (2.0, 2), (4.0, 2), (4.0, 1)]);
+    }
+}
