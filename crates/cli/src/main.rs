@@ -24,6 +24,7 @@ macro_rules! outln {
     }};
 }
 
+mod analyze;
 mod figures;
 mod report;
 
@@ -115,6 +116,36 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run controller variants on plants perturbed around the scenario's and count where each
+    /// wins and where it diverges.
+    Robustness {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// A variant, as for `compare`. Repeat for each.
+        #[arg(long = "controller", required = true)]
+        variants: Vec<String>,
+        /// Number of perturbed plants.
+        #[arg(long, default_value_t = 100)]
+        plants: usize,
+        /// Relative spread: each uncertain parameter is scaled by 1 + U(-spread, spread).
+        #[arg(long, default_value_t = 0.2)]
+        spread: f64,
+        /// Seed of the perturbations (plant k uses seed + k).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print the study as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Stability and design analysis of a scenario (Lyapunov pairs, matching conditions,
+    /// exponential bounds, Theorem 10's dwell time).
+    Analyze {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// Print one JSON object instead of the report.
+        #[arg(long)]
+        json: bool,
+    },
     /// Check a scenario file and report what it defines.
     Validate {
         /// The scenario file (TOML).
@@ -138,6 +169,15 @@ fn main() -> ExitCode {
             out,
             json,
         } => compare(&scenario, &variants, out, json),
+        Command::Analyze { scenario, json } => analyze::run(&scenario, json),
+        Command::Robustness {
+            scenario,
+            variants,
+            plants,
+            spread,
+            seed,
+            json,
+        } => robustness(&scenario, &variants, plants, spread, seed, json),
         Command::Validate { scenario } => validate(&scenario),
     };
     match res {
@@ -291,6 +331,59 @@ fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> 
             out.display()
         );
     }
+    Ok(())
+}
+
+fn robustness(
+    path: &Path,
+    labels: &[String],
+    plants: usize,
+    spread: f64,
+    seed: u64,
+    json: bool,
+) -> Result<()> {
+    use pwlctl_sim::compare::Variant;
+    if !(0.0..1.0).contains(&spread) {
+        bail!("--spread must be in [0, 1), found {spread}");
+    }
+    if plants == 0 {
+        bail!("--plants must be at least 1");
+    }
+    let sc = Scenario::load(path)?;
+    let variants = labels
+        .iter()
+        .map(|l| Variant::parse(&sc, l))
+        .collect::<Result<Vec<_>, _>>()?;
+    let st = pwlctl_sim::robustness::study(&variants, plants, spread, seed)?;
+    if json {
+        outln!("{}", serde_json::to_string_pretty(&st)?);
+        return Ok(());
+    }
+    outln!(
+        "{}: {} plants, uncertain parameters scaled by 1 + U(-{spread}, {spread}), seed {seed}",
+        sc.name,
+        plants
+    );
+    outln!(
+        "  {:<28} {:>14} {:>10} {:>12} {:>12}",
+        "variant",
+        "beats all (%)",
+        "failures",
+        "median MSE x1",
+        "median MSE x2"
+    );
+    for (i, v) in st.variants.iter().enumerate() {
+        let m = &st.median_mse[i];
+        outln!(
+            "  {:<28} {:>14} {:>10} {:>12} {:>12}",
+            v,
+            report::g(100.0 * st.wins_all_states[i] as f64 / plants as f64, 3),
+            st.failures[i],
+            report::g(m.first().copied().unwrap_or(f64::NAN), 3),
+            report::g(m.get(1).copied().unwrap_or(f64::NAN), 3)
+        );
+    }
+    outln!("  (\"beats all\": a smaller whole-run MSE than every other variant on every state)");
     Ok(())
 }
 

@@ -10,6 +10,7 @@ pub mod compare;
 pub mod metrics;
 pub mod plant;
 pub mod reproduce;
+pub mod robustness;
 pub mod runner;
 pub mod scenario;
 pub mod signal;
