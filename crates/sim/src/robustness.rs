@@ -156,7 +156,7 @@ pub fn study(
         for (i, f) in r.failed.iter().enumerate() {
             failures[i] += usize::from(*f);
         }
-        for i in 0..nv {
+        for (i, w) in wins.iter_mut().enumerate() {
             let beats = (0..nv).filter(|&o| o != i).all(|o| {
                 (0..n).all(|j| {
                     let (a, b) = (r.mse[i][j], r.mse[o][j]);
@@ -164,7 +164,7 @@ pub fn study(
                 })
             });
             if beats && nv > 1 {
-                wins[i] += 1;
+                *w += 1;
             }
         }
     }
