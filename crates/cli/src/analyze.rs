@@ -101,49 +101,51 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value)> {
     // The bound (27) over the whole horizon, where its constants exist: c from the projection
     // box with P_F = 1/R_1, P_K = 1/R_2, V(t_0) from the initial error and parameters.
     let mut tracking = serde_json::Map::new();
-    if let (Some(m), Some(t0v)) = (&sc.raw.controller.mrac, t0) {
-        if let Some([lo, hi]) = m.bounds {
-            let mut boxes = Vec::new();
-            let mut v0 = 0.0;
-            let x0 = DVector::from_vec(sc.x0.clone());
-            let e0 = -x0;
-            let i0 = 0;
-            for (i, r) in an.regions.iter().enumerate() {
-                let w = ProjectionWeights::from_gains(m.region[i].gamma_f, m.region[i].gamma_k)
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", sc.file))?;
-                boxes.push(ProjectionBox::uniform(&r.matching, lo, hi, w));
-                if i == i0 {
-                    let f0 = m.region[i].f0.clone().unwrap_or_else(|| vec![0.0; sc.n]);
-                    let ft: f64 = r
-                        .matching
-                        .f0
-                        .iter()
-                        .zip(&f0)
-                        .map(|(a, b)| (a - b).powi(2))
-                        .sum();
-                    let kt = (r.matching.k0 - m.region[i].k0).powi(2);
-                    v0 = (e0.transpose() * &regions[i].pm * &e0)[0] + w.p_f * ft + w.p_k * kt;
-                }
+    if let (Some(m), Some(t0v)) = (&sc.raw.controller.mrac, t0)
+        && let Some([lo, hi]) = m.bounds
+    {
+        let mut boxes = Vec::new();
+        let mut v0 = 0.0;
+        let x0 = DVector::from_vec(sc.x0.clone());
+        let e0 = -x0;
+        let i0 = 0;
+        for (i, r) in an.regions.iter().enumerate() {
+            let w = ProjectionWeights::from_gains(m.region[i].gamma_f, m.region[i].gamma_k)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", sc.file))?;
+            boxes.push(ProjectionBox::uniform(&r.matching, lo, hi, w));
+            if i == i0 {
+                let f0 = m.region[i].f0.clone().unwrap_or_else(|| vec![0.0; sc.n]);
+                let ft: f64 = r
+                    .matching
+                    .f0
+                    .iter()
+                    .zip(&f0)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum();
+                let kt = (r.matching.k0 - m.region[i].k0).powi(2);
+                v0 = (e0.transpose() * &regions[i].pm * &e0)[0] + w.p_f * ft + w.p_k * kt;
             }
-            if let Ok(c) = projection_constant(&boxes) {
-                for (name, conv) in [
-                    ("spectral", Convention::Spectral),
-                    ("lyapunov", Convention::Lyapunov),
-                ] {
-                    let horizon = sc.steps as f64 * sc.raw.simulation.dt;
-                    let v = an
-                        .tracking_input(conv, c.c, v0, horizon, t0v, 1.0)
-                        .and_then(|inp| tracking_error_bound(&inp).map(|b| (inp, b)));
-                    tracking.insert(
-                        name.into(),
-                        match v {
-                            Ok((inp, b)) => json!({"kappa": 1.0, "c": inp.c, "v0": inp.v0, "horizon": inp.horizon,
-                                "min_dwell": inp.min_dwell, "g": b.g, "f": b.f, "bound": b.bound,
-                                "t_d": b.t_d, "dwell_condition_met": b.dwell_condition_met}),
-                            Err(e) => json!({"error": e.to_string()}),
-                        },
-                    );
-                }
+        }
+        if let Ok(c) = projection_constant(&boxes) {
+            for (name, conv) in [
+                ("spectral", Convention::Spectral),
+                ("lyapunov", Convention::Lyapunov),
+            ] {
+                let horizon = sc.steps as f64 * sc.raw.simulation.dt;
+                let v = an
+                    .tracking_input(conv, c.c, v0, horizon, t0v, 1.0)
+                    .and_then(|inp| tracking_error_bound(&inp).map(|b| (inp, b)));
+                tracking.insert(
+                    name.into(),
+                    match v {
+                        Ok((inp, b)) => {
+                            json!({"kappa": 1.0, "c": inp.c, "v0": inp.v0, "horizon": inp.horizon,
+                            "min_dwell": inp.min_dwell, "g": b.g, "f": b.f, "bound": b.bound,
+                            "t_d": b.t_d, "dwell_condition_met": b.dwell_condition_met})
+                        }
+                        Err(e) => json!({"error": e.to_string()}),
+                    },
+                );
             }
         }
     }
