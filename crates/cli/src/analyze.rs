@@ -64,15 +64,25 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value)> {
     let regions = inputs(sc)?;
     let an = analyze_regions(&regions, &AnalysisOptions::default())
         .map_err(|e| anyhow::anyhow!("{}: {e}", sc.file))?;
-    let run = runner::run(sc, sc.raw.controller.kind)?;
-    let changes: Vec<f64> = run
-        .trace
-        .samples
-        .windows(2)
-        .filter(|w| w[0].region != w[1].region)
-        .map(|w| w[1].t)
-        .collect();
-    let t0 = min_dwell(&changes);
+    // The run-based checks need a controller that can be built; otherwise they are skipped and
+    // the reason is reported.
+    let (changes, run_error) = match runner::run(sc, sc.raw.controller.kind) {
+        Ok(run) => (
+            run.trace
+                .samples
+                .windows(2)
+                .filter(|w| w[0].region != w[1].region)
+                .map(|w| w[1].t)
+                .collect::<Vec<f64>>(),
+            None,
+        ),
+        Err(e) => (Vec::new(), Some(e.to_string())),
+    };
+    let t0 = if run_error.is_some() {
+        None
+    } else {
+        min_dwell(&changes)
+    };
     // Theorem 10 asks T_0 >= T_d(kappa) for some kappa > 0; T_d grows with kappa, so the
     // listed kappa with the smallest T_d decides, under each convention.
     let mut dwell = serde_json::Map::new();
@@ -88,6 +98,7 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value)> {
             .filter_map(|d| d.t_d.value().map(|t| (d.kappa, t)))
             .min_by(|a, b| a.1.total_cmp(&b.1));
         let met = match (t0, best) {
+            _ if run_error.is_some() => None,
             (None, Some(_)) => Some(true),
             (Some(t0), Some((_, td))) => Some(t0 >= td),
             _ => None,
@@ -157,6 +168,7 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value)> {
         o.insert("dwell_check".into(), Value::Object(dwell));
         o.insert("tracking_bound".into(), Value::Object(tracking));
         o.insert("scenario".into(), json!(sc.file));
+        o.insert("run_error".into(), json!(run_error));
     }
     Ok((an, v))
 }
@@ -200,6 +212,10 @@ fn mat(m: &DMatrix<f64>) -> String {
     format!("[{}]", rows.join(", "))
 }
 
+fn is(ok: bool) -> &'static str {
+    if ok { "is" } else { "is NOT" }
+}
+
 fn verdict(ok: bool) -> &'static str {
     if ok { "ok" } else { "FAIL" }
 }
@@ -216,8 +232,9 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
         let _ = writeln!(s, "\nRegion {}", r.index);
         let _ = writeln!(
             s,
-            "  [{}] reference model A_m Hurwitz: eigenvalues {}",
+            "  [{}] reference model A_m {} Hurwitz: eigenvalues {}",
             verdict(r.am_hurwitz),
+            is(r.am_hurwitz),
             eig(&r.am_eigenvalues)
         );
         let stable = r.plant_eigenvalues.iter().all(|e| e[0] < 0.0);
@@ -240,8 +257,9 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
         );
         let _ = writeln!(
             s,
-            "  [{}] P_m symmetric positive definite: eigenvalues {}",
+            "  [{}] P_m {} symmetric positive definite: eigenvalues {}",
             verdict(r.p_positive_definite),
+            is(r.p_positive_definite),
             r.p_eigenvalues
                 .iter()
                 .map(|v| g(*v, 4))
@@ -250,9 +268,10 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
         );
         let _ = writeln!(
             s,
-            "  [{}] Q implied by P_m, -(A_m^T P + P A_m) = {}, positive definite (eigenvalues {})",
+            "  [{}] Q implied by P_m, -(A_m^T P + P A_m) = {}, {} positive definite (eigenvalues {})",
             verdict(r.q_implied_pd),
             mat(&r.q_implied),
+            is(r.q_implied_pd),
             r.q_implied_eigenvalues
                 .iter()
                 .map(|v| g(*v, 4))
@@ -328,6 +347,13 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
             td.join(", ")
         );
     }
+    if let Some(e) = v["run_error"].as_str() {
+        let _ = writeln!(
+            s,
+            "  [FAIL] the scenario cannot run, so the run-based checks are skipped: {e}"
+        );
+        return s;
+    }
     let t0 = v["min_dwell_in_run"].as_f64();
     let _ = writeln!(
         s,
@@ -358,7 +384,7 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
 
 /// Loads, analyses and prints.
 pub fn run(path: &Path, json_out: bool) -> Result<()> {
-    let sc = Scenario::load(path)?;
+    let sc = Scenario::load_unchecked(path)?;
     let (an, v) = analyze(&sc)?;
     if json_out {
         outln!("{}", serde_json::to_string_pretty(&v)?);

@@ -63,7 +63,12 @@ fn validate_accepts_the_presets() {
 #[test]
 fn every_example_validates_and_runs() {
     let mut files = Vec::new();
-    for dir in ["examples", "examples/paper", "examples/switching"] {
+    for dir in [
+        "examples",
+        "examples/paper",
+        "examples/switching",
+        "examples/readings",
+    ] {
         let Ok(rd) = std::fs::read_dir(root().join(dir)) else {
             continue;
         };
@@ -332,4 +337,168 @@ fn compare_rejects_bad_variants() {
         ]);
         assert_clean_error(&o, names);
     }
+}
+
+fn close(v: &serde_json::Value, e: f64, tol: f64, what: &str) {
+    let g = v
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what}: not a number: {v}"));
+    assert!(
+        (g - e).abs() <= tol * e.abs().max(1.0),
+        "{what}: {g} vs {e}"
+    );
+}
+
+/// `pwlctl analyze` on the paper's matrices, against values derived by hand.
+#[test]
+fn analyze_reports_the_paper_matrices() {
+    let o = pwlctl(&["analyze", CASE1, "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let r1 = &v["regions"][0];
+    // det(sI - A_m1) = s^2 + 5 s + 10: s = -2.5 +- i sqrt(15)/2.
+    let eig = r1["am_eigenvalues"].as_array().unwrap();
+    close(&eig[0][0], -2.5, 1e-12, "re");
+    close(
+        &eig[0][1].as_f64().unwrap().abs().into(),
+        15f64.sqrt() / 2.0,
+        1e-12,
+        "im",
+    );
+    assert_eq!(r1["am_hurwitz"], true);
+    // Q = -(A^T P + P A) with P A = [[-10, -2], [-10, -4]]: Q = [[20, 12], [12, 8]].
+    for (i, row) in [[20.0, 12.0], [12.0, 8.0]].iter().enumerate() {
+        for (j, e) in row.iter().enumerate() {
+            close(&r1["q_implied"][i][j], *e, 1e-12, "Q");
+        }
+    }
+    assert_eq!(r1["q_implied_pd"], true);
+    assert_eq!(r1["p_positive_definite"], true);
+    // Matching (8) for A = [[0, 1], [-450, a22]], b = [0, 8]: F0 = ((-10 + 450)/8, (-5 - a22)/8),
+    // K0 = 2/8, with a22 = -3.654491662654333e-05 (PRESETS.md).
+    close(&r1["matching"]["f0"][0][0], 55.0, 1e-12, "F0_1");
+    close(
+        &r1["matching"]["f0"][0][1],
+        (-5.0 + 3.654491662654333e-05) / 8.0,
+        1e-12,
+        "F0_2",
+    );
+    close(&r1["matching"]["k0"], 0.25, 1e-12, "K0");
+    // Lyapunov convention, region 1: a = sqrt(cond P) = sqrt((2+sqrt2)/(2-sqrt2)) = 1 + sqrt2,
+    // lambda = lambda_min(Q)/(2 lambda_max(P)) = (14 - sqrt180)/(2 (2 + sqrt2)).
+    close(
+        &r1["bounds"]["lyapunov"]["a"],
+        1.0 + 2f64.sqrt(),
+        1e-9,
+        "lyapunov a",
+    );
+    close(
+        &r1["bounds"]["lyapunov"]["lambda"],
+        (14.0 - 180f64.sqrt()) / (2.0 * (2.0 + 2f64.sqrt())),
+        1e-9,
+        "lyapunov lambda",
+    );
+    // Spectral convention, region 2 (eigenvalues s1 = (-5 + sqrt5)/2, s2 = (-5 - sqrt5)/2):
+    // the sup of ||exp(A t)|| e^(-s1 t) is the norm of the slow spectral projector,
+    // ||v|| ||w|| / |w.v| with v = (1, s1), w = (5, -s1): sqrt(41/5).
+    let r2 = &v["regions"][1];
+    close(
+        &r2["bounds"]["spectral"]["a"],
+        (41.0f64 / 5.0).sqrt(),
+        1e-8,
+        "spectral a",
+    );
+    close(
+        &r2["bounds"]["spectral"]["lambda"],
+        (5.0 - 5f64.sqrt()) / 2.0,
+        1e-12,
+        "spectral lambda",
+    );
+    // alpha = lambda_max([[3,1],[1,2]]) = (5 + sqrt5)/2, beta = lambda_min([[3,1],[1,1]]) = 2 - sqrt2,
+    // Delta A_m = ||[[0,0],[-5,0]]||_2 = 5.
+    close(&v["alpha"], (5.0 + 5f64.sqrt()) / 2.0, 1e-12, "alpha");
+    close(&v["beta"], 2.0 - 2f64.sqrt(), 1e-12, "beta");
+    close(&v["delta_am"], 5.0, 1e-12, "delta_am");
+    // T_d = alpha (1 + kappa) ln(1 + mu Delta A_m) for each kappa, with the reported mu.
+    let mu = v["bounds"]["spectral"]["mu"].as_f64().unwrap();
+    for d in v["bounds"]["spectral"]["dwell_time"].as_array().unwrap() {
+        let k = d["kappa"].as_f64().unwrap();
+        close(
+            &d["t_d"],
+            (5.0 + 5f64.sqrt()) / 2.0 * (1.0 + k) * (1.0 + mu * 5.0).ln(),
+            1e-12,
+            "t_d",
+        );
+    }
+    // The switch run of eq43 Case 1 changes region at t = 8.37 s and 21.00 s (the reference
+    // implementation's trace): T_0 = 8.37 s, far below any T_d: the condition is not met.
+    close(&v["min_dwell_in_run"], 8.37, 1e-9, "T_0");
+    assert_eq!(v["theorem_condition_met"], false);
+}
+
+#[test]
+fn analyze_gives_verdicts_for_an_unstable_reference_model() {
+    let p = write_bad("analyze-unstable", |s| {
+        s.replacen(
+            "a = [[0.0, 1.0], [-5.0, -5.0]]",
+            "a = [[0.0, 1.0], [5.0, -5.0]]",
+            1,
+        )
+    });
+    let o = pwlctl(&["analyze", p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("[FAIL] reference model A_m is NOT Hurwitz"),
+        "{text}"
+    );
+    let o = pwlctl(&["analyze", p.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["regions"][1]["am_hurwitz"], false);
+    assert!(v["run_error"].as_str().unwrap().contains("not Hurwitz"));
+    // A malformed file is still an error naming the key.
+    let p = write_bad("analyze-malformed", |s| s.replace("dt = 0.01", "dt = -1.0"));
+    assert_clean_error(&pwlctl(&["analyze", p.to_str().unwrap()]), "simulation.dt");
+}
+
+#[test]
+fn robustness_study_is_seeded_and_counts_wins() {
+    let args = [
+        "robustness",
+        "examples/switching/eq45-case1-identifier.toml",
+        "--controller",
+        "pid",
+        "--controller",
+        "mrac",
+        "--controller",
+        "switch",
+        "--plants",
+        "6",
+        "--json",
+    ];
+    let a = pwlctl(&args);
+    assert!(a.status.success(), "{}", stderr(&a));
+    let b = pwlctl(&args);
+    assert_eq!(a.stdout, b.stdout, "same seed, different study");
+    let v: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap();
+    assert_eq!(v["plants"], 6);
+    assert_eq!(v["results"].as_array().unwrap().len(), 6);
+    let wins: u64 = v["wins_all_states"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_u64().unwrap())
+        .sum();
+    assert!(wins <= 6);
+    assert_clean_error(
+        &pwlctl(&[
+            "robustness",
+            CASE1,
+            "--controller",
+            "pid",
+            "--spread",
+            "1.5",
+        ]),
+        "--spread",
+    );
 }

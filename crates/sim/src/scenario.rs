@@ -877,8 +877,22 @@ impl Scenario {
     /// Reads, parses and validates a scenario file.
     ///
     /// # Errors
-    /// A [`ScenarioError`] for an unreadable file or any problem [`Self::from_str`] reports.
+    /// A [`ScenarioError`] for an unreadable file or any problem [`Self::from_file`] reports.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        Self::load_with(path, true)
+    }
+
+    /// [`Self::load`] without the controller checks (Hurwitz reference models, positive
+    /// definite `P`, gains): the structure, dimensions and values are still validated. For the
+    /// analysis, which reports those checks as verdicts instead of refusing the file.
+    ///
+    /// # Errors
+    /// As [`Self::load`], less the controller checks.
+    pub fn load_unchecked(path: &Path) -> Result<Self, ScenarioError> {
+        Self::load_with(path, false)
+    }
+
+    fn load_with(path: &Path, check: bool) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
             file: file.clone(),
@@ -890,7 +904,7 @@ impl Scenario {
             path.file_stem()
                 .map_or_else(|| "scenario".into(), |s| s.to_string_lossy().into_owned())
         });
-        Self::from_file(raw, &file, &name, path.parent())
+        Self::from_file_with(raw, &file, &name, path.parent(), check)
     }
 
     /// Parses and validates scenario text (`base` resolves a CSV reference's relative path).
@@ -913,6 +927,16 @@ impl Scenario {
         file: &str,
         name: &str,
         base: Option<&Path>,
+    ) -> Result<Self, ScenarioError> {
+        Self::from_file_with(raw, file, name, base, true)
+    }
+
+    fn from_file_with(
+        raw: ScenarioFile,
+        file: &str,
+        name: &str,
+        base: Option<&Path>,
+        check: bool,
     ) -> Result<Self, ScenarioError> {
         let ctx = Ctx { file };
         // Dimensions from the reference model.
@@ -1155,7 +1179,9 @@ impl Scenario {
             dir: base.map(Path::to_path_buf),
         };
         // Controller settings, through the core's validation.
-        sc.check_controllers()?;
+        if check {
+            sc.check_controllers()?;
+        }
         Ok(sc)
     }
 
