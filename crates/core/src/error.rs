@@ -87,6 +87,11 @@ pub enum ConfigError {
     },
     /// A bumpless transfer onto gains whose integral gain is zero is impossible.
     BumplessImpossible,
+    /// A value outside the range its setting allows (the text says which).
+    OutOfRange {
+        /// What is wrong.
+        what: &'static str,
+    },
     /// Two settings that cannot be used together.
     Incompatible {
         /// What is incompatible.
@@ -153,7 +158,7 @@ impl fmt::Display for ConfigError {
             Self::BumplessImpossible => {
                 write!(f, "bumpless transfer needs a non-zero integral gain")
             }
-            Self::Incompatible { what } => write!(f, "{what}"),
+            Self::Incompatible { what } | Self::OutOfRange { what } => write!(f, "{what}"),
         }
     }
 }

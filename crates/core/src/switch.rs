@@ -118,7 +118,8 @@ pub struct Rls<T: Real> {
     pub forgetting: T,
     /// Initial covariance `p0` (> 0).
     pub p0: T,
-    /// Covariance bound on `tr P` (`>= (n + 1) p0`).
+    /// Covariance bound on `tr P` (`>= p0`; forgetting stops while `tr P >= p_max`, so a bound
+    /// below `(n + 1) p0` turns forgetting off from the start).
     pub p_max: T,
 }
 
@@ -218,7 +219,12 @@ impl<T: Real> SwitchSpec<T> {
         }
     }
 
-    fn validate(&self) -> Result<(), ConfigError> {
+    /// Validates the settings on their own (what [`Switch::try_new`] checks of them).
+    ///
+    /// # Errors
+    /// [`ConfigError::NotPositive`], [`ConfigError::Negative`], [`ConfigError::OutOfRange`],
+    /// [`ConfigError::NonFinite`], [`ConfigError::Incompatible`] naming the setting.
+    pub fn validate(&self) -> Result<(), ConfigError> {
         let pos = |v: T, what| {
             if v > T::zero() && v.is_finite() {
                 Ok(())
@@ -266,7 +272,7 @@ impl<T: Real> SwitchSpec<T> {
                     nonneg(r.forgetting, "forgetting")?;
                     pos(r.p0, "p0")?;
                     if r.p_max < r.p0 || !r.p_max.is_finite() {
-                        return Err(ConfigError::BoundsOrder {
+                        return Err(ConfigError::OutOfRange {
                             what: "p_max must be at least p0",
                         });
                     }
@@ -282,7 +288,7 @@ impl<T: Real> SwitchSpec<T> {
                     });
                 }
                 if b0 <= b_min || !b0.is_finite() {
-                    return Err(ConfigError::BoundsOrder {
+                    return Err(ConfigError::OutOfRange {
                         what: "b0 must exceed b_min",
                     });
                 }

@@ -367,10 +367,12 @@ fn identifier_settings() {
         ConfigError::NotPositive { what: "eps_id" }
     );
     // b_hat(0) must start above its projection floor b_min.
-    assert!(matches!(
+    assert_eq!(
         ident(|_, bmin, b0| *b0 = *bmin),
-        ConfigError::BoundsOrder { .. }
-    ));
+        ConfigError::OutOfRange {
+            what: "b0 must exceed b_min"
+        }
+    );
     assert!(
         Switch::try_new(
             ref_model::<f64>(),
@@ -610,6 +612,7 @@ fn tested_by(e: ConfigError) -> &'static str {
         ConfigError::DerivativeNeedsFilter { .. } => "derivative_needs_filter",
         ConfigError::BumplessImpossible => "bumpless_impossible",
         ConfigError::Incompatible { .. } => "incompatible_settings",
+        ConfigError::OutOfRange { .. } => "identifier_settings",
     }
 }
 

@@ -164,30 +164,32 @@ impl Variant {
             .parse()
             .map_err(|e: String| verr(base, label, e))?;
         let mut doc = Value::try_from(&base.raw).map_err(|e| verr(base, label, e.to_string()))?;
-        for part in parts {
-            if part.contains('=') {
-                for kv in part.split(',') {
-                    let (k, v) = kv
-                        .split_once('=')
-                        .ok_or_else(|| verr(base, label, format!("`{kv}` is not KEY=VALUE")))?;
-                    apply(&mut doc, kind, k.trim(), parse_value(v.trim()))
-                        .map_err(|e| verr(base, label, e))?;
-                }
-            } else if kind == ControllerKind::Switch {
-                if !CRITERION_KEYS.iter().any(|(c, _)| *c == part) {
-                    return Err(verr(
-                        base,
-                        label,
-                        format!("unknown criterion `{part}` (paper, residual or identifier)"),
-                    ));
-                }
-                set_criterion(&mut doc, part);
-            } else {
+        // Criterion parts first, then the KEY=VALUE parts, whatever their order.
+        let (settings, criteria): (Vec<&str>, Vec<&str>) = parts.partition(|p| p.contains('='));
+        for part in criteria {
+            if kind != ControllerKind::Switch {
                 return Err(verr(
                     base,
                     label,
                     format!("`{part}`: only a switch takes a criterion"),
                 ));
+            }
+            if !CRITERION_KEYS.iter().any(|(c, _)| *c == part) {
+                return Err(verr(
+                    base,
+                    label,
+                    format!("unknown criterion `{part}` (paper, residual or identifier)"),
+                ));
+            }
+            set_criterion(&mut doc, part);
+        }
+        for part in settings {
+            for kv in part.split(',') {
+                let (k, v) = kv
+                    .split_once('=')
+                    .ok_or_else(|| verr(base, label, format!("`{kv}` is not KEY=VALUE")))?;
+                apply(&mut doc, kind, k.trim(), parse_value(v.trim()))
+                    .map_err(|e| verr(base, label, e))?;
             }
         }
         let raw = doc
@@ -203,8 +205,17 @@ impl Variant {
     }
 }
 
+/// Switches the criterion to `name`, dropping the old criterion's keys and the stage settings
+/// whose defaults depend on the criterion; nothing changes when it already is `name`.
 fn set_criterion(doc: &mut Value, name: &str) {
     if let Some(sw) = table(doc, &["controller", "switch"]) {
+        let current = sw
+            .get("criterion")
+            .and_then(Value::as_str)
+            .unwrap_or("paper");
+        if current == name {
+            return;
+        }
         for (c, keys) in CRITERION_KEYS {
             if c != name {
                 for k in keys {
@@ -237,6 +248,11 @@ fn apply(doc: &mut Value, kind: ControllerKind, key: &str, v: Value) -> Result<(
         }
         Ok(())
     };
+    if kind == ControllerKind::Pid && (key == "R" || MRAC_REGION_KEYS.contains(&key)) {
+        return Err(format!(
+            "`{key}` is an MRAC setting; the `pid` controller has none"
+        ));
+    }
     if key == "R" {
         regions(doc, "gamma_f", &v)?;
         return regions(doc, "gamma_k", &v);
@@ -250,10 +266,17 @@ fn apply(doc: &mut Value, kind: ControllerKind, key: &str, v: Value) -> Result<(
         return Ok(());
     }
     if key == "estimator"
-        && v.as_str() == Some("rls")
         && let Some(sw) = table(doc, &["controller", "switch"])
     {
-        sw.remove("gamma");
+        // Drop the other estimator's keys.
+        let drop: &[&str] = if v.as_str() == Some("rls") {
+            &["gamma"]
+        } else {
+            &["forgetting", "p0", "p_max"]
+        };
+        for k in drop {
+            sw.remove(*k);
+        }
     }
     let order: &[(&str, &[&str])] = match kind {
         ControllerKind::Switch => &[

@@ -90,15 +90,15 @@ fn run_n<const N: usize>(sc: &Scenario, kind: ControllerKind) -> Result<RunResul
         solver: match sim.solver {
             SolverName::JointRk4 => Solver::JointRk4,
             SolverName::Sampled => Solver::Sampled {
-                method: match sim.method {
+                method: match sim.method() {
                     MethodName::Euler => Method::Euler,
                     MethodName::Rk4 => Method::Rk4,
                 },
-                substeps: sim.substeps,
+                substeps: sim.substeps(),
             },
             SolverName::Adaptive => Solver::Adaptive {
-                rtol: sim.rtol,
-                atol: sim.atol,
+                rtol: sim.rtol(),
+                atol: sim.atol(),
             },
         },
     };
@@ -204,6 +204,12 @@ fn pid_spec<const N: usize>(sc: &Scenario) -> Result<PidSpec<f64, N, L>, Scenari
         IntegratorName::PerRegion => IntegratorPolicy::PerRegion,
         IntegratorName::Reset => IntegratorPolicy::ResetOnEntry,
     };
+    if p.tracking_time.is_some() && p.anti_windup != AntiWindupName::BackCalculation {
+        return Err(sc.error(
+            "controller.pid.tracking_time",
+            "key `tracking_time` is only used by anti_windup = \"back_calculation\"",
+        ));
+    }
     spec.anti_windup = match (p.anti_windup, p.tracking_time) {
         (AntiWindupName::None, _) => AntiWindup::None,
         (AntiWindupName::Clamping, _) => AntiWindup::Clamping,
@@ -274,6 +280,15 @@ fn mrac_spec<const N: usize>(sc: &Scenario) -> Result<MracSpec<f64, N, L>, Scena
     Ok(spec)
 }
 
+/// Validates `[controller.switch]` on its own (it may be present while the scenario runs a PID
+/// or an MRAC controller).
+///
+/// # Errors
+/// A [`ScenarioError`] naming the key.
+pub fn validate_switch_section(sc: &Scenario) -> Result<(), ScenarioError> {
+    switch_spec(sc)?.validate().map_err(|e| map_err(sc, e))
+}
+
 fn switch_spec(sc: &Scenario) -> Result<SwitchSpec<f64>, ScenarioError> {
     let Some(s) = &sc.raw.controller.switch else {
         return Ok(SwitchSpec::paper());
@@ -335,9 +350,14 @@ fn switch_spec(sc: &Scenario) -> Result<SwitchSpec<f64>, ScenarioError> {
         ("p_max", s.p_max.is_some()),
     ];
     if let Some((k, _)) = present.iter().find(|(k, p)| *p && !own.contains(k)) {
+        let with = match (s.criterion, s.estimator.unwrap_or_default()) {
+            (CriterionName::Identifier, EstimatorName::Gradient) => " with estimator `gradient`",
+            (CriterionName::Identifier, EstimatorName::Rls) => " with estimator `rls`",
+            _ => "",
+        };
         return Err(sc.error(
             format!("controller.switch.{k}"),
-            format!("key `{k}` is not used by criterion `{name}`"),
+            format!("key `{k}` is not used by criterion `{name}`{with}"),
         ));
     }
     let criterion = match base.criterion {
@@ -437,10 +457,13 @@ fn map_err(sc: &Scenario, e: ConfigError) -> ScenarioError {
             reg(region),
             if what == "F" { "f0" } else { "k0" }
         ),
-        ConfigError::BoundsOrder { what } => match what {
-            "output limits" => "controller.pid.u_min".into(),
+        ConfigError::OutOfRange { what } => match what {
             "b0 must exceed b_min" => "controller.switch.b0".into(),
             "p_max must be at least p0" => "controller.switch.p_max".into(),
+            _ => "controller.switch".into(),
+        },
+        ConfigError::BoundsOrder { what } => match what {
+            "output limits" => "controller.pid.u_min".into(),
             _ => "controller.mrac.bounds".into(),
         },
         ConfigError::Negative { what } | ConfigError::NotPositive { what } => match what {

@@ -659,28 +659,37 @@ pub struct SimulationSection {
     /// Initial plant state (default zero).
     #[serde(default)]
     pub x0: Option<Vec<f64>>,
-    /// Sampled solver: controller discretisation.
+    /// `sampled`: the controller's discretisation (default `rk4`).
     #[serde(default)]
-    pub method: MethodName,
-    /// Sampled solver: plant RK4 steps per sample.
-    #[serde(default = "one_usize")]
-    pub substeps: usize,
-    /// Adaptive solver: relative tolerance.
-    #[serde(default = "rtol")]
-    pub rtol: f64,
-    /// Adaptive solver: absolute tolerance.
-    #[serde(default = "atol")]
-    pub atol: f64,
+    pub method: Option<MethodName>,
+    /// `sampled`: plant RK4 steps per sample (default 1).
+    #[serde(default)]
+    pub substeps: Option<usize>,
+    /// `adaptive`: relative tolerance (default 1e-10).
+    #[serde(default)]
+    pub rtol: Option<f64>,
+    /// `adaptive`: absolute tolerance (default 1e-12).
+    #[serde(default)]
+    pub atol: Option<f64>,
 }
 
-fn one_usize() -> usize {
-    1
-}
-fn rtol() -> f64 {
-    1e-10
-}
-fn atol() -> f64 {
-    1e-12
+impl SimulationSection {
+    /// The sampled solver's discretisation.
+    pub fn method(&self) -> MethodName {
+        self.method.unwrap_or_default()
+    }
+    /// The sampled solver's plant sub-steps per sample.
+    pub fn substeps(&self) -> usize {
+        self.substeps.unwrap_or(1)
+    }
+    /// The adaptive solver's relative tolerance.
+    pub fn rtol(&self) -> f64 {
+        self.rtol.unwrap_or(1e-10)
+    }
+    /// The adaptive solver's absolute tolerance.
+    pub fn atol(&self) -> f64 {
+        self.atol.unwrap_or(1e-12)
+    }
 }
 
 /// `[metrics]`.
@@ -1063,7 +1072,7 @@ impl Scenario {
                     ctx.finite(&format!("plant.parameters.{k}"), v)?;
                 }
                 for (k, v) in [("m", p.m), ("d_p", p.d_p), ("s", p.s)] {
-                    if v.is_nan() || v <= 0.0 {
+                    if !(v > 0.0 && v.is_finite()) {
                         return Err(ctx.err(
                             format!("plant.parameters.{k}"),
                             format!("must be a positive physical value, found {v}"),
@@ -1133,11 +1142,33 @@ impl Scenario {
                 "more than 1e8 steps: choose a larger dt",
             ));
         }
-        if sim.substeps == 0 {
+        let spresent = [
+            ("method", sim.method.is_some()),
+            ("substeps", sim.substeps.is_some()),
+            ("rtol", sim.rtol.is_some()),
+            ("atol", sim.atol.is_some()),
+        ];
+        match sim.solver {
+            SolverName::JointRk4 => ctx.keys("simulation", "joint_rk4", &[], &[], &spresent)?,
+            SolverName::Sampled => ctx.keys(
+                "simulation",
+                "sampled",
+                &[],
+                &["method", "substeps"],
+                &spresent,
+            )?,
+            SolverName::Adaptive => {
+                ctx.keys("simulation", "adaptive", &[], &["rtol", "atol"], &spresent)?
+            }
+        }
+        if sim.substeps() == 0 {
             return Err(ctx.err("simulation.substeps", "must be >= 1"));
         }
-        for (k, v) in [("simulation.rtol", sim.rtol), ("simulation.atol", sim.atol)] {
-            if v.is_nan() || v <= 0.0 || !v.is_finite() {
+        for (k, v) in [
+            ("simulation.rtol", sim.rtol()),
+            ("simulation.atol", sim.atol()),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
                 return Err(ctx.err(k, format!("must be a finite number > 0, found {v}")));
             }
         }
@@ -1196,6 +1227,9 @@ impl Scenario {
             if self.has(kind) {
                 crate::runner::validate(self, kind)?;
             }
+        }
+        if self.raw.controller.switch.is_some() {
+            crate::runner::validate_switch_section(self)?;
         }
         Ok(())
     }

@@ -461,7 +461,8 @@ fn run_sampled<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>
     let m = substeps.max(1);
     for k in 0..=spec.steps {
         let t = k as f64 * spec.dt;
-        let r = spec.signal.value_after(t);
+        // The sampled controller reads r at the sample instant, like everything else it reads.
+        let r = spec.signal.value(t);
         let Some(ip) = spec.partition.classify(&x) else {
             status = RunStatus::OutsidePartition { t };
             break;
