@@ -282,7 +282,10 @@ fn run(
         );
     }
     if let RunStatus::Diverged { t } = result.status {
-        eprintln!("warning: the closed loop diverged at t = {t} s; the trace stops there");
+        eprintln!(
+            "warning: the closed loop diverged at t = {t} s; the trace stops there. {}",
+            report::divergence_hint(&sc)
+        );
     }
     Ok(())
 }

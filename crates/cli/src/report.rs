@@ -29,7 +29,7 @@ fn row(s: &mut String, label: &str, ours: Pair, paper: Option<Pair>) {
     .enumerate()
     {
         let (ps, ratio) = match p {
-            Some(p) => (format!("{:>11}", g(p, 4)), format!("{:>10}", g(o / p, 3))),
+            Some(p) => (format!("{p:>11}"), format!("{:>10}", g(o / p, 3))),
             None => (format!("{:>11}", "-"), format!("{:>10}", "-")),
         };
         let _ = writeln!(
@@ -188,7 +188,12 @@ pub fn compare(sc: &Scenario, rows: &[pwlctl_sim::compare::Row]) -> String {
             .and_then(|v| v.get("status").and_then(|x| x.as_str().map(String::from)))
             .unwrap_or_default();
         if status != "completed" {
-            let _ = writeln!(s, "  {}: run ended early ({status})", r.variant);
+            let _ = writeln!(
+                s,
+                "  {}: run ended early ({status}). {}",
+                r.variant,
+                divergence_hint(sc)
+            );
         }
         if !r.handovers.is_empty() {
             let h: Vec<String> = r
@@ -214,4 +219,17 @@ pub fn compare(sc: &Scenario, rows: &[pwlctl_sim::compare::Row]) -> String {
         );
     }
     s
+}
+
+/// What to try when a run diverges.
+pub fn divergence_hint(sc: &Scenario) -> String {
+    match sc.raw.simulation.solver {
+        pwlctl_sim::scenario::SolverName::JointRk4 => format!(
+            "With the joint RK4 at dt = {} s, large adaptation gains make the integration itself \
+             unstable (on the hydraulic presets with r = 10, R >= 30 diverges at dt = 0.01 while \
+             R = 30 at dt = 0.001 does not): try a smaller simulation.dt or solver = \"adaptive\".",
+            sc.raw.simulation.dt
+        ),
+        _ => "Check the plant's stability and the controller's gains (pwlctl analyze).".to_string(),
+    }
 }

@@ -50,32 +50,29 @@ fn ident_spec(edit: impl FnOnce(&mut Criterion<f64>)) -> SwitchSpec<f64> {
     s
 }
 
+/// The identifier criterion with its defaults and the named fields overridden.
+macro_rules! ident_with {
+    ($($field:ident = $v:expr),* $(,)?) => {{
+        let mut cr = Criterion::<f64>::identifier();
+        $(
+            // Evaluated before the field's binding shadows a variable of the same name.
+            let value = $v;
+            if let Criterion::Identifier { $field, .. } = &mut cr {
+                *$field = value;
+            }
+        )*
+        cr
+    }};
+}
+
 /// The identifier criterion with its defaults and recursive least squares.
 fn rls_criterion(forgetting: f64, p0: f64, p_max: f64) -> Criterion<f64> {
-    match Criterion::identifier() {
-        Criterion::Identifier {
-            eps_id,
-            lambda,
-            gamma,
-            b_min,
-            a0,
-            b0,
-            ..
-        } => Criterion::Identifier {
-            eps_id,
-            lambda,
-            gamma,
-            b_min,
-            a0,
-            b0,
-            rls: Some(Rls {
-                forgetting,
-                p0,
-                p_max,
-            }),
-        },
-        _ => unreachable!("Criterion::identifier() is the identifier"),
-    }
+    let rls = Some(Rls {
+        forgetting,
+        p0,
+        p_max,
+    });
+    ident_with!(rls = rls)
 }
 
 /// The initial state of `sw` with the plant and the reference model in region `region` and
@@ -161,9 +158,13 @@ fn gradient_derivative_by_hand<T: Real>(i: usize, stage: Stage, tol: T) {
     }
     // adapt_in_pid = false (the identifier's default): the laws (11) are frozen in the PID
     // stage, and run in the MRAC stage.
-    let mrac_still = d.mrac.f.iter().all(|f| f.iter().all(|v| *v == T::zero()))
-        && d.mrac.k.iter().all(|k| *k == T::zero());
-    assert_eq!(mrac_still, stage == P, "{:?}", d.mrac);
+    // (MRAC stage: s = b_m^T P_m e = -1 in region 1, -5 in region 2, and F' = s x^T.)
+    let moved = d.mrac.f.iter().map(|f| f.amax()).fold(T::zero(), T::max);
+    if stage == P {
+        assert_abs_diff_eq!(moved, T::zero(), epsilon = T::zero());
+    } else {
+        assert!(moved >= c(0.5), "{:?}", d.mrac);
+    }
 }
 
 #[test]
@@ -246,16 +247,13 @@ fn projection_is_inactive_above_b_min() {
 /// Hand numbers: `b_hat(0) = 0.6`, first sample at `x = (0, 10)`, `r = 0`: `e = -x`,
 /// `u = u_PID = k_p^1 e = -10`, `err = 0 - 10 = -10`, `m^2 = 1 + 100 + 100 = 201`, raw
 /// `b' = -200 (-10)(-10) / 201 = -99.5`: one Euler step of 0.01 gives
-/// `b_hat = 0.6 - 0.995 = -0.395`, below `b_min = 0.5` (and of the wrong sign).
+/// `b_hat = 0.6 - 0.995 = -0.395`, below `b_min = 0.5` (and of the wrong sign). RK4 projects
+/// its inner stages but ends the step at `b_hat = 0.133 < b_min` all the same.
 #[test]
 #[ignore = "bug: Switch::constrain does not clamp the identifier's b_hat to b_min, so b_hat \
-            ends a step below b_min (here -0.395 < 0.5)"]
+            ends a step below b_min (Euler: -0.395, RK4: 0.133 < 0.5)"]
 fn projection_keeps_b_hat_at_or_above_b_min_after_a_step() {
-    let spec = ident_spec(|cr| {
-        if let Criterion::Identifier { b0, .. } = cr {
-            *b0 = 0.6;
-        }
-    });
+    let spec = ident_spec(|cr| *cr = ident_with!(b0 = 0.6));
     for method in [Method::Euler, Method::Rk4] {
         let mut ctl = Sampled::new(switch(spec), method);
         ctl.step(0.0, &col(0.0, 10.0), DT).unwrap();
@@ -363,13 +361,12 @@ fn rls_covariance_bound_switches_forgetting_off() {
 #[test]
 fn rls_ignores_gamma() {
     // "gamma is then unused": the same derivative with gamma = 200 and gamma = 7.
-    let with_gamma = |g: f64| {
-        let mut cr = rls_criterion(0.5, 1.0, 100.0);
-        if let Criterion::Identifier { gamma, .. } = &mut cr {
-            *gamma = g;
-        }
-        rls_derivative(cr)
-    };
+    let rls = Some(Rls {
+        forgetting: 0.5,
+        p0: 1.0,
+        p_max: 100.0,
+    });
+    let with_gamma = |g: f64| rls_derivative(ident_with!(gamma = g, rls = rls));
     let (a, b) = (with_gamma(200.0), with_gamma(7.0));
     assert_abs_diff_eq!(a.ident.a[0], b.ident.a[0], epsilon = 0.0);
     assert_abs_diff_eq!(a.ident.b[0], b.ident.b[0], epsilon = 0.0);
@@ -599,7 +596,10 @@ fn sampled_handover_installs_the_gains_of_the_estimate_at_that_sample() {
     assert_abs_diff_eq!(cont.mrac.k[0], 2.0 / b, epsilon = TOL);
     // The estimate did move (b = 3.99973..., a ~ (1e-4, 4e-4)), so these are not the gains of
     // theta(0), (-2.5, -1.25) and 0.5, which the check above would otherwise not tell apart.
-    assert!((b - 4.0).abs() > 1e-5 && a.norm() > 1e-5, "a = {a}, b = {b}");
+    assert!(
+        (b - 4.0).abs() > 1e-5 && a.norm() > 1e-5,
+        "a = {a}, b = {b}"
+    );
     assert!((cont.mrac.f[0] - row(-2.5, -1.25)).norm() > 1e-6);
 }
 
@@ -615,4 +615,519 @@ fn rk4(
     let k3 = f(&(x + k2 * (h / 2.0)), u);
     let k4 = f(&(x + k3 * h), u);
     x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+}
+
+// ---------------------------------------------------------------------------------------------
+// 5. The hand-over rules with the identifier's defaults.
+// ---------------------------------------------------------------------------------------------
+
+/// Defaults of the identifier test: `eps_id = 0.01`, `b_min = 0.5`, `T_min = 0.05 s`.
+const EPS_ID: f64 = 0.01;
+const B_MIN: f64 = 0.5;
+const T_MIN: f64 = 0.05;
+
+/// One sample of `ctl` at `(r, x)`, with whether it passed the identifier test by the rule
+/// (`nu <= eps_id`, `b_hat > b_min` and `t_k - t_entry >= T_min`; the plant stays in region 1
+/// here, so `t_entry = 0`), read from the output's `residual` (= nu) and the state sampled.
+fn step_passing<B: Block<f64, 2, Cont = SwitchCont<f64, 2, 2>>>(
+    ctl: &mut Sampled<f64, 2, B>,
+    r: f64,
+    x: [f64; 2],
+) -> (Output<f64, 2>, bool) {
+    let t = ctl.time();
+    let b_ok = ctl.cont().ident.b[0] > B_MIN;
+    let out = ctl.step(r, &col(x[0], x[1]), DT).unwrap();
+    assert_eq!(out.region, 0);
+    let nu = out.residual;
+    let pass = nu.is_some_and(|nu| nu <= EPS_ID) && b_ok && t + 1e-9 >= T_MIN;
+    (out, pass)
+}
+
+#[test]
+fn t_hold_needs_51_consecutive_passing_samples() {
+    // x = 0, r = 0 (the measurement is given, no plant): x_m = 0, e = 0, u = 0 and
+    // x2_hat = 0 = x2, so nu = 0 and the estimate stays at theta(0). Samples pass from
+    // t = T_min = 0.05 (sample 5); the run has lasted T_hold = 0.5 s at t = 0.55 (sample 55):
+    // samples 5..=55 are 0.5 / 0.01 + 1 = 51 passing samples, the last one hands over.
+    let mut ctl = Sampled::new(switch(SwitchSpec::identifier()), Method::Rk4);
+    let mut run = 0usize;
+    for k in 0..=60 {
+        let (out, pass) = step_passing(&mut ctl, 0.0, [0.0, 0.0]);
+        // After the hand-over the test is no longer evaluated (residual None): no pass.
+        assert_eq!(pass, (5..=55).contains(&k), "sample {k}");
+        run = if pass { run + 1 } else { 0 };
+        assert_eq!(out.handover, k == 55, "sample {k}");
+        assert_eq!(out.stage, if k < 55 { P } else { M }, "sample {k}");
+        if k == 54 {
+            // 50 passing samples (0.49 s) are not enough.
+            assert_eq!(run, 50);
+        }
+        if k == 55 {
+            assert_eq!(run, 51);
+        }
+    }
+    assert_abs_diff_eq!(ctl.disc().t_switch[0], 0.55, epsilon = BLEND_TOL);
+}
+
+#[test]
+fn a_failing_sample_restarts_the_hold() {
+    // As above, but at sample 20 the measurement jumps to x = (0, 0.5): nu = |0 - 0.5| /
+    // sqrt(1 + 0.25 + u^2) with u = k_p^1 e = -0.5, i.e. 0.5 / sqrt(1.5) = 0.41 > eps_id (fails),
+    // and the predictor is pulled away from x2 = 0, so the next samples at x = 0 fail until
+    // nu has decayed below 0.01. The hand-over then comes at the 51st sample of the new run.
+    let mut ctl = Sampled::new(switch(SwitchSpec::identifier()), Method::Rk4);
+    let mut run = 0usize;
+    let mut handover_at = None;
+    let mut last_fail = 0usize;
+    for k in 0..300 {
+        let x = if k == 20 { [0.0, 0.5] } else { [0.0, 0.0] };
+        let (out, pass) = step_passing(&mut ctl, 0.0, x);
+        if k == 20 {
+            assert_abs_diff_eq!(out.residual.unwrap(), 0.5 / 1.5f64.sqrt(), epsilon = TOL);
+        }
+        if !pass {
+            last_fail = k;
+        }
+        run = if pass { run + 1 } else { 0 };
+        if out.handover {
+            handover_at = Some(k);
+            break;
+        }
+        assert!(
+            run < 51,
+            "sample {k}: {run} passing samples without a hand-over"
+        );
+    }
+    let k = handover_at.expect("no hand-over");
+    assert_eq!(run, 51);
+    assert_eq!(k, last_fail + 51);
+    // The disturbance did cost samples: the hand-over is later than sample 20 + 51.
+    assert!(last_fail > 20, "last failure at sample {last_fail}");
+}
+
+#[test]
+fn t_blend_ramps_the_applied_u_over_half_a_second() {
+    // Samples 0..=54 at x = 0, r = 0 as above; from sample 55 on x = (-0.05, 0), r = 1.
+    // Sample 55 (t_sw = 0.55) still passes (x2_hat = 0 = x2, nu = 0) and hands over with the
+    // CE gains of theta(0) = (0, 0, 4) (unmoved, since x = 0, u = 0 so far):
+    // F_1 = (-2.5, -1.25), K_1 = 0.5. There e = x_m - x = (0.05, 0) and z = 0:
+    //   u_PID  = 20 * 0.05 + 1 * 0 = 1.0
+    //   u_MRAC = -2.5 * (-0.05) - 1.25 * 0 + 0.5 * 1 = 0.125 + 0.5 = 0.625
+    //   l = 0, u = u_PID = 1.0.
+    // Later samples: l = min(1, (t_k - 0.55) / 0.5) = 0.02, 0.1, 0.5, 1, 1 at
+    // t_k = 0.56, 0.60, 0.80, 1.05, 1.10, and u = (1 - l) u_PID + l u_MRAC from the fields.
+    let mut ctl = Sampled::new(switch(SwitchSpec::identifier()), Method::Rk4);
+    for _ in 0..55 {
+        ctl.step(0.0, &col(0.0, 0.0), DT).unwrap();
+    }
+    let x = col(-0.05, 0.0);
+    let out = ctl.step(1.0, &x, DT).unwrap();
+    assert!(out.handover);
+    assert_abs_diff_eq!(ctl.disc().blend, 0.0, epsilon = 0.0);
+    assert_abs_diff_eq!(out.u_pid_sat, 1.0, epsilon = TOL);
+    assert_abs_diff_eq!(out.u_mrac, 0.625, epsilon = TOL);
+    assert_abs_diff_eq!(out.u, 1.0, epsilon = TOL);
+    let checks = [(56, 0.02), (60, 0.1), (80, 0.5), (105, 1.0), (110, 1.0)];
+    let mut gap = f64::INFINITY;
+    for k in 56..=110 {
+        let out = ctl.step(1.0, &x, DT).unwrap();
+        assert_eq!(out.stage, M);
+        assert!(!out.handover);
+        if let Some(&(_, l)) = checks.iter().find(|(kk, _)| *kk == k) {
+            assert_abs_diff_eq!(ctl.disc().blend, l, epsilon = BLEND_TOL);
+            let blended = (1.0 - l) * out.u_pid_sat + l * out.u_mrac;
+            assert_abs_diff_eq!(out.u, blended, epsilon = TOL);
+            gap = gap.min((out.u_pid_sat - out.u_mrac).abs());
+        }
+    }
+    // The two laws differ by at least 0.4 at every checked sample (0.40 at t = 0.56, growing
+    // as the PI integrator winds up on the held error), so the blend is visible.
+    assert!(gap > 0.3, "gap {gap}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// 6. Property: the residual criterion's hand-over jump never exceeds its threshold.
+// ---------------------------------------------------------------------------------------------
+
+/// Relative slack on the jump bound. The criterion computes `rho = |F x + K r - u_PID|` from
+/// the same state and the same operations as the output's `u_mrac` and `u_pid_sat`, so the
+/// bound holds exactly; the slack only allows for a different association of those sums.
+const JUMP_REL_TOL: f64 = 1e-12;
+
+/// One run of the residual switch on a given measurement sequence (no plant: a sampled
+/// controller must keep its promise for any measurements).
+#[derive(Debug, Clone)]
+struct ResidualCase {
+    /// `eps_u` (absolute form) or `None` (relative form).
+    eps_u: Option<f64>,
+    eps_rel: f64,
+    u_floor: f64,
+    /// Initial `F_i` (per region) and `K_i`, inside the MRAC box `[-100, 100]`.
+    f0: [[f64; 2]; 2],
+    k0: [f64; 2],
+    /// PI gains per region: `k_p^i`, `k_i^i`.
+    kp: [[f64; 2]; 2],
+    ki: [[f64; 2]; 2],
+    /// MRAC adaptation gains `R_1`, `R_2`.
+    gamma: (f64, f64),
+    /// Symmetric PID output limit (`+inf`: none).
+    u_lim: f64,
+    adapt_in_pid: bool,
+    restart: bool,
+    t_min: f64,
+    t_hold: f64,
+    /// `(r, x1, x2)` at each sample.
+    seq: Vec<(f64, f64, f64)>,
+}
+
+/// Runs `case` and checks at every hand-over sample (`Output.handover`) that the jump
+/// `|u_MRAC - u_PID|` of that very sample is at most the criterion's threshold, that `u` is
+/// `u_MRAC` there (`T_blend = 0`), and that the reported residual is that jump. Returns the
+/// number of hand-overs.
+fn check_residual_jumps(case: &ResidualCase) -> Result<usize, TestCaseError> {
+    let mut m = MracSpec::new(common::p_m()).with_bounds(-100.0, 100.0);
+    for i in 0..2 {
+        m.f0[i] = row(case.f0[i][0], case.f0[i][1]);
+        m.k0[i] = case.k0[i];
+    }
+    m.gamma_f = [case.gamma.0; 2];
+    m.gamma_k = [case.gamma.1; 2];
+    let gains = [0, 1].map(|i| {
+        PidGains::pi(
+            row(case.kp[i][0], case.kp[i][1]),
+            row(case.ki[i][0], case.ki[i][1]),
+        )
+    });
+    let mut pid = PidSpec::new(gains);
+    pid.u_min = -case.u_lim;
+    pid.u_max = case.u_lim;
+    let spec = SwitchSpec {
+        criterion: Criterion::Residual {
+            eps_u: case.eps_u,
+            eps_rel: case.eps_rel,
+            u_floor: case.u_floor,
+        },
+        latch: if case.restart {
+            Latch::RestartOnEntry
+        } else {
+            Latch::Latched
+        },
+        adapt_in_pid: case.adapt_in_pid,
+        t_min: case.t_min,
+        t_hold: case.t_hold,
+        t_blend: 0.0,
+        ..SwitchSpec::residual()
+    };
+    let mut ctl = Sampled::new(
+        Switch::try_new(ref_model(), pid, m, spec).unwrap(),
+        Method::Rk4,
+    );
+    let mut handovers = 0;
+    for (k, &(r, x1, x2)) in case.seq.iter().enumerate() {
+        let out = ctl.step(r, &col(x1, x2), DT).unwrap();
+        if !out.handover {
+            continue;
+        }
+        handovers += 1;
+        let jump = (out.u_mrac - out.u_pid_sat).abs();
+        let thr = match case.eps_u {
+            Some(e) => e,
+            None => case.eps_rel * out.u_pid_sat.abs().max(case.u_floor),
+        };
+        prop_assert!(
+            jump <= thr * (1.0 + JUMP_REL_TOL),
+            "sample {k}: jump {jump} > threshold {thr} ({out:?})"
+        );
+        prop_assert_eq!(out.stage, M);
+        prop_assert!(approx::abs_diff_eq!(out.u, out.u_mrac, epsilon = 0.0));
+        let rho = out.residual.unwrap();
+        prop_assert!(approx::abs_diff_eq!(
+            rho,
+            jump,
+            epsilon = JUMP_REL_TOL * (1.0 + jump)
+        ));
+    }
+    Ok(handovers)
+}
+
+/// Measurement sequences with `|r|, |x_i| <= 2` (both regions visited, split at x1 = 0.1).
+fn sequence() -> impl Strategy<Value = Vec<(f64, f64, f64)>> {
+    proptest::collection::vec((-2.0f64..2.0, -2.0f64..2.0, -2.0f64..2.0), 1..60)
+}
+
+/// Everything of a [`ResidualCase`] but the threshold, in field order: `f0`, `k0`, `kp`, `ki`,
+/// `gamma`, `u_lim`, `(adapt_in_pid, restart)`, `(t_min, t_hold)`, `seq`.
+type CaseRest = (
+    [[f64; 2]; 2],
+    [f64; 2],
+    [[f64; 2]; 2],
+    [[f64; 2]; 2],
+    (f64, f64),
+    f64,
+    (bool, bool),
+    (f64, f64),
+    Vec<(f64, f64, f64)>,
+);
+
+/// F0 within `[-50, 50]^2`, K0 within `[-5, 5]` (inside the MRAC box `[-100, 100]`), PI gains
+/// within `[-50, 50]`, adaptation gains within `[0.1, 10]`, no limit or a limit of 0.5 to 50,
+/// both latches, adaptation in the PID stage or not, `T_min`, `T_hold` of 0 to 5 samples.
+fn case_rest() -> impl Strategy<Value = CaseRest> {
+    let pair = || [-50.0f64..50.0, -50.0f64..50.0];
+    (
+        [pair(), pair()],
+        [-5.0f64..5.0, -5.0f64..5.0],
+        [pair(), pair()],
+        [pair(), pair()],
+        (0.1f64..10.0, 0.1f64..10.0),
+        prop_oneof![Just(f64::INFINITY), 0.5f64..50.0],
+        (any::<bool>(), any::<bool>()),
+        (
+            prop_oneof![Just(0.0), Just(0.02), Just(0.05)],
+            prop_oneof![Just(0.0), Just(0.02)],
+        ),
+        sequence(),
+    )
+}
+
+fn make_case(eps: (Option<f64>, f64, f64), rest: CaseRest) -> ResidualCase {
+    let (f0, k0, kp, ki, gamma, u_lim, (adapt_in_pid, restart), (t_min, t_hold), seq) = rest;
+    ResidualCase {
+        eps_u: eps.0,
+        eps_rel: eps.1,
+        u_floor: eps.2,
+        f0,
+        k0,
+        kp,
+        ki,
+        gamma,
+        u_lim,
+        adapt_in_pid,
+        restart,
+        t_min,
+        t_hold,
+        seq,
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Absolute form: the jump at the hand-over is at most `eps_u` (1e-3 to 100, log-uniform).
+    #[test]
+    fn residual_handover_jump_is_within_eps_u(log_eps in -3.0f64..2.0, rest in case_rest()) {
+        let case = make_case((Some(10f64.powf(log_eps)), 0.05, 1.0), rest);
+        check_residual_jumps(&case)?;
+    }
+
+    /// Relative form: the jump is at most `eps_rel * max(|u_PID|, u_floor)`.
+    #[test]
+    fn residual_handover_jump_is_within_the_relative_threshold(
+        eps_rel in 1e-3f64..2.0, u_floor in 1e-3f64..10.0, rest in case_rest(),
+    ) {
+        let case = make_case((None, eps_rel, u_floor), rest);
+        check_residual_jumps(&case)?;
+    }
+}
+
+/// The property above is not vacuous: over 200 seeded cases from the same ranges (unit
+/// adaptation gains, no output limit, `T_min = T_hold = 0`), more than half of the runs hand
+/// over (122 of 200 with this seed, 427 hand-overs); a run with no hand-over checks nothing.
+#[test]
+fn residual_jump_property_sees_handovers() {
+    let mut rng = XorShift(0x1d_e471_f1e5);
+    let mut u = |lo: f64, hi: f64| rng.uniform(lo, hi);
+    let (mut runs_with, mut total) = (0, 0);
+    for n in 0..200 {
+        let mut pair = |s: f64| [u(-s, s), u(-s, s)];
+        let f0 = [pair(50.0), pair(50.0)];
+        let k0 = pair(5.0);
+        let kp = [pair(50.0), pair(50.0)];
+        let ki = [pair(50.0), pair(50.0)];
+        let seq = (0..40)
+            .map(|_| (u(-2.0, 2.0), u(-2.0, 2.0), u(-2.0, 2.0)))
+            .collect();
+        let eps = if n % 2 == 0 {
+            (Some(10f64.powf(u(-3.0, 2.0))), 0.05, 1.0)
+        } else {
+            (None, u(1e-3, 2.0), u(1e-3, 10.0))
+        };
+        let rest = (
+            f0,
+            k0,
+            kp,
+            ki,
+            (1.0, 1.0),
+            f64::INFINITY,
+            (n % 3 == 0, n % 5 == 0),
+            (0.0, 0.0),
+            seq,
+        );
+        let h = check_residual_jumps(&make_case(eps, rest)).unwrap();
+        runs_with += usize::from(h > 0);
+        total += h;
+    }
+    assert!(
+        runs_with >= 100,
+        "{runs_with} of 200 runs handed over ({total} hand-overs)"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// 7. Validation of the identifier's settings.
+// ---------------------------------------------------------------------------------------------
+
+const NAN: f64 = f64::NAN;
+const INF: f64 = f64::INFINITY;
+
+/// `Switch::try_new` with the identifier's spec and `criterion`.
+fn try_ident(criterion: Criterion<f64>) -> Result<Switch<f64, 2, 2, 1>, ConfigError> {
+    Switch::try_new(
+        ref_model(),
+        pid_spec(),
+        mrac_spec(),
+        ident_spec(|cr| *cr = criterion),
+    )
+}
+
+/// The error of `try_new`, which `SwitchSpec::validate` on its own must report as well.
+fn ident_err(criterion: Criterion<f64>) -> ConfigError {
+    let e = try_ident(criterion).unwrap_err();
+    assert_eq!(ident_spec(|cr| *cr = criterion).validate(), Err(e));
+    e
+}
+
+fn np(what: &'static str) -> ConfigError {
+    ConfigError::NotPositive { what }
+}
+
+#[test]
+fn identifier_defaults_are_valid() {
+    assert!(try_ident(Criterion::identifier()).is_ok());
+    assert!(try_ident(rls_criterion(0.5, 1.0, 100.0)).is_ok());
+    assert!(
+        Switch::try_new(
+            ref_model::<f32>(),
+            pid_spec(),
+            mrac_spec(),
+            SwitchSpec::identifier()
+        )
+        .is_ok()
+    );
+}
+
+#[test]
+fn identifier_gains_must_be_positive_and_finite() {
+    for v in [0.0, -1.0, NAN, INF] {
+        assert_eq!(
+            ident_err(ident_with!(eps_id = v)),
+            np("eps_id"),
+            "eps_id = {v}"
+        );
+        assert_eq!(
+            ident_err(ident_with!(lambda = v)),
+            np("lambda"),
+            "lambda = {v}"
+        );
+        assert_eq!(
+            ident_err(ident_with!(gamma = v)),
+            np("gamma"),
+            "gamma = {v}"
+        );
+        assert_eq!(
+            ident_err(ident_with!(b_min = v)),
+            np("b_min"),
+            "b_min = {v}"
+        );
+    }
+    // Small positive values are fine.
+    assert!(try_ident(ident_with!(eps_id = 1e-9, lambda = 1e-3, gamma = 1e-3)).is_ok());
+}
+
+#[test]
+fn b0_must_exceed_b_min() {
+    let order = ConfigError::OutOfRange {
+        what: "b0 must exceed b_min",
+    };
+    // b0 = b_min (0.5), below it, negative, NaN, infinite: rejected.
+    for v in [0.5, 0.2, -4.0, NAN, INF] {
+        assert_eq!(ident_err(ident_with!(b0 = v)), order, "b0 = {v}");
+    }
+    // With b_min = 2: b0 = 2 rejected, 2.5 accepted; one ulp above b_min accepted.
+    assert_eq!(ident_err(ident_with!(b_min = 2.0, b0 = 2.0)), order);
+    assert!(try_ident(ident_with!(b_min = 2.0, b0 = 2.5)).is_ok());
+    let above = f64::from_bits(0.5f64.to_bits() + 1);
+    assert!(try_ident(ident_with!(b0 = above)).is_ok());
+}
+
+#[test]
+fn a0_must_be_finite() {
+    for v in [NAN, INF, -INF] {
+        assert_eq!(
+            ident_err(ident_with!(a0 = v)),
+            ConfigError::NonFinite {
+                what: "a0",
+                region: None
+            }
+        );
+    }
+    // Any finite value, also negative (the plant's a21 is -450).
+    assert!(try_ident(ident_with!(a0 = -450.0)).is_ok());
+}
+
+#[test]
+fn rls_settings() {
+    for p0 in [0.0, -1.0, NAN] {
+        assert_eq!(
+            ident_err(rls_criterion(0.5, p0, 100.0)),
+            np("p0"),
+            "p0 = {p0}"
+        );
+    }
+    let order = ConfigError::OutOfRange {
+        what: "p_max must be at least p0",
+    };
+    for p_max in [1.0, 0.0, -3.0, NAN, INF] {
+        assert_eq!(
+            ident_err(rls_criterion(0.5, 2.0, p_max)),
+            order,
+            "p_max = {p_max}"
+        );
+    }
+    for forgetting in [-0.1, NAN, INF] {
+        assert_eq!(
+            ident_err(rls_criterion(forgetting, 1.0, 100.0)),
+            ConfigError::Negative { what: "forgetting" },
+            "forgetting = {forgetting}"
+        );
+    }
+    // Boundaries that are allowed: no forgetting, p_max = p0.
+    assert!(try_ident(rls_criterion(0.0, 1.0, 100.0)).is_ok());
+    assert!(try_ident(rls_criterion(0.5, 2.0, 2.0)).is_ok());
+}
+
+#[test]
+fn certainty_equivalence_needs_the_identifier() {
+    let incompatible = ConfigError::Incompatible {
+        what: "certainty-equivalence initialisation needs the identifier criterion",
+    };
+    for criterion in [Criterion::<f64>::paper(), Criterion::residual()] {
+        let spec = SwitchSpec {
+            criterion,
+            mrac_init: MracInit::CertaintyEquivalence,
+            ..SwitchSpec::identifier()
+        };
+        assert_eq!(
+            Switch::try_new(ref_model(), pid_spec(), mrac_spec(), spec).unwrap_err(),
+            incompatible
+        );
+    }
+    // The identifier with the other initialisations is fine.
+    for mrac_init in [MracInit::Continue, MracInit::Zero] {
+        let spec = SwitchSpec {
+            mrac_init,
+            ..SwitchSpec::identifier()
+        };
+        assert!(Switch::try_new(ref_model::<f64>(), pid_spec(), mrac_spec(), spec).is_ok());
+    }
 }

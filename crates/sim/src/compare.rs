@@ -334,12 +334,20 @@ pub struct Row {
     pub region_jumps: Vec<Jump>,
 }
 
-/// The jump of `u` that each hand-over introduces: the largest one-sample change of
-/// `u - u_PID` from the hand-over sample until the blend is complete (`t_blend` after it), in
-/// the same region visit. Before the hand-over `u = u_PID`, so without a blend it is
-/// `u_MRAC - u_PID` at the hand-over.
+/// The jump of `u` that each hand-over introduces: the part of a one-sample change of `u` due
+/// to the change of the blend weight, `max_k (l_k - l_(k-1)) |u_MRAC(t_k) - u_PID(t_k)|` over the
+/// blend (`l_k = min(1, (t_k - t_sw) / t_blend)`, `l = 0` before the hand-over), in the same region
+/// visit. Without a blend it is `|u_MRAC - u_PID|` at the hand-over; with one it is spread over
+/// `t_blend / dt` samples. (The evolution of `u_PID` and `u_MRAC` themselves is not a jump.)
 pub fn handover_jumps(trace: &Trace, t_blend: f64) -> Vec<Jump> {
     let s = &trace.samples;
+    let weight = |t: f64, t_sw: f64| {
+        if t_blend > 0.0 {
+            ((t - t_sw) / t_blend).clamp(0.0, 1.0)
+        } else {
+            1.0
+        }
+    };
     let mut out = Vec::new();
     for (k, h) in s.iter().enumerate().filter(|(_, h)| h.handover) {
         let mut prev = 0.0;
@@ -348,9 +356,9 @@ pub fn handover_jumps(trace: &Trace, t_blend: f64) -> Vec<Jump> {
             .iter()
             .take_while(|x| x.region == h.region && x.t <= h.t + t_blend + 1e-9)
         {
-            let d = x.u - x.u_pid;
-            worst = worst.max((d - prev).abs());
-            prev = d;
+            let l = weight(x.t, h.t);
+            worst = worst.max((l - prev) * (x.u_mrac - x.u_pid).abs());
+            prev = l;
         }
         out.push(Jump {
             t: h.t,
