@@ -89,7 +89,18 @@ impl<T: Real, const N: usize, const L: usize> MracSpec<T, N, L> {
         }
     }
 
-    /// Projection box around the initial values: every entry of `F` and `K` in `[lo, hi]`.
+    /// Validates the spec against `rm` and builds the controller: `Mrac::try_new(rm, self)`.
+    ///
+    /// # Errors
+    /// See [`MracLaw::try_new`].
+    pub fn try_build<const H: usize>(
+        self,
+        rm: ReferenceModel<T, N, L, H>,
+    ) -> Result<Mrac<T, N, L, H>, ConfigError> {
+        Mrac::try_new(rm, self)
+    }
+
+    /// Projection box: every entry of `F` and `K` in `[lo, hi]`.
     pub fn with_bounds(mut self, lo: T, hi: T) -> Self {
         self.f_min = RowSVector::from_element(lo);
         self.f_max = RowSVector::from_element(hi);

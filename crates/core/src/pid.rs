@@ -114,6 +114,17 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
         }
     }
 
+    /// Validates the spec against `rm` and builds the controller: `Pid::try_new(rm, self)`.
+    ///
+    /// # Errors
+    /// See [`Pid::try_new`].
+    pub fn try_build<const H: usize>(
+        self,
+        rm: ReferenceModel<T, N, L, H>,
+    ) -> Result<Pid<T, N, L, H>, ConfigError> {
+        Pid::try_new(rm, self)
+    }
+
     /// Validates the spec for `regions` regions in use.
     pub(crate) fn validate(&self, regions: usize) -> Result<(), ConfigError> {
         let finite = |r: &RowSVector<T, N>| r.iter().all(|v| v.is_finite());

@@ -219,6 +219,20 @@ impl<T: Real> SwitchSpec<T> {
         }
     }
 
+    /// Validates everything and builds the controller:
+    /// `Switch::try_new(rm, pid, mrac, self)`.
+    ///
+    /// # Errors
+    /// See [`Switch::try_new`].
+    pub fn try_build<const N: usize, const L: usize, const H: usize>(
+        self,
+        rm: ReferenceModel<T, N, L, H>,
+        pid: PidSpec<T, N, L>,
+        mrac: MracSpec<T, N, L>,
+    ) -> Result<Switch<T, N, L, H>, ConfigError> {
+        Switch::try_new(rm, pid, mrac, self)
+    }
+
     /// Validates the settings on their own (what [`Switch::try_new`] checks of them).
     ///
     /// # Errors

@@ -1131,17 +1131,3 @@ fn certainty_equivalence_needs_the_identifier() {
         assert!(Switch::try_new(ref_model::<f64>(), pid_spec(), mrac_spec(), spec).is_ok());
     }
 }
-
-#[test]
-fn zz_scratch_rls_pd() {
-    for p0 in [1.0, 10.0, 100.0, 1000.0] {
-        for method in [Method::Euler, Method::Rk4] {
-            let mut ctl = Sampled::new(switch(ident_spec(|cr| *cr = rls_criterion(0.0, p0, 1e9))), method);
-            ctl.step(0.0, &col(0.0, 10.0), DT).unwrap();
-            let id = ctl.cont().ident;
-            let p = nalgebra::Matrix3::new(id.paa[0][(0,0)], id.paa[0][(0,1)], id.pab[0][0], id.paa[0][(1,0)], id.paa[0][(1,1)], id.pab[0][1], id.pab[0][0], id.pab[0][1], id.pbb[0]);
-            let ev = p.symmetric_eigenvalues();
-            eprintln!("p0 {p0} {method:?} eig {ev:?} b {}", id.b[0]);
-        }
-    }
-}
