@@ -293,7 +293,9 @@ impl<T: Real> SwitchSpec<T> {
                 }
                 pos(eps_id, "eps_id")?;
                 pos(lambda, "lambda")?;
-                pos(gamma, "gamma")?;
+                if rls.is_none() {
+                    pos(gamma, "gamma")?;
+                }
                 pos(b_min, "b_min")?;
                 if !a0.is_finite() {
                     return Err(ConfigError::NonFinite {
@@ -791,6 +793,14 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
 
     fn constrain(&self, cont: &mut Self::Cont) {
         self.mrac.constrain(&mut cont.mrac);
+        // The identifier's projection b_hat >= b_min: a step that overshot the floor is put back.
+        if let Criterion::Identifier { b_min, .. } = self.spec.criterion {
+            for b in cont.ident.b.iter_mut() {
+                if *b < b_min {
+                    *b = b_min;
+                }
+            }
+        }
     }
 
     fn reference_state<'a>(&self, cont: &'a Self::Cont) -> &'a SVector<T, N> {

@@ -250,8 +250,6 @@ fn projection_is_inactive_above_b_min() {
 /// `b_hat = 0.6 - 0.995 = -0.395`, below `b_min = 0.5` (and of the wrong sign). RK4 projects
 /// its inner stages but ends the step at `b_hat = 0.133 < b_min` all the same.
 #[test]
-#[ignore = "bug: Switch::constrain does not clamp the identifier's b_hat to b_min, so b_hat \
-            ends a step below b_min (Euler: -0.395, RK4: 0.133 < 0.5)"]
 fn projection_keeps_b_hat_at_or_above_b_min_after_a_step() {
     let spec = ident_spec(|cr| *cr = ident_with!(b0 = 0.6));
     for method in [Method::Euler, Method::Rk4] {
