@@ -17,23 +17,6 @@ fn find(runs: &[PresetRun], case: u8, kind: ControllerKind) -> Option<&Trace> {
         .map(|r| &r.result.trace)
 }
 
-/// The hand-overs and reference steps of a trace as labelled markers.
-fn markers(tr: &Trace, prefix: &str) -> Vec<(String, f64)> {
-    let mut out: Vec<(String, f64)> = tr
-        .samples
-        .windows(2)
-        .filter(|w| (w[1].r - w[0].r).abs() > 1e-12)
-        .map(|w| (format!("r = {}", w[1].r), w[1].t))
-        .collect();
-    out.extend(
-        tr.handovers()
-            .into_iter()
-            .map(|(t, region)| (format!("{prefix}MRAC in region {region}"), t)),
-    );
-    out.sort_by(|a, b| a.1.total_cmp(&b.1));
-    out
-}
-
 /// Figures 7-15 of the paper for one preset, in `dir/figures/`.
 pub fn reproduce(dir: &Path, preset: &str, runs: &[PresetRun]) -> Result<()> {
     let fig = dir.join("figures");
@@ -179,7 +162,7 @@ pub fn compare(dir: &Path, name: &str, runs: &[(String, RunResult)]) -> Result<(
     }
     let mut marks: Vec<(String, f64)> = Vec::new();
     for (label, tr) in &list {
-        for (m, t) in markers(tr, &format!("{label}: ")) {
+        for (m, t) in pwlctl_plot::markers(tr, &format!("{label}: ")) {
             if !marks
                 .iter()
                 .any(|(n, s)| n == &m || (m.starts_with("r =") && (s - t).abs() < 1e-9))

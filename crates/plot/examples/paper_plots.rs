@@ -16,24 +16,6 @@ use pwlctl_sim::trace::Trace;
 
 const LABELS: [&str; 2] = ["x1 [position]", "x2 [velocity]"];
 
-/// Marker lines: the steps of the reference `r` and the switch controller's hand-overs from
-/// PID to MRAC (labelled with the region).
-fn markers(tr: &Trace) -> Vec<(String, f64)> {
-    let mut out: Vec<(String, f64)> = tr
-        .samples
-        .windows(2)
-        .filter(|w| (w[1].r - w[0].r).abs() > 1e-12)
-        .map(|w| (format!("r = {}", w[1].r), w[1].t))
-        .collect();
-    out.extend(
-        tr.handovers()
-            .into_iter()
-            .map(|(t, region)| (format!("MRAC in region {region}"), t)),
-    );
-    out.sort_by(|a, b| a.1.total_cmp(&b.1));
-    out
-}
-
 fn main() -> Result<(), Box<dyn Error>> {
     let mut args = std::env::args().skip(1);
     let out = PathBuf::from(args.next().unwrap_or_else(|| "/tmp/plots".into()));
@@ -87,7 +69,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             &format!("{tag}: switch timeline"),
             switch,
         )?;
-        let markers = markers(switch);
+        let markers = pwlctl_plot::markers(switch, "");
         let markers: Vec<(&str, f64)> = markers.iter().map(|(l, t)| (l.as_str(), *t)).collect();
         pwlctl_plot::overlay(
             &stem("overlay"),

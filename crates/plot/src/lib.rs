@@ -379,3 +379,22 @@ fn time_range(
         }
     }
 }
+
+/// Marker lines for [`overlay`]: the steps of the reference `r` (`r = value`) and the switch
+/// controller's hand-overs from PID to MRAC (`<prefix>MRAC in region i`), in time order.
+pub fn markers(trace: &Trace, prefix: &str) -> Vec<(String, f64)> {
+    let mut out: Vec<(String, f64)> = trace
+        .samples
+        .windows(2)
+        .filter(|w| (w[1].r - w[0].r).abs() > 1e-12)
+        .map(|w| (format!("r = {}", w[1].r), w[1].t))
+        .collect();
+    out.extend(
+        trace
+            .handovers()
+            .into_iter()
+            .map(|(t, region)| (format!("{prefix}MRAC in region {region}"), t)),
+    );
+    out.sort_by(|a, b| a.1.total_cmp(&b.1));
+    out
+}

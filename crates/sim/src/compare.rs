@@ -17,7 +17,7 @@ use toml::Value;
 
 use crate::metrics::{Window, metrics};
 use crate::runner;
-use crate::scenario::{ControllerKind, Scenario, ScenarioError};
+use crate::scenario::{ControllerKind, CriterionName, SWITCH_COMMON_KEYS, Scenario, ScenarioError};
 use crate::solver::RunResult;
 use crate::trace::Trace;
 
@@ -32,52 +32,6 @@ pub struct Variant {
     pub scenario: Scenario,
 }
 
-const CRITERION_KEYS: [(&str, &[&str]); 3] = [
-    ("paper", &["eps", "pinv_zero", "singular_guard"]),
-    ("residual", &["eps_u", "eps_rel", "u_floor"]),
-    (
-        "identifier",
-        &[
-            "eps_id",
-            "lambda",
-            "gamma",
-            "b_min",
-            "a0",
-            "b0",
-            "estimator",
-            "forgetting",
-            "p0",
-            "p_max",
-        ],
-    ),
-];
-
-const SWITCH_KEYS: &[&str] = &[
-    "criterion",
-    "eps",
-    "pinv_zero",
-    "singular_guard",
-    "eps_u",
-    "eps_rel",
-    "u_floor",
-    "eps_id",
-    "lambda",
-    "gamma",
-    "b_min",
-    "a0",
-    "b0",
-    "estimator",
-    "forgetting",
-    "p0",
-    "p_max",
-    "latch",
-    "mrac_init",
-    "adapt_in_pid",
-    "t_min",
-    "t_hold",
-    "t_blend",
-    "t_max",
-];
 const MRAC_KEYS: &[&str] = &["sharing", "bounds", "sigma", "dead_zone"];
 const MRAC_REGION_KEYS: &[&str] = &["gamma_f", "gamma_k", "f0", "k0", "p"];
 const PID_KEYS: &[&str] = &[
@@ -174,7 +128,7 @@ impl Variant {
                     format!("`{part}`: only a switch takes a criterion"),
                 ));
             }
-            if !CRITERION_KEYS.iter().any(|(c, _)| *c == part) {
+            if !CriterionName::ALL.iter().any(|c| c.as_str() == part) {
                 return Err(verr(
                     base,
                     label,
@@ -216,11 +170,9 @@ fn set_criterion(doc: &mut Value, name: &str) {
         if current == name {
             return;
         }
-        for (c, keys) in CRITERION_KEYS {
-            if c != name {
-                for k in keys {
-                    sw.remove(*k);
-                }
+        for c in CriterionName::ALL.iter().filter(|c| c.as_str() != name) {
+            for k in c.keys(None) {
+                sw.remove(*k);
             }
         }
         // Stage defaults that depend on the criterion.
@@ -278,12 +230,17 @@ fn apply(doc: &mut Value, kind: ControllerKind, key: &str, v: Value) -> Result<(
             sw.remove(*k);
         }
     }
+    let switch_key = |k: &str| {
+        SWITCH_COMMON_KEYS.contains(&k)
+            || CriterionName::ALL.iter().any(|c| c.keys(None).contains(&k))
+    };
+    if kind == ControllerKind::Switch && switch_key(key) {
+        let t = table(doc, &["controller", "switch"]).ok_or("bad controller section")?;
+        t.insert(key.to_string(), v);
+        return Ok(());
+    }
     let order: &[(&str, &[&str])] = match kind {
-        ControllerKind::Switch => &[
-            ("switch", SWITCH_KEYS),
-            ("mrac", MRAC_KEYS),
-            ("pid", PID_KEYS),
-        ],
+        ControllerKind::Switch => &[("mrac", MRAC_KEYS), ("pid", PID_KEYS)],
         ControllerKind::Mrac => &[("mrac", MRAC_KEYS)],
         ControllerKind::Pid => &[("pid", PID_KEYS)],
     };

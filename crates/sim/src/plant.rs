@@ -81,9 +81,10 @@ pub enum Reading {
     Si,
 }
 
-/// The actuator's physical parameters (paper Table 2) in the units the paper prints.
+/// The actuator's physical parameters (paper Table 2) in the units the paper prints; in a
+/// scenario file `[plant.parameters]`, each field defaulting to the paper's value.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct Hydraulic {
     /// Spring coefficient `k` (kN/m as printed; used as the number 221 in eq. (45)).
     pub k: f64,

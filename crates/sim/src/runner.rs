@@ -293,44 +293,13 @@ fn switch_spec(sc: &Scenario) -> Result<SwitchSpec<f64>, ScenarioError> {
     let Some(s) = &sc.raw.controller.switch else {
         return Ok(SwitchSpec::paper());
     };
-    let (base, name, own): (SwitchSpec<f64>, &str, &[&str]) = match s.criterion {
-        CriterionName::Paper => (
-            SwitchSpec::paper(),
-            "paper",
-            &["eps", "pinv_zero", "singular_guard"],
-        ),
-        CriterionName::Residual => (
-            SwitchSpec::residual(),
-            "residual",
-            &["eps_u", "eps_rel", "u_floor"],
-        ),
-        CriterionName::Identifier => (
-            SwitchSpec::identifier(),
-            "identifier",
-            match s.estimator.unwrap_or_default() {
-                EstimatorName::Gradient => &[
-                    "eps_id",
-                    "lambda",
-                    "gamma",
-                    "b_min",
-                    "a0",
-                    "b0",
-                    "estimator",
-                ],
-                EstimatorName::Rls => &[
-                    "eps_id",
-                    "lambda",
-                    "b_min",
-                    "a0",
-                    "b0",
-                    "estimator",
-                    "forgetting",
-                    "p0",
-                    "p_max",
-                ],
-            },
-        ),
+    let base = match s.criterion {
+        CriterionName::Paper => SwitchSpec::paper(),
+        CriterionName::Residual => SwitchSpec::residual(),
+        CriterionName::Identifier => SwitchSpec::identifier(),
     };
+    let name = s.criterion.as_str();
+    let own = s.criterion.keys(Some(s.estimator.unwrap_or_default()));
     let present = [
         ("eps", s.eps.is_some()),
         ("pinv_zero", s.pinv_zero.is_some()),

@@ -87,75 +87,10 @@ pub struct PlantSection {
     pub reading: Option<Reading>,
     /// `hydraulic`: Table 2 parameters (each defaults to the paper's value).
     #[serde(default)]
-    pub parameters: Option<HydraulicParams>,
+    pub parameters: Option<Hydraulic>,
     /// `matrices`: `[[plant.region]]` with `a`, `b`, optional `c`.
     #[serde(default)]
     pub region: Option<Vec<PlantRegion>>,
-}
-
-/// `[plant.parameters]`: Table 2 with per-field defaults.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct HydraulicParams {
-    /// Spring coefficient (kN/m as printed).
-    pub k: f64,
-    /// `[gamma_1, gamma_2]`.
-    pub gamma: [f64; 2],
-    /// Mass (kg).
-    pub m: f64,
-    /// Piston area (mm^2).
-    pub s: f64,
-    /// Rod area (mm^2).
-    pub s1: f64,
-    /// Stem area (mm^2).
-    pub s2: f64,
-    /// Viscosity (mm^2/s).
-    pub mu: f64,
-    /// Guide hole length (mm).
-    pub l_p: f64,
-    /// Guide hole diameter (mm).
-    pub d_p: f64,
-    /// Valve gain.
-    pub k_pv: f64,
-    /// Valve input pressure.
-    pub p_in: f64,
-}
-
-impl Default for HydraulicParams {
-    fn default() -> Self {
-        let h = Hydraulic::default();
-        Self {
-            k: h.k,
-            gamma: h.gamma,
-            m: h.m,
-            s: h.s,
-            s1: h.s1,
-            s2: h.s2,
-            mu: h.mu,
-            l_p: h.l_p,
-            d_p: h.d_p,
-            k_pv: h.k_pv,
-            p_in: h.p_in,
-        }
-    }
-}
-
-impl From<HydraulicParams> for Hydraulic {
-    fn from(p: HydraulicParams) -> Self {
-        Self {
-            k: p.k,
-            gamma: p.gamma,
-            m: p.m,
-            s: p.s,
-            s1: p.s1,
-            s2: p.s2,
-            mu: p.mu,
-            l_p: p.l_p,
-            d_p: p.d_p,
-            k_pv: p.k_pv,
-            p_in: p.p_in,
-        }
-    }
 }
 
 /// `[[plant.region]]`.
@@ -433,6 +368,73 @@ pub enum CriterionName {
     /// Series-parallel identifier, certainty-equivalence gains at the hand-over.
     Identifier,
 }
+
+impl CriterionName {
+    /// Every criterion.
+    pub const ALL: [Self; 3] = [Self::Paper, Self::Residual, Self::Identifier];
+
+    /// The name used in files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Residual => "residual",
+            Self::Identifier => "identifier",
+        }
+    }
+
+    /// The `[controller.switch]` keys that belong to this criterion (with `estimator`, for the
+    /// identifier, the keys of that estimator; `None`: of either).
+    pub fn keys(self, estimator: Option<EstimatorName>) -> &'static [&'static str] {
+        match (self, estimator) {
+            (Self::Paper, _) => &["eps", "pinv_zero", "singular_guard"],
+            (Self::Residual, _) => &["eps_u", "eps_rel", "u_floor"],
+            (Self::Identifier, Some(EstimatorName::Gradient)) => &[
+                "eps_id",
+                "lambda",
+                "gamma",
+                "b_min",
+                "a0",
+                "b0",
+                "estimator",
+            ],
+            (Self::Identifier, Some(EstimatorName::Rls)) => &[
+                "eps_id",
+                "lambda",
+                "b_min",
+                "a0",
+                "b0",
+                "estimator",
+                "forgetting",
+                "p0",
+                "p_max",
+            ],
+            (Self::Identifier, None) => &[
+                "eps_id",
+                "lambda",
+                "gamma",
+                "b_min",
+                "a0",
+                "b0",
+                "estimator",
+                "forgetting",
+                "p0",
+                "p_max",
+            ],
+        }
+    }
+}
+
+/// The `[controller.switch]` keys common to every criterion.
+pub const SWITCH_COMMON_KEYS: &[&str] = &[
+    "criterion",
+    "latch",
+    "mrac_init",
+    "adapt_in_pid",
+    "t_min",
+    "t_hold",
+    "t_blend",
+    "t_max",
+];
 
 /// Identifier estimator names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -1088,7 +1090,7 @@ impl Scenario {
                     }
                 }
                 let reading = pl.reading.unwrap_or(Reading::Eq43);
-                Hydraulic::from(p).plant(reading)
+                p.plant(reading)
             }
             PlantKind::Matrices => {
                 ctx.keys("plant", "matrices", &["region"], &[], &present)?;
