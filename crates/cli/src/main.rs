@@ -3,6 +3,9 @@
 //! A thin binary over the library crates; every error is one line on stderr naming the file,
 //! the key and what is wrong, with a non-zero exit code.
 
+// The doc comments below are clap's help text, where `<name>` reads as a placeholder.
+#![allow(rustdoc::invalid_html_tags)]
+
 /// `print!` that stops quietly when stdout is closed (`pwlctl ... | head`) instead of panicking.
 macro_rules! out {
     ($($t:tt)*) => {{

@@ -407,16 +407,27 @@ pub struct IdentCont<T: Real, const N: usize, const L: usize> {
     pub pab: [SVector<T, N>; L],
     /// RLS covariance block `p_bb`.
     pub pbb: [T; L],
+    /// Whether the identifier runs (its derivative is non-zero); `axpy` skips it otherwise.
+    pub active: bool,
+    /// Whether the RLS covariance runs; `axpy` skips it otherwise.
+    pub rls: bool,
 }
 
 impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, L> {
     fn axpy(&mut self, a: T, d: &Self) {
+        // The derivative says which parts move: an unused identifier costs nothing in a step.
+        if !d.active {
+            return;
+        }
         self.xn_hat += a * d.xn_hat;
         for (x, dx) in self.a.iter_mut().zip(d.a.iter()) {
             *x += dx * a;
         }
         for (x, dx) in self.b.iter_mut().zip(d.b.iter()) {
             *x += a * *dx;
+        }
+        if !d.rls {
+            return;
         }
         for (x, dx) in self.paa.iter_mut().zip(d.paa.iter()) {
             *x += dx * a;
@@ -439,6 +450,8 @@ impl<T: Real, const N: usize, const L: usize> IdentCont<T, N, L> {
             paa: [SMatrix::zeros(); L],
             pab: [SVector::zeros(); L],
             pbb: [T::zero(); L],
+            active: false,
+            rls: false,
         }
     }
 }
@@ -596,6 +609,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
                             paa: [SMatrix::identity() * p0; L],
                             pab: [SVector::zeros(); L],
                             pbb: [p0; L],
+                            active: true,
+                            rls: rls.is_some(),
                         }
                     }
                     _ => IdentCont::zero(),
@@ -746,6 +761,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         } = self.spec.criterion
         {
             let id = &cont.ident;
+            ident.active = true;
+            ident.rls = rls.is_some();
             let u = out.u;
             let err = id.xn_hat - x[N - 1];
             let m2 = T::one() + x.norm_squared() + u * u;
