@@ -1,5 +1,6 @@
 //! Closed-loop simulation throughput: whole runs of the paper's presets and of the three-region
 //! example, through the same runner the CLI uses.
+#![allow(clippy::panic)]
 
 use std::hint::black_box;
 use std::path::PathBuf;
