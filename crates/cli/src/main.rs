@@ -413,10 +413,12 @@ fn validate(path: &Path) -> Result<()> {
         );
     }
     outln!(
-        "ok: {}: {} states, {} regions, {} samples of {} s; controller {} (sections: {})",
+        "ok: {}: {} state{}, {} region{}, {} samples of {} s; controller {} (sections: {})",
         sc.file,
         sc.n,
+        if sc.n == 1 { "" } else { "s" },
         sc.l,
+        if sc.l == 1 { "" } else { "s" },
         sc.steps + 1,
         sc.raw.simulation.dt,
         c.kind.as_str(),
