@@ -39,6 +39,52 @@ fn inputs(sc: &Scenario) -> Result<Vec<RegionInput>> {
         );
     };
     let n = sc.n;
+    // The controller checks were skipped (so that a bad model gets verdicts), so check the
+    // shapes read here.
+    let count = |key: &str, found: usize| {
+        if found == sc.l {
+            Ok(())
+        } else {
+            Err(sc.error(
+                key,
+                format!("expected one entry per region ({}), found {found}", sc.l),
+            ))
+        }
+    };
+    count("controller.mrac.region", m.region.len())?;
+    if let Some(pid) = &sc.raw.controller.pid {
+        count("controller.pid.region", pid.region.len())?;
+        for (i, r) in pid.region.iter().enumerate() {
+            for (k, v) in [("kp", &r.kp), ("ki", &r.ki)] {
+                if v.len() != n {
+                    return Err(sc
+                        .error(
+                            format!("controller.pid.region[{i}].{k}"),
+                            format!("expected {n} numbers, found {}", v.len()),
+                        )
+                        .into());
+                }
+            }
+        }
+    }
+    for (i, r) in m.region.iter().enumerate() {
+        if r.p.len() != n || r.p.iter().any(|row| row.len() != n) {
+            return Err(sc
+                .error(
+                    format!("controller.mrac.region[{i}].p"),
+                    format!("expected a {n}x{n} matrix"),
+                )
+                .into());
+        }
+        if r.p.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(sc
+                .error(
+                    format!("controller.mrac.region[{i}].p"),
+                    "every entry must be a finite number",
+                )
+                .into());
+        }
+    }
     let mut out = Vec::new();
     for i in 0..sc.l {
         let p = &m.region[i].p;

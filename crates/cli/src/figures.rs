@@ -151,10 +151,14 @@ pub fn run(dir: &Path, name: &str, kind: ControllerKind, r: &RunResult) -> Resul
 }
 
 /// The overlay plot of `compare`, with every variant's hand-overs marked.
+/// Runs that ended early are left out of the plots: their blow-up would stretch every axis (the
+/// table says how they ended).
 pub fn compare(dir: &Path, name: &str, runs: &[(String, RunResult)]) -> Result<()> {
     let list: Vec<(&str, &Trace)> = runs
         .iter()
-        .filter(|(_, r)| !r.trace.samples.is_empty())
+        .filter(|(_, r)| {
+            !r.trace.samples.is_empty() && r.status == pwlctl_sim::solver::RunStatus::Completed
+        })
         .map(|(l, r)| (l.as_str(), &r.trace))
         .collect();
     if list.is_empty() {

@@ -1,4 +1,4 @@
-//! `pwlctl`: reproduce the paper, run, validate, analyse and compare scenarios.
+//! `pwlctl`: reproduce the paper; run, validate, analyse, compare and stress-test scenarios.
 //!
 //! A thin binary over the library crates; every error is one line on stderr naming the file,
 //! the key and what is wrong, with a non-zero exit code.
@@ -85,7 +85,7 @@ enum Command {
         /// Output folder for traces, figures and tables.json.
         #[arg(long, default_value = "out/reproduce")]
         out: PathBuf,
-        /// Print the tables as JSON on stdout (nothing else goes to stdout).
+        /// Print the tables as JSON on stdout, nothing else (the files are written as well).
         #[arg(long)]
         json: bool,
     },
@@ -99,7 +99,7 @@ enum Command {
         /// Output folder (default: out/run/<name>-<controller>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Print summary.json on stdout instead of the table.
+        /// Print summary.json on stdout instead of the table (the files are written as well).
         #[arg(long)]
         json: bool,
     },
@@ -115,7 +115,7 @@ enum Command {
         /// out/compare/<name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Print the comparison as JSON on stdout.
+        /// Print the comparison as JSON on stdout (the files are written as well).
         #[arg(long)]
         json: bool,
     },
@@ -284,10 +284,11 @@ fn run(
             out.display()
         );
     }
-    if let RunStatus::Diverged { t } = result.status {
+    if result.status != RunStatus::Completed {
         eprintln!(
-            "warning: the closed loop diverged at t = {t} s; the trace stops there. {}",
-            report::divergence_hint(&sc)
+            "warning: the run {}; the trace stops there. {}",
+            report::status_text(&result.status),
+            report::divergence_hint(&sc, &result.status)
         );
     }
     Ok(())
@@ -356,6 +357,19 @@ fn robustness(
         bail!("--plants must be at least 1");
     }
     let sc = Scenario::load(path)?;
+    if labels.len() < 2 {
+        bail!(
+            "--controller: a robustness study compares at least two variants, {} given",
+            labels.len()
+        );
+    }
+    if let Some(d) = labels
+        .iter()
+        .enumerate()
+        .find(|(i, l)| labels[..*i].contains(l))
+    {
+        bail!("--controller: variant `{}` is given twice", d.1);
+    }
     let variants = labels
         .iter()
         .map(|l| Variant::parse(&sc, l))
@@ -395,6 +409,7 @@ fn robustness(
 
 fn validate(path: &Path) -> Result<()> {
     let sc = Scenario::load(path)?;
+    sc.require(sc.raw.controller.kind)?;
     let c = &sc.raw.controller;
     let mut sections = Vec::new();
     for (name, present) in [

@@ -5,7 +5,12 @@ use std::fmt::Write;
 use pwlctl_sim::metrics::Metrics;
 use pwlctl_sim::reproduce::{Pair, PresetRun, Tables};
 use pwlctl_sim::scenario::{ControllerKind, Scenario};
-use pwlctl_sim::solver::RunResult;
+use pwlctl_sim::solver::{RunResult, RunStatus};
+
+/// A time in seconds without the rounding noise of `k dt` (`0.7000000000000001` prints `0.7`).
+pub fn secs(t: f64) -> String {
+    format!("{}", (t * 1e9).round() / 1e9)
+}
 
 /// `v` with `sig` significant digits, like C's `%g`.
 pub fn g(v: f64, sig: usize) -> String {
@@ -83,7 +88,7 @@ pub fn tables(name: &str, t: &Tables, paper: &Tables, runs: &[PresetRun]) -> Str
             "no region leaves PID".to_string()
         } else {
             h.iter()
-                .map(|(t, reg)| format!("region {reg} at t = {t} s"))
+                .map(|(t, reg)| format!("region {reg} at t = {} s", secs(*t)))
                 .collect::<Vec<_>>()
                 .join(", ")
         };
@@ -99,61 +104,107 @@ fn opt(v: Option<f64>) -> String {
 /// The short metrics table of `pwlctl run`.
 pub fn run(sc: &Scenario, kind: ControllerKind, r: &RunResult, windows: &[Metrics]) -> String {
     let mut s = String::new();
+    let n = r.trace.n;
     let _ = writeln!(
         s,
-        "{} with {}: {} samples, status {}",
+        "{} with {}: {} sample{}, {}",
         sc.name,
         kind.as_str(),
         r.trace.samples.len(),
-        serde_json::to_value(&r.status)
-            .ok()
-            .and_then(|v| v.get("status").and_then(|s| s.as_str().map(String::from)))
-            .unwrap_or_default()
+        if r.trace.samples.len() == 1 { "" } else { "s" },
+        status_text(&r.status)
     );
-    let _ = writeln!(
-        s,
-        "  {:<12} {:>12} {:>12} {:>10} {:>10} {:>10}",
-        "window", "MSE x1", "MSE x2", "IAE x1", "settle s", "max |u|"
-    );
+    let mut head = format!("  {:<12}", "window");
+    for j in 1..=n {
+        head += &format!(" {:>11}", format!("MSE x{j}"));
+    }
+    head += &format!(" {:>10} {:>10} {:>10}", "IAE x1", "settle s", "max |u|");
+    let _ = writeln!(s, "{head}");
     for m in windows {
-        let _ = writeln!(
-            s,
-            "  {:<12} {:>12} {:>12} {:>10} {:>10} {:>10}",
-            m.window,
-            g(m.mse.first().copied().unwrap_or(f64::NAN), 4),
-            g(m.mse.get(1).copied().unwrap_or(f64::NAN), 4),
+        let mut line = format!("  {:<12}", m.window);
+        for j in 0..n {
+            line += &format!(" {:>11}", g(m.mse.get(j).copied().unwrap_or(f64::NAN), 4));
+        }
+        line += &format!(
+            " {:>10} {:>10} {:>10}",
             g(m.iae.first().copied().unwrap_or(f64::NAN), 4),
             opt(m.settling_time),
-            g(m.max_abs_u, 4),
+            g(m.max_abs_u, 4)
         );
+        let _ = writeln!(s, "{line}");
     }
     let h = r.trace.handovers();
     if !h.is_empty() {
         let list: Vec<String> = h
             .iter()
-            .map(|(t, reg)| format!("region {reg} at {t} s"))
+            .map(|(t, reg)| format!("region {reg} at {} s", secs(*t)))
             .collect();
         let _ = writeln!(s, "  hand-overs: {}", list.join(", "));
     }
     s
 }
 
+/// `completed`, `diverged at t = 1.2 s`, ...
+pub fn status_text(st: &RunStatus) -> String {
+    match st {
+        RunStatus::Completed => "completed".into(),
+        RunStatus::Diverged { t } => format!("diverged at t = {} s", secs(*t)),
+        RunStatus::OutsidePartition { t } => format!("left every region at t = {} s", secs(*t)),
+        RunStatus::StepSizeUnderflow { t } => format!("step size underflow at t = {} s", secs(*t)),
+    }
+}
+
+/// What to try when a run ends early.
+pub fn divergence_hint(sc: &Scenario, st: &RunStatus) -> String {
+    match st {
+        RunStatus::Completed => String::new(),
+        RunStatus::OutsidePartition { .. } => {
+            "The plant state reached a point that no region covers: the partition has a gap there \
+             (regions are closed half-spaces H x <= h; check [regions])."
+                .into()
+        }
+        RunStatus::StepSizeUnderflow { .. } => {
+            "The adaptive solver could not find a step: the system is very stiff or chatters on a \
+             region boundary; try looser rtol/atol or the joint_rk4 solver."
+                .into()
+        }
+        RunStatus::Diverged { .. } => {
+            let mut h =
+                "Check the plant's stability and the signs of the gains with pwlctl analyze \
+                         (MRAC with R > 0 needs K_0 > 0)."
+                    .to_string();
+            if sc.raw.simulation.solver == pwlctl_sim::scenario::SolverName::JointRk4 {
+                h += &format!(
+                    " With the joint RK4 at dt = {} s, large adaptation gains can also make the \
+                     integration itself unstable (on the hydraulic presets with r = 10, R = 30 \
+                     diverges at dt = 0.01 and not at dt = 0.001): try a smaller simulation.dt or \
+                     solver = \"adaptive\".",
+                    sc.raw.simulation.dt
+                );
+            }
+            h
+        }
+    }
+}
+
 /// The table of `pwlctl compare`.
 pub fn compare(sc: &Scenario, rows: &[pwlctl_sim::compare::Row]) -> String {
     let mut s = String::new();
     let n = sc.n;
-    let windows: Vec<String> = rows
-        .first()
-        .map(|r| r.window_mse.iter().map(|(w, _)| w.clone()).collect())
-        .unwrap_or_default();
+    let windows: Vec<String> = sc.windows.iter().skip(1).map(|w| w.name.clone()).collect();
+    let width = rows
+        .iter()
+        .map(|r| r.variant.len())
+        .max()
+        .unwrap_or(7)
+        .max(7);
     let _ = writeln!(
         s,
-        "{}: {} samples of {} s",
+        "{}: {} s horizon",
         sc.name,
-        sc.steps + 1,
-        sc.raw.simulation.dt
+        secs(sc.steps as f64 * sc.raw.simulation.dt)
     );
-    let mut head = format!("  {:<26}", "variant");
+    let mut head = format!("  {:<width$}", "variant");
     for j in 1..=n {
         head += &format!(" {:>10}", format!("MSE x{j}"));
     }
@@ -165,13 +216,19 @@ pub fn compare(sc: &Scenario, rows: &[pwlctl_sim::compare::Row]) -> String {
     head += &format!(" {:>9} {:>8} {:>9}", "IAE x1", "settle", "max|u|");
     let _ = writeln!(s, "{head}");
     for r in rows {
-        let mut line = format!("  {:<26}", r.variant);
+        let mut line = format!("  {:<width$}", r.variant);
         for j in 0..n {
             line += &format!(" {:>10}", g(r.mse.get(j).copied().unwrap_or(f64::NAN), 3));
         }
-        for (_, m) in &r.window_mse {
+        for w in &windows {
+            let m = r
+                .window_mse
+                .iter()
+                .find(|(name, _)| name == w)
+                .map(|(_, m)| m.as_slice());
             for j in 0..n {
-                line += &format!(" {:>13}", g(m.get(j).copied().unwrap_or(f64::NAN), 3));
+                let v = m.and_then(|m| m.get(j).copied());
+                line += &format!(" {:>13}", v.map_or_else(|| "-".to_string(), |v| g(v, 3)));
             }
         }
         line += &format!(
@@ -183,23 +240,27 @@ pub fn compare(sc: &Scenario, rows: &[pwlctl_sim::compare::Row]) -> String {
         let _ = writeln!(s, "{line}");
     }
     for r in rows {
-        let status = serde_json::to_value(&r.status)
-            .ok()
-            .and_then(|v| v.get("status").and_then(|x| x.as_str().map(String::from)))
-            .unwrap_or_default();
-        if status != "completed" {
+        if r.status != RunStatus::Completed {
             let _ = writeln!(
                 s,
-                "  {}: run ended early ({status}). {}",
+                "  {}: run ended early ({}). {}",
                 r.variant,
-                divergence_hint(sc)
+                status_text(&r.status),
+                divergence_hint(sc, &r.status)
             );
         }
         if !r.handovers.is_empty() {
             let h: Vec<String> = r
                 .handovers
                 .iter()
-                .map(|j| format!("region {} at {} s (u jump {})", j.region, j.t, g(j.jump, 2)))
+                .map(|j| {
+                    format!(
+                        "region {} at {} s (u jump {})",
+                        j.region,
+                        secs(j.t),
+                        g(j.jump, 2)
+                    )
+                })
                 .collect();
             let _ = writeln!(s, "  {}: hand-overs: {}", r.variant, h.join(", "));
         }
@@ -212,24 +273,11 @@ pub fn compare(sc: &Scenario, rows: &[pwlctl_sim::compare::Row]) -> String {
         let worst = r.region_jumps.iter().fold(0.0f64, |m, j| m.max(j.jump));
         let _ = writeln!(
             s,
-            "    {:<24} {} changes, max {}",
+            "    {:<width$} {} changes, max {}",
             r.variant,
             r.region_jumps.len(),
             g(worst, 3)
         );
     }
     s
-}
-
-/// What to try when a run diverges.
-pub fn divergence_hint(sc: &Scenario) -> String {
-    match sc.raw.simulation.solver {
-        pwlctl_sim::scenario::SolverName::JointRk4 => format!(
-            "With the joint RK4 at dt = {} s, large adaptation gains make the integration itself \
-             unstable (on the hydraulic presets with r = 10, R >= 30 diverges at dt = 0.01 while \
-             R = 30 at dt = 0.001 does not): try a smaller simulation.dt or solver = \"adaptive\".",
-            sc.raw.simulation.dt
-        ),
-        _ => "Check the plant's stability and the controller's gains (pwlctl analyze).".to_string(),
-    }
 }

@@ -380,14 +380,19 @@ fn time_range(
     }
 }
 
-/// Marker lines for [`overlay`]: the steps of the reference `r` (`r = value`) and the switch
-/// controller's hand-overs from PID to MRAC (`<prefix>MRAC in region i`), in time order.
+/// Marker lines for [`overlay`]: the steps of a piecewise-constant reference `r` (`r = value`:
+/// a change of `r` between two samples with `r` constant on both sides; a continuously varying `r`
+/// has none) and the switch controller's hand-overs from PID to MRAC (`<prefix>MRAC in region i`),
+/// in time order. At most [`MAX_STEP_MARKERS`] steps are marked.
 pub fn markers(trace: &Trace, prefix: &str) -> Vec<(String, f64)> {
-    let mut out: Vec<(String, f64)> = trace
-        .samples
-        .windows(2)
-        .filter(|w| (w[1].r - w[0].r).abs() > 1e-12)
-        .map(|w| (format!("r = {}", w[1].r), w[1].t))
+    let s = &trace.samples;
+    let flat = |a: usize, b: usize| (s[a].r - s[b].r).abs() <= 1e-12;
+    let mut out: Vec<(String, f64)> = (1..s.len())
+        .filter(|&k| {
+            !flat(k, k - 1) && (k < 2 || flat(k - 1, k - 2)) && (k + 1 >= s.len() || flat(k + 1, k))
+        })
+        .take(MAX_STEP_MARKERS)
+        .map(|k| (format!("r = {}", s[k].r), s[k].t))
         .collect();
     out.extend(
         trace
@@ -398,3 +403,6 @@ pub fn markers(trace: &Trace, prefix: &str) -> Vec<(String, f64)> {
     out.sort_by(|a, b| a.1.total_cmp(&b.1));
     out
 }
+
+/// The most reference steps [`markers`] marks.
+pub const MAX_STEP_MARKERS: usize = 12;

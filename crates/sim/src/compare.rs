@@ -125,7 +125,7 @@ impl Variant {
                 return Err(verr(
                     base,
                     label,
-                    format!("`{part}`: only a switch takes a criterion"),
+                    format!("`{part}` is not KEY=VALUE (and only a switch takes a criterion name)"),
                 ));
             }
             if !CriterionName::ALL.iter().any(|c| c.as_str() == part) {

@@ -1220,7 +1220,8 @@ impl Scenario {
 
     /// Validates every controller section present, and the sections the chosen kind needs.
     fn check_controllers(&self) -> Result<(), ScenarioError> {
-        self.require(self.raw.controller.kind)?;
+        // The sections of the file's `kind` are required when that kind runs (`run`, `validate`),
+        // not at load: `--controller` may choose another one.
         for kind in [
             ControllerKind::Pid,
             ControllerKind::Mrac,

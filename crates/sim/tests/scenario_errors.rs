@@ -133,7 +133,12 @@ fn generic(path: &str) -> String {
 
 fn check(doc: &Value, what: &str) -> Result<Scenario, String> {
     let text = toml::to_string(doc).unwrap();
-    match std::panic::catch_unwind(|| Scenario::from_text(&text, "t.toml", None)) {
+    // As `pwlctl validate` does: load, then require the sections of the file's controller kind.
+    let load = || {
+        Scenario::from_text(&text, "t.toml", None)
+            .and_then(|s| s.require(s.raw.controller.kind).map(|()| s))
+    };
+    match std::panic::catch_unwind(load) {
         Ok(Ok(s)) => Ok(s),
         Ok(Err(e)) => {
             let msg = e.to_string();
