@@ -502,3 +502,49 @@ fn robustness_study_is_seeded_and_counts_wins() {
         "--spread",
     );
 }
+
+/// Regressions found by a review: a continuously varying reference used to make the overlay
+/// plot draw a marker per sample and hang; `analyze` skips the controller checks, so it must
+/// check the shapes it reads itself; `--controller` may run a kind the file's `kind` is not.
+#[test]
+fn review_regressions() {
+    let out = tmp("compare-csv");
+    let o = pwlctl(&[
+        "compare",
+        "examples/csv-reference-eq43.toml",
+        "--controller",
+        "pid",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("overlay.png").is_file());
+
+    let p = write_bad("analyze-one-pid-region", |s| {
+        let i = s.rfind("[[controller.pid.region]]").unwrap();
+        let j = s[i..].find("[controller.mrac]").unwrap() + i;
+        format!("{}{}", &s[..i], &s[j..])
+    });
+    assert_clean_error(
+        &pwlctl(&["analyze", p.to_str().unwrap()]),
+        "controller.pid.region",
+    );
+
+    let p = write_bad("no-mrac", |s| {
+        let i = s.find("[controller.mrac]").unwrap();
+        let j = s.find("[controller.switch]").unwrap();
+        format!("{}{}", &s[..i], &s[j..])
+    });
+    let ps = p.to_str().unwrap();
+    assert_clean_error(&pwlctl(&["validate", ps]), "controller.mrac");
+    let out = tmp("no-mrac-run");
+    let o = pwlctl(&[
+        "run",
+        ps,
+        "--controller",
+        "pid",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
