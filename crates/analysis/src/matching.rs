@@ -129,11 +129,7 @@ pub fn pi_closed_loop_matrix(
     ki: &DMatrix<f64>,
     am: &DMatrix<f64>,
 ) -> Result<DMatrix<f64>, AnalysisError> {
-    let n = check_square("A", a)?;
-    check_vector("b", b, n)?;
-    check_shape("kp", kp, 1, n)?;
-    check_shape("ki", ki, 1, n)?;
-    check_shape("A_m", am, n, n)?;
+    let n = check_pi_inputs(a, b, kp, ki, am)?;
     let bkp = b * kp;
     let bki = b * ki;
     let id = DMatrix::<f64>::identity(n, n);
@@ -145,6 +141,22 @@ pub fn pi_closed_loop_matrix(
     m.view_mut((n, 2 * n), (n, n)).copy_from(&id);
     m.view_mut((2 * n, 2 * n), (n, n)).copy_from(am);
     Ok(m)
+}
+
+/// The shapes both PI-stage matrices need; returns `n`.
+fn check_pi_inputs(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    kp: &DMatrix<f64>,
+    ki: &DMatrix<f64>,
+    am: &DMatrix<f64>,
+) -> Result<usize, AnalysisError> {
+    let n = check_square("A", a)?;
+    check_vector("b", b, n)?;
+    check_shape("kp", kp, 1, n)?;
+    check_shape("ki", ki, 1, n)?;
+    check_shape("A_m", am, n, n)?;
+    Ok(n)
 }
 
 /// The PI-stage matrix on the minimal state `(x, w = ki z, x_m)` (`2n + 1` states, or `2n` when
@@ -160,11 +172,7 @@ pub fn pi_closed_loop_reduced_matrix(
     ki: &DMatrix<f64>,
     am: &DMatrix<f64>,
 ) -> Result<DMatrix<f64>, AnalysisError> {
-    let n = check_square("A", a)?;
-    check_vector("b", b, n)?;
-    check_shape("kp", kp, 1, n)?;
-    check_shape("ki", ki, 1, n)?;
-    check_shape("A_m", am, n, n)?;
+    let n = check_pi_inputs(a, b, kp, ki, am)?;
     let bkp = b * kp;
     let w = usize::from(ki.iter().any(|&k| k.abs() > 0.0));
     let mut m = DMatrix::<f64>::zeros(2 * n + w, 2 * n + w);
