@@ -32,70 +32,23 @@ fn min_dwell(times: &[f64]) -> Option<f64> {
 }
 
 fn inputs(sc: &Scenario) -> Result<Vec<RegionInput>> {
-    let Some(m) = &sc.raw.controller.mrac else {
+    let Some(m) = &sc.controller.mrac else {
         bail!(
             "{}: controller.mrac: analyze needs the MRAC section (its P_m matrices)",
             sc.file
         );
     };
     let n = sc.n;
-    // The controller checks were skipped (so that a bad model gets verdicts), so check the
-    // shapes read here.
-    let count = |key: &str, found: usize| {
-        if found == sc.l {
-            Ok(())
-        } else {
-            Err(sc.error(
-                key,
-                format!("expected one entry per region ({}), found {found}", sc.l),
-            ))
-        }
-    };
-    count("controller.mrac.region", m.region.len())?;
-    if let Some(pid) = &sc.raw.controller.pid {
-        count("controller.pid.region", pid.region.len())?;
-        for (i, r) in pid.region.iter().enumerate() {
-            for (k, v) in [("kp", &r.kp), ("ki", &r.ki)] {
-                if v.len() != n {
-                    return Err(sc
-                        .error(
-                            format!("controller.pid.region[{i}].{k}"),
-                            format!("expected {n} numbers, found {}", v.len()),
-                        )
-                        .into());
-                }
-            }
-        }
-    }
-    for (i, r) in m.region.iter().enumerate() {
-        if r.p.len() != n || r.p.iter().any(|row| row.len() != n) {
-            return Err(sc
-                .error(
-                    format!("controller.mrac.region[{i}].p"),
-                    format!("expected a {n}x{n} matrix"),
-                )
-                .into());
-        }
-        if r.p.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(sc
-                .error(
-                    format!("controller.mrac.region[{i}].p"),
-                    "every entry must be a finite number",
-                )
-                .into());
-        }
-    }
     let mut out = Vec::new();
     for i in 0..sc.l {
-        let p = &m.region[i].p;
-        let (kp, ki) = match &sc.raw.controller.pid {
+        let (kp, ki) = match &sc.controller.pid {
             Some(pid) => (pid.region[i].kp.clone(), pid.region[i].ki.clone()),
             None => (vec![0.0; n], vec![0.0; n]),
         };
         out.push(RegionInput {
-            am: sc.am[i].clone(),
-            bm: sc.bm[i].clone(),
-            pm: DMatrix::from_fn(n, n, |r, c| p[r][c]),
+            am: sc.reference_model.a[i].clone(),
+            bm: sc.reference_model.b[i].clone(),
+            pm: m.region[i].p.clone(),
             a: sc.plant.a[i].clone(),
             b: sc.plant.b[i].clone(),
             kp: DMatrix::from_row_slice(1, n, &kp),
@@ -112,7 +65,7 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value)> {
         .map_err(|e| anyhow::anyhow!("{}: {e}", sc.file))?;
     // The run-based checks need a controller that can be built; otherwise they are skipped and
     // the reason is reported.
-    let (changes, run_error) = match runner::run(sc, sc.raw.controller.kind) {
+    let (changes, run_error) = match runner::run(sc, sc.controller.kind) {
         Ok(run) => (
             run.trace
                 .samples
@@ -158,12 +111,12 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value)> {
     // The bound (27) over the whole horizon, where its constants exist: c from the projection
     // box with P_F = 1/R_1, P_K = 1/R_2, V(t_0) from the initial error and parameters.
     let mut tracking = serde_json::Map::new();
-    if let (Some(m), Some(t0v)) = (&sc.raw.controller.mrac, t0)
+    if let (Some(m), Some(t0v)) = (&sc.controller.mrac, t0)
         && let Some([lo, hi]) = m.bounds
     {
         let mut boxes = Vec::new();
         let mut v0 = 0.0;
-        let x0 = DVector::from_vec(sc.x0.clone());
+        let x0 = DVector::from_vec(sc.simulation.x0.clone());
         let e0 = -x0;
         let i0 = 0;
         for (i, r) in an.regions.iter().enumerate() {
@@ -171,7 +124,7 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value)> {
                 .map_err(|e| anyhow::anyhow!("{}: {e}", sc.file))?;
             boxes.push(ProjectionBox::uniform(&r.matching, lo, hi, w));
             if i == i0 {
-                let f0 = m.region[i].f0.clone().unwrap_or_else(|| vec![0.0; sc.n]);
+                let f0 = m.region[i].f0.clone();
                 let ft: f64 = r
                     .matching
                     .f0
@@ -188,7 +141,7 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value)> {
                 ("spectral", Convention::Spectral),
                 ("lyapunov", Convention::Lyapunov),
             ] {
-                let horizon = sc.steps as f64 * sc.raw.simulation.dt;
+                let horizon = sc.simulation.t_end();
                 let v = an
                     .tracking_input(conv, c.c, v0, horizon, t0v, 1.0)
                     .and_then(|inp| tracking_error_bound(&inp).map(|b| (inp, b)));
@@ -404,7 +357,7 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
     let _ = writeln!(
         s,
         "  shortest time between plant region changes in a run ({}): {}",
-        sc.raw.controller.kind.as_str(),
+        sc.controller.kind.as_str(),
         t0.map_or("no region change".into(), |t| format!("{} s", g(t, 4)))
     );
     let met = v["theorem_condition_met"].as_bool().unwrap_or(false);
@@ -430,7 +383,7 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
 
 /// Loads, analyses and prints.
 pub fn run(path: &Path, json_out: bool) -> Result<()> {
-    let sc = Scenario::load_unchecked(path)?;
+    let sc = Scenario::load(path)?;
     let (an, v) = analyze(&sc)?;
     if json_out {
         outln!("{}", serde_json::to_string_pretty(&v)?);

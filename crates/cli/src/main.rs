@@ -247,7 +247,8 @@ fn run(
     json: bool,
 ) -> Result<()> {
     let sc = Scenario::load(path)?;
-    let kind = controller.unwrap_or(sc.raw.controller.kind);
+    sc.check()?;
+    let kind = controller.unwrap_or(sc.controller.kind);
     let result = runner::run(&sc, kind)?;
     let out =
         out.unwrap_or_else(|| PathBuf::from(format!("out/run/{}-{}", sc.name, kind.as_str())));
@@ -297,6 +298,7 @@ fn run(
 fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> Result<()> {
     use pwlctl_sim::compare::{Variant, row, run_variant};
     let sc = Scenario::load(path)?;
+    sc.check()?;
     let variants = labels
         .iter()
         .map(|l| Variant::parse(&sc, l))
@@ -357,6 +359,7 @@ fn robustness(
         bail!("--plants must be at least 1");
     }
     let sc = Scenario::load(path)?;
+    sc.check()?;
     if labels.len() < 2 {
         bail!(
             "--controller: a robustness study compares at least two variants, {} given",
@@ -409,13 +412,12 @@ fn robustness(
 
 fn validate(path: &Path) -> Result<()> {
     let sc = Scenario::load(path)?;
-    sc.require(sc.raw.controller.kind)?;
-    let c = &sc.raw.controller;
+    let c = &sc.controller;
     let mut sections = Vec::new();
     for (name, present) in [
         ("pid", c.pid.is_some()),
         ("mrac", c.mrac.is_some()),
-        ("switch", c.switch.is_some()),
+        ("switch", c.switch_given),
     ] {
         if present {
             sections.push(name);
@@ -427,6 +429,8 @@ fn validate(path: &Path) -> Result<()> {
             sc.file
         );
     }
+    sc.require(c.kind)?;
+    sc.check()?;
     outln!(
         "ok: {}: {} state{}, {} region{}, {} samples of {} s; controller {} (sections: {})",
         sc.file,
@@ -434,8 +438,8 @@ fn validate(path: &Path) -> Result<()> {
         if sc.n == 1 { "" } else { "s" },
         sc.l,
         if sc.l == 1 { "" } else { "s" },
-        sc.steps + 1,
-        sc.raw.simulation.dt,
+        sc.simulation.steps + 1,
+        sc.simulation.dt,
         c.kind.as_str(),
         sections.join(", ")
     );

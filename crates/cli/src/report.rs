@@ -173,13 +173,13 @@ pub fn divergence_hint(sc: &Scenario, st: &RunStatus) -> String {
                 "Check the plant's stability and the signs of the gains with pwlctl analyze \
                          (MRAC with R > 0 needs K_0 > 0)."
                     .to_string();
-            if sc.raw.simulation.solver == pwlctl_sim::scenario::SolverName::JointRk4 {
+            if sc.simulation.solver == pwlctl_sim::scenario::SolverSettings::JointRk4 {
                 h += &format!(
                     " With the joint RK4 at dt = {} s, large adaptation gains can also make the \
                      integration itself unstable (on the hydraulic presets with r = 10, R = 30 \
                      diverges at dt = 0.01 and not at dt = 0.001): try a smaller simulation.dt or \
                      solver = \"adaptive\".",
-                    sc.raw.simulation.dt
+                    sc.simulation.dt
                 );
             }
             h
@@ -198,12 +198,7 @@ pub fn compare(sc: &Scenario, rows: &[pwlctl_sim::compare::Row]) -> String {
         .max()
         .unwrap_or(7)
         .max(7);
-    let _ = writeln!(
-        s,
-        "{}: {} s horizon",
-        sc.name,
-        secs(sc.steps as f64 * sc.raw.simulation.dt)
-    );
+    let _ = writeln!(s, "{}: {} s horizon", sc.name, secs(sc.simulation.t_end()));
     let mut head = format!("  {:<width$}", "variant");
     for j in 1..=n {
         head += &format!(" {:>10}", format!("MSE x{j}"));

@@ -17,7 +17,10 @@ use toml::Value;
 
 use crate::metrics::{Window, metrics};
 use crate::runner;
-use crate::scenario::{ControllerKind, CriterionName, SWITCH_COMMON_KEYS, Scenario, ScenarioError};
+use crate::scenario::keys::{MRAC_KEYS, MRAC_REGION_KEYS, PID_KEYS, word};
+use crate::scenario::{
+    ControllerKind, CriterionName, Edit, EstimatorName, Scenario, ScenarioError, SwitchKey,
+};
 use crate::solver::RunResult;
 use crate::trace::Trace;
 
@@ -32,17 +35,6 @@ pub struct Variant {
     pub scenario: Scenario,
 }
 
-const MRAC_KEYS: &[&str] = &["sharing", "bounds", "sigma", "dead_zone"];
-const MRAC_REGION_KEYS: &[&str] = &["gamma_f", "gamma_k", "f0", "k0", "p"];
-const PID_KEYS: &[&str] = &[
-    "integrator",
-    "anti_windup",
-    "tracking_time",
-    "u_min",
-    "u_max",
-    "derivative_filter",
-];
-
 fn verr(sc: &Scenario, label: &str, reason: impl Into<String>) -> ScenarioError {
     sc.error(format!("--controller {label}"), reason)
 }
@@ -52,56 +44,6 @@ fn parse_value(v: &str) -> Value {
         .ok()
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| Value::String(v.to_string()))
-}
-
-fn table<'a>(root: &'a mut Value, path: &[&str]) -> Option<&'a mut toml::Table> {
-    let mut cur = root;
-    for p in path {
-        let t = cur.as_table_mut()?;
-        cur = t
-            .entry(p.to_string())
-            .or_insert_with(|| Value::Table(toml::Table::new()));
-    }
-    cur.as_table_mut()
-}
-
-fn set_path(root: &mut Value, path: &str, v: Value) -> Result<(), String> {
-    let mut cur = root;
-    let parts: Vec<&str> = path.split('.').collect();
-    for (n, part) in parts.iter().enumerate() {
-        let (name, idx) = match part.find('[') {
-            Some(i) => {
-                let k: usize = part[i + 1..part.len().saturating_sub(1)]
-                    .parse()
-                    .map_err(|_| format!("bad index in `{path}`"))?;
-                (&part[..i], Some(k))
-            }
-            None => (*part, None),
-        };
-        let last = n + 1 == parts.len();
-        let t = cur
-            .as_table_mut()
-            .ok_or_else(|| format!("`{path}`: `{name}` is not inside a table"))?;
-        if last && idx.is_none() {
-            t.insert(name.to_string(), v);
-            return Ok(());
-        }
-        let next = t
-            .entry(name.to_string())
-            .or_insert_with(|| Value::Table(toml::Table::new()));
-        cur = match idx {
-            Some(k) => next
-                .as_array_mut()
-                .and_then(|a| a.get_mut(k))
-                .ok_or_else(|| format!("`{path}`: no element {k} of `{name}`"))?,
-            None => next,
-        };
-        if last {
-            *cur = v;
-            return Ok(());
-        }
-    }
-    Ok(())
 }
 
 impl Variant {
@@ -117,9 +59,9 @@ impl Variant {
             .unwrap_or("")
             .parse()
             .map_err(|e: String| verr(base, label, e))?;
-        let mut doc = Value::try_from(&base.raw).map_err(|e| verr(base, label, e.to_string()))?;
         // Criterion parts first, then the KEY=VALUE parts, whatever their order.
         let (settings, criteria): (Vec<&str>, Vec<&str>) = parts.partition(|p| p.contains('='));
+        let mut edits = Vec::new();
         for part in criteria {
             if kind != ControllerKind::Switch {
                 return Err(verr(
@@ -128,28 +70,27 @@ impl Variant {
                     format!("`{part}` is not KEY=VALUE (and only a switch takes a criterion name)"),
                 ));
             }
-            if !CriterionName::ALL.iter().any(|c| c.as_str() == part) {
-                return Err(verr(
+            let c = CriterionName::from_name(part).ok_or_else(|| {
+                verr(
                     base,
                     label,
                     format!("unknown criterion `{part}` (paper, residual or identifier)"),
-                ));
-            }
-            set_criterion(&mut doc, part);
+                )
+            })?;
+            edits.push(Edit::Criterion(c));
         }
         for part in settings {
             for kv in part.split(',') {
                 let (k, v) = kv
                     .split_once('=')
                     .ok_or_else(|| verr(base, label, format!("`{kv}` is not KEY=VALUE")))?;
-                apply(&mut doc, kind, k.trim(), parse_value(v.trim()))
-                    .map_err(|e| verr(base, label, e))?;
+                edits.extend(
+                    edits_for(base.l, kind, k.trim(), parse_value(v.trim()))
+                        .map_err(|e| verr(base, label, e))?,
+                );
             }
         }
-        let raw = doc
-            .try_into()
-            .map_err(|e: toml::de::Error| verr(base, label, e.message().to_string()))?;
-        let scenario = Scenario::from_file(raw, &base.file, &base.name, base.dir.as_deref())?;
+        let scenario = base.edited(&edits)?;
         scenario.require(kind)?;
         Ok(Self {
             label: label.to_string(),
@@ -159,46 +100,15 @@ impl Variant {
     }
 }
 
-/// Switches the criterion to `name`, dropping the old criterion's keys and the stage settings
-/// whose defaults depend on the criterion; nothing changes when it already is `name`.
-fn set_criterion(doc: &mut Value, name: &str) {
-    if let Some(sw) = table(doc, &["controller", "switch"]) {
-        let current = sw
-            .get("criterion")
-            .and_then(Value::as_str)
-            .unwrap_or("paper");
-        if current == name {
-            return;
-        }
-        for c in CriterionName::ALL.iter().filter(|c| c.as_str() != name) {
-            for k in c.keys(None) {
-                sw.remove(*k);
-            }
-        }
-        // Stage defaults that depend on the criterion.
-        for k in ["t_min", "t_hold", "t_blend", "adapt_in_pid", "mrac_init"] {
-            sw.remove(k);
-        }
-        sw.insert("criterion".into(), Value::String(name.into()));
-    }
-}
-
-fn apply(doc: &mut Value, kind: ControllerKind, key: &str, v: Value) -> Result<(), String> {
+/// The edits of one `KEY=VALUE` of a variant of `kind` on a scenario with `l` regions.
+fn edits_for(l: usize, kind: ControllerKind, key: &str, v: Value) -> Result<Vec<Edit>, String> {
     if key.contains('.') {
-        return set_path(doc, key, v);
+        return Ok(vec![Edit::Set(key.to_string(), v)]);
     }
-    let regions = |doc: &mut Value, k: &str, v: &Value| -> Result<(), String> {
-        let m = table(doc, &["controller", "mrac"]).ok_or("no [controller.mrac]")?;
-        let rs = m
-            .get_mut("region")
-            .and_then(Value::as_array_mut)
-            .ok_or("no [[controller.mrac.region]]")?;
-        for r in rs {
-            if let Some(t) = r.as_table_mut() {
-                t.insert(k.to_string(), v.clone());
-            }
-        }
-        Ok(())
+    let regions = |k: &str, v: &Value| -> Vec<Edit> {
+        (0..l)
+            .map(|i| Edit::Set(format!("controller.mrac.region[{i}].{k}"), v.clone()))
+            .collect()
     };
     if kind == ControllerKind::Pid && (key == "R" || MRAC_REGION_KEYS.contains(&key)) {
         return Err(format!(
@@ -206,38 +116,33 @@ fn apply(doc: &mut Value, kind: ControllerKind, key: &str, v: Value) -> Result<(
         ));
     }
     if key == "R" {
-        regions(doc, "gamma_f", &v)?;
-        return regions(doc, "gamma_k", &v);
+        let mut e = regions("gamma_f", &v);
+        e.extend(regions("gamma_k", &v));
+        return Ok(e);
     }
     if MRAC_REGION_KEYS.contains(&key) {
-        return regions(doc, key, &v);
+        return Ok(regions(key, &v));
     }
-    if key == "criterion" {
-        let name = v.as_str().ok_or("criterion must be a name")?.to_string();
-        set_criterion(doc, &name);
-        return Ok(());
-    }
-    if key == "estimator"
-        && let Some(sw) = table(doc, &["controller", "switch"])
+    if kind == ControllerKind::Switch
+        && let Some(sk) = SwitchKey::from_name(key)
     {
-        // Drop the other estimator's keys.
-        let drop: &[&str] = if v.as_str() == Some("rls") {
-            &["gamma"]
-        } else {
-            &["forgetting", "p0", "p_max"]
-        };
-        for k in drop {
-            sw.remove(*k);
-        }
-    }
-    let switch_key = |k: &str| {
-        SWITCH_COMMON_KEYS.contains(&k)
-            || CriterionName::ALL.iter().any(|c| c.keys(None).contains(&k))
-    };
-    if kind == ControllerKind::Switch && switch_key(key) {
-        let t = table(doc, &["controller", "switch"]).ok_or("bad controller section")?;
-        t.insert(key.to_string(), v);
-        return Ok(());
+        return Ok(match sk {
+            SwitchKey::Criterion => {
+                let w = word(&v)?;
+                vec![Edit::Criterion(
+                    CriterionName::from_name(w).ok_or(format!("unknown criterion `{w}`"))?,
+                )]
+            }
+            SwitchKey::Estimator => {
+                let e = match word(&v)? {
+                    "gradient" => EstimatorName::Gradient,
+                    "rls" => EstimatorName::Rls,
+                    w => return Err(format!("unknown estimator `{w}` (gradient or rls)")),
+                };
+                vec![Edit::Estimator(e)]
+            }
+            _ => vec![Edit::Set(sk.path(), v)],
+        });
     }
     let order: &[(&str, &[&str])] = match kind {
         ControllerKind::Switch => &[("mrac", MRAC_KEYS), ("pid", PID_KEYS)],
@@ -246,9 +151,7 @@ fn apply(doc: &mut Value, kind: ControllerKind, key: &str, v: Value) -> Result<(
     };
     for (section, keys) in order {
         if keys.contains(&key) {
-            let t = table(doc, &["controller", section]).ok_or("bad controller section")?;
-            t.insert(key.to_string(), v);
-            return Ok(());
+            return Ok(vec![Edit::Set(format!("controller.{section}.{key}"), v)]);
         }
     }
     Err(format!(
@@ -351,26 +254,11 @@ pub fn run_variant(v: &Variant) -> Result<RunResult, ScenarioError> {
 /// The comparison row of a variant's run.
 pub fn row(v: &Variant, r: &RunResult) -> Row {
     let all = metrics(&r.trace, &Window::all());
-    let t_blend = v
-        .scenario
-        .raw
-        .controller
-        .switch
-        .as_ref()
-        .and_then(|s| s.t_blend)
-        .unwrap_or_else(|| {
-            match v
-                .scenario
-                .raw
-                .controller
-                .switch
-                .as_ref()
-                .map(|s| s.criterion)
-            {
-                Some(crate::scenario::CriterionName::Identifier) => 0.5,
-                _ => 0.0,
-            }
-        });
+    let t_blend = if v.kind == ControllerKind::Switch {
+        v.scenario.controller.switch.t_blend
+    } else {
+        0.0
+    };
     Row {
         variant: v.label.clone(),
         status: r.status.clone(),

@@ -6,6 +6,7 @@
 //! ([`scenario`]) with the runner that dispatches them to monomorphised controller sizes
 //! ([`runner`]).
 
+pub mod build;
 pub mod compare;
 pub mod metrics;
 pub mod plant;

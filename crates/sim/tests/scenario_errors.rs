@@ -133,10 +133,12 @@ fn generic(path: &str) -> String {
 
 fn check(doc: &Value, what: &str) -> Result<Scenario, String> {
     let text = toml::to_string(doc).unwrap();
-    // As `pwlctl validate` does: load, then require the sections of the file's controller kind.
+    // As `pwlctl validate` does: load, require the sections of the file's controller kind, and
+    // build every controller present.
     let load = || {
         Scenario::from_text(&text, "t.toml", None)
-            .and_then(|s| s.require(s.raw.controller.kind).map(|()| s))
+            .and_then(|s| s.require(s.controller.kind).map(|()| s))
+            .and_then(|s| s.check().map(|()| s))
     };
     match std::panic::catch_unwind(load) {
         Ok(Ok(s)) => Ok(s),

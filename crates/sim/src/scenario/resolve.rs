@@ -1,0 +1,685 @@
+//! File to [`Scenario`]: every value validated and defaulted once, one function per section.
+
+use std::path::Path;
+
+use nalgebra::DVector;
+use pwlctl_core::block::Method;
+use pwlctl_core::mrac::ParamSharing;
+use pwlctl_core::pid::{AntiWindup, IntegratorPolicy};
+use pwlctl_core::refmodel::RefRegionSource;
+use pwlctl_core::switch::{Criterion, SwitchSpec};
+
+use super::error::{Ctx, config_key};
+use super::file::*;
+use super::keys::{self, CriterionName, EstimatorName, SwitchKey};
+use super::{
+    ControllerSettings, MAX_HALFSPACES, MAX_REGIONS, MAX_STATES, MracRegionSettings, MracSettings,
+    PidRegionSettings, PidSettings, RefModelSettings, Scenario, ScenarioError, SimulationSettings,
+    SolverSettings,
+};
+use crate::metrics::Window;
+use crate::plant::{PwlPlant, Reading};
+use crate::signal::Signal;
+
+/// Resolves a parsed file; `stem` names the scenario when the file has no `name`.
+pub(super) fn resolve(
+    raw: ScenarioFile,
+    file: &str,
+    stem: &str,
+    base: Option<&Path>,
+) -> Result<Scenario, ScenarioError> {
+    let ctx = Ctx { file };
+    let n = dimension(&ctx, &raw.reference_model)?;
+    let regions = regions(&ctx, &raw.regions, n)?;
+    let l = regions.len();
+    let reference_model = reference_model(&ctx, &raw.reference_model, n, l)?;
+    let plant = plant(&ctx, &raw.plant, n, l)?;
+    let controller = controller(&ctx, &raw.controller, n, l)?;
+    let signal = signal(&ctx, &raw.reference, base)?;
+    let simulation = simulation(&ctx, &raw.simulation, n)?;
+    let windows = windows(&ctx, &raw.metrics)?;
+    Ok(Scenario {
+        file: file.to_string(),
+        name: raw.name.clone().unwrap_or_else(|| stem.to_string()),
+        description: raw.description.clone(),
+        dir: base.map(Path::to_path_buf),
+        n,
+        l,
+        plant,
+        regions,
+        reference_model,
+        controller,
+        signal,
+        simulation,
+        windows,
+        source: raw,
+    })
+}
+
+/// The state dimension, from the first reference-model region.
+fn dimension(ctx: &Ctx<'_>, rm: &RefModelSection) -> Result<usize, ScenarioError> {
+    let n = rm
+        .region
+        .first()
+        .map(|r| r.a.len())
+        .ok_or_else(|| ctx.err("reference_model.region", "at least one region is needed"))?;
+    if n == 0 || n > MAX_STATES {
+        return Err(ctx.err(
+            "reference_model.region[0].a",
+            format!("the state dimension must be 1 to {MAX_STATES}, found {n}"),
+        ));
+    }
+    Ok(n)
+}
+
+type HalfSpaces = Vec<Vec<(Vec<f64>, f64)>>;
+
+fn regions(ctx: &Ctx<'_>, rs: &RegionsSection, n: usize) -> Result<HalfSpaces, ScenarioError> {
+    let rpresent = [
+        ("state", rs.state.is_some()),
+        ("value", rs.value.is_some()),
+        ("region", rs.region.is_some()),
+    ];
+    let regions: HalfSpaces = match rs.kind {
+        RegionsKind::Single => {
+            ctx.keys("regions", "single", &[], &[], &rpresent)?;
+            vec![vec![]]
+        }
+        RegionsKind::Threshold => {
+            ctx.keys("regions", "threshold", &["state", "value"], &[], &rpresent)?;
+            let (state, value) = (rs.state.unwrap_or(0), rs.value.unwrap_or(f64::NAN));
+            if state == 0 || state > n {
+                return Err(ctx.err(
+                    "regions.state",
+                    format!("must be a state index from 1 to {n}, found {state}"),
+                ));
+            }
+            ctx.finite("regions.value", value)?;
+            let mut e = vec![0.0; n];
+            e[state - 1] = 1.0;
+            let ne = e.iter().map(|v| -v).collect();
+            vec![vec![(e, value)], vec![(ne, -value)]]
+        }
+        RegionsKind::Polyhedra => {
+            ctx.keys("regions", "polyhedra", &["region"], &[], &rpresent)?;
+            let mut out = Vec::new();
+            for (i, r) in rs.region.iter().flatten().enumerate() {
+                if r.halfspace.len() > MAX_HALFSPACES {
+                    return Err(ctx.err(
+                        format!("regions.region[{i}].halfspace"),
+                        format!("at most {MAX_HALFSPACES} half-spaces per region"),
+                    ));
+                }
+                let mut hs = Vec::new();
+                for (k, h) in r.halfspace.iter().enumerate() {
+                    let key = format!("regions.region[{i}].halfspace[{k}]");
+                    let row = ctx.vector(&format!("{key}.row"), &h.row, n)?;
+                    if h.rhs.is_nan() {
+                        return Err(ctx.err(format!("{key}.rhs"), "must be a number, found NaN"));
+                    }
+                    if row.iter().all(|v| *v == 0.0) {
+                        return Err(
+                            ctx.err(format!("{key}.row"), "a half-space row must not be zero")
+                        );
+                    }
+                    hs.push((h.row.clone(), h.rhs));
+                }
+                out.push(hs);
+            }
+            out
+        }
+    };
+    let l = regions.len();
+    if l == 0 || l > MAX_REGIONS {
+        return Err(ctx.err(
+            "regions",
+            format!("the number of regions must be 1 to {MAX_REGIONS}, found {l}"),
+        ));
+    }
+    Ok(regions)
+}
+
+fn reference_model(
+    ctx: &Ctx<'_>,
+    rm: &RefModelSection,
+    n: usize,
+    l: usize,
+) -> Result<RefModelSettings, ScenarioError> {
+    ctx.count("reference_model.region", rm.region.len(), l)?;
+    let mut a = Vec::new();
+    let mut b = Vec::new();
+    for (i, r) in rm.region.iter().enumerate() {
+        a.push(ctx.matrix(&format!("reference_model.region[{i}].a"), &r.a, n)?);
+        b.push(ctx.vector(&format!("reference_model.region[{i}].b"), &r.b, n)?);
+    }
+    let source = match rm.source {
+        RefSource::Reference => RefRegionSource::ReferenceState,
+        RefSource::Plant => RefRegionSource::PlantState,
+    };
+    Ok(RefModelSettings { a, b, source })
+}
+
+fn plant(ctx: &Ctx<'_>, pl: &PlantSection, n: usize, l: usize) -> Result<PwlPlant, ScenarioError> {
+    let present = [
+        ("reading", pl.reading.is_some()),
+        ("parameters", pl.parameters.is_some()),
+        ("region", pl.region.is_some()),
+    ];
+    let plant = match pl.kind {
+        PlantKind::Hydraulic => {
+            ctx.keys(
+                "plant",
+                "hydraulic",
+                &["reading"],
+                &["parameters"],
+                &present,
+            )?;
+            if n != 2 || l != 2 {
+                return Err(ctx.err(
+                    "plant.kind",
+                    format!(
+                        "the hydraulic actuator has 2 states and 2 regions; the scenario has {n} states and {l} regions"
+                    ),
+                ));
+            }
+            let p = pl.parameters.unwrap_or_default();
+            for (k, v) in [
+                ("k", p.k),
+                ("gamma", p.gamma[0]),
+                ("gamma", p.gamma[1]),
+                ("s", p.s),
+                ("s1", p.s1),
+                ("s2", p.s2),
+                ("mu", p.mu),
+                ("l_p", p.l_p),
+                ("k_pv", p.k_pv),
+                ("p_in", p.p_in),
+            ] {
+                ctx.finite(&format!("plant.parameters.{k}"), v)?;
+            }
+            for (k, v) in [("m", p.m), ("d_p", p.d_p), ("s", p.s)] {
+                if !(v > 0.0 && v.is_finite()) {
+                    return Err(ctx.err(
+                        format!("plant.parameters.{k}"),
+                        format!("must be a positive physical value, found {v}"),
+                    ));
+                }
+            }
+            for (k, v) in [("mu", p.mu), ("l_p", p.l_p)] {
+                if v < 0.0 {
+                    return Err(ctx.err(
+                        format!("plant.parameters.{k}"),
+                        format!("must be >= 0 (a physical length or viscosity), found {v}"),
+                    ));
+                }
+            }
+            let reading = pl.reading.unwrap_or(Reading::Eq43);
+            p.plant(reading)
+        }
+        PlantKind::Matrices => {
+            ctx.keys("plant", "matrices", &["region"], &[], &present)?;
+            let region = pl.region.as_deref().unwrap_or(&[]);
+            ctx.count("plant.region", region.len(), l)?;
+            let mut p = PwlPlant {
+                a: vec![],
+                b: vec![],
+                c: vec![],
+            };
+            for (i, r) in region.iter().enumerate() {
+                p.a.push(ctx.matrix(&format!("plant.region[{i}].a"), &r.a, n)?);
+                p.b.push(ctx.vector(&format!("plant.region[{i}].b"), &r.b, n)?);
+                p.c.push(match &r.c {
+                    Some(c) => ctx.vector(&format!("plant.region[{i}].c"), c, n)?,
+                    None => DVector::zeros(n),
+                });
+            }
+            p
+        }
+    };
+    Ok(plant)
+}
+
+fn controller(
+    ctx: &Ctx<'_>,
+    c: &ControllerSection,
+    n: usize,
+    l: usize,
+) -> Result<ControllerSettings, ScenarioError> {
+    Ok(ControllerSettings {
+        kind: c.kind,
+        pid: c.pid.as_ref().map(|p| pid(ctx, p, n, l)).transpose()?,
+        mrac: c.mrac.as_ref().map(|m| mrac(ctx, m, n, l)).transpose()?,
+        switch: switch(ctx, c.switch.as_ref(), n)?,
+        switch_given: c.switch.is_some(),
+    })
+}
+
+fn pid(ctx: &Ctx<'_>, p: &PidSection, n: usize, l: usize) -> Result<PidSettings, ScenarioError> {
+    ctx.count("controller.pid.region", p.region.len(), l)?;
+    let mut region = Vec::with_capacity(l);
+    for (i, g) in p.region.iter().enumerate() {
+        let key = |k: &str| format!("controller.pid.region[{i}].{k}");
+        let row = |k: &str, v: &[f64]| -> Result<Vec<f64>, ScenarioError> {
+            Ok(ctx.vector(&key(k), v, n)?.iter().copied().collect())
+        };
+        region.push(PidRegionSettings {
+            kp: row("kp", &g.kp)?,
+            ki: row("ki", &g.ki)?,
+            kd: match &g.kd {
+                Some(kd) => row("kd", kd)?,
+                None => vec![0.0; n],
+            },
+        });
+    }
+    if p.tracking_time.is_some() && p.anti_windup != AntiWindupName::BackCalculation {
+        return Err(ctx.err(
+            "controller.pid.tracking_time",
+            "key `tracking_time` is only used by anti_windup = \"back_calculation\"",
+        ));
+    }
+    let anti_windup = match (p.anti_windup, p.tracking_time) {
+        (AntiWindupName::None, _) => AntiWindup::None,
+        (AntiWindupName::Clamping, _) => AntiWindup::Clamping,
+        (AntiWindupName::BackCalculation, Some(t)) => {
+            AntiWindup::BackCalculation { tracking_time: t }
+        }
+        (AntiWindupName::BackCalculation, None) => {
+            return Err(ctx.err(
+                "controller.pid.tracking_time",
+                "missing: back-calculation anti-windup needs a tracking time (s)",
+            ));
+        }
+    };
+    Ok(PidSettings {
+        region,
+        derivative_filter: p.derivative_filter,
+        u_min: p.u_min,
+        u_max: p.u_max,
+        anti_windup,
+        integrator: match p.integrator {
+            IntegratorName::Shared => IntegratorPolicy::Shared,
+            IntegratorName::PerRegion => IntegratorPolicy::PerRegion,
+            IntegratorName::Reset => IntegratorPolicy::ResetOnEntry,
+        },
+    })
+}
+
+fn mrac(ctx: &Ctx<'_>, m: &MracSection, n: usize, l: usize) -> Result<MracSettings, ScenarioError> {
+    ctx.count("controller.mrac.region", m.region.len(), l)?;
+    let mut region = Vec::with_capacity(l);
+    for (i, r) in m.region.iter().enumerate() {
+        let key = |k: &str| format!("controller.mrac.region[{i}].{k}");
+        region.push(MracRegionSettings {
+            p: ctx.matrix(&key("p"), &r.p, n)?,
+            gamma_f: r.gamma_f,
+            gamma_k: r.gamma_k,
+            f0: match &r.f0 {
+                Some(f0) => ctx.vector(&key("f0"), f0, n)?.iter().copied().collect(),
+                None => vec![0.0; n],
+            },
+            k0: r.k0,
+        });
+    }
+    Ok(MracSettings {
+        region,
+        bounds: m.bounds,
+        sigma: m.sigma,
+        dead_zone: m.dead_zone,
+        sharing: match m.sharing {
+            SharingName::PerRegion => ParamSharing::PerRegion,
+            SharingName::Shared => ParamSharing::Shared,
+        },
+    })
+}
+
+/// `[controller.switch]`, read key by key: the criterion (and the identifier's estimator)
+/// first, its defaults, then every other key, refused when the criterion does not use it. The
+/// result is validated on its own here (it does not depend on the state dimension).
+fn switch(
+    ctx: &Ctx<'_>,
+    t: Option<&toml::Table>,
+    n: usize,
+) -> Result<SwitchSpec<f64>, ScenarioError> {
+    let Some(t) = t else {
+        return Ok(SwitchSpec::paper());
+    };
+    let err = |k: SwitchKey, reason: String| ctx.err(k.path(), reason);
+    let criterion = match t.get(SwitchKey::Criterion.name()) {
+        None => CriterionName::default(),
+        Some(v) => {
+            let w = keys::word(v).map_err(|e| err(SwitchKey::Criterion, e))?;
+            CriterionName::from_name(w).ok_or_else(|| {
+                err(
+                    SwitchKey::Criterion,
+                    format!("unknown variant `{w}`, expected one of paper, residual, identifier"),
+                )
+            })?
+        }
+    };
+    let estimator = match t.get(SwitchKey::Estimator.name()) {
+        Some(v) if criterion == CriterionName::Identifier => {
+            match keys::word(v).map_err(|e| err(SwitchKey::Estimator, e))? {
+                "gradient" => EstimatorName::Gradient,
+                "rls" => EstimatorName::Rls,
+                w => {
+                    return Err(err(
+                        SwitchKey::Estimator,
+                        format!("unknown variant `{w}`, expected one of gradient, rls"),
+                    ));
+                }
+            }
+        }
+        _ => EstimatorName::default(),
+    };
+    let mut spec = criterion.defaults();
+    if estimator == EstimatorName::Rls
+        && let Criterion::Identifier { rls, .. } = &mut spec.criterion
+    {
+        *rls = Some(keys::rls_defaults());
+    }
+    for (k, v) in t {
+        let Some(key) = SwitchKey::from_name(k) else {
+            return Err(ctx.err(
+                format!("controller.switch.{k}"),
+                format!("unknown field `{k}`"),
+            ));
+        };
+        if !key.used_by(criterion, Some(estimator)) {
+            let with = if criterion == CriterionName::Identifier {
+                format!(" with estimator `{}`", estimator.as_str())
+            } else {
+                String::new()
+            };
+            return Err(err(
+                key,
+                format!(
+                    "key `{k}` is not used by criterion `{}`{with}",
+                    criterion.as_str()
+                ),
+            ));
+        }
+        key.apply(&mut spec, v).map_err(|e| err(key, e))?;
+    }
+    if let Criterion::Identifier { rls: Some(r), .. } = &mut spec.criterion
+        && r.p_max.is_nan()
+    {
+        r.p_max = keys::rls_p_max(n, r.p0);
+    }
+    spec.validate()
+        .map_err(|e| ctx.err(config_key(&e), e.to_string()))?;
+    Ok(spec)
+}
+
+fn simulation(
+    ctx: &Ctx<'_>,
+    sim: &SimulationSection,
+    n: usize,
+) -> Result<SimulationSettings, ScenarioError> {
+    if sim.dt.is_nan() || sim.dt <= 0.0 || !sim.dt.is_finite() {
+        return Err(ctx.err(
+            "simulation.dt",
+            format!("must be a finite number > 0, found {}", sim.dt),
+        ));
+    }
+    if sim.t_end.is_nan() || sim.t_end < 0.0 || !sim.t_end.is_finite() {
+        return Err(ctx.err(
+            "simulation.t_end",
+            format!("must be a finite number >= 0, found {}", sim.t_end),
+        ));
+    }
+    let steps_f = (sim.t_end / sim.dt).round();
+    if (steps_f * sim.dt - sim.t_end).abs() > 1e-9 * sim.t_end.max(1.0) {
+        return Err(ctx.err(
+            "simulation.t_end",
+            format!(
+                "must be a whole number of steps dt = {} (found t_end = {})",
+                sim.dt, sim.t_end
+            ),
+        ));
+    }
+    if steps_f > 1e8 {
+        return Err(ctx.err(
+            "simulation.t_end",
+            "more than 1e8 steps: choose a larger dt",
+        ));
+    }
+    let spresent = [
+        ("method", sim.method.is_some()),
+        ("substeps", sim.substeps.is_some()),
+        ("rtol", sim.rtol.is_some()),
+        ("atol", sim.atol.is_some()),
+    ];
+    match sim.solver {
+        SolverName::JointRk4 => ctx.keys("simulation", "joint_rk4", &[], &[], &spresent)?,
+        SolverName::Sampled => ctx.keys(
+            "simulation",
+            "sampled",
+            &[],
+            &["method", "substeps"],
+            &spresent,
+        )?,
+        SolverName::Adaptive => {
+            ctx.keys("simulation", "adaptive", &[], &["rtol", "atol"], &spresent)?
+        }
+    }
+    if sim.substeps() == 0 {
+        return Err(ctx.err("simulation.substeps", "must be >= 1"));
+    }
+    for (k, v) in [
+        ("simulation.rtol", sim.rtol()),
+        ("simulation.atol", sim.atol()),
+    ] {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(ctx.err(k, format!("must be a finite number > 0, found {v}")));
+        }
+    }
+    let x0 = match &sim.x0 {
+        Some(v) => ctx.vector("simulation.x0", v, n)?.iter().copied().collect(),
+        None => vec![0.0; n],
+    };
+    Ok(SimulationSettings {
+        solver: match sim.solver {
+            SolverName::JointRk4 => SolverSettings::JointRk4,
+            SolverName::Sampled => SolverSettings::Sampled {
+                method: match sim.method() {
+                    MethodName::Euler => Method::Euler,
+                    MethodName::Rk4 => Method::Rk4,
+                },
+                substeps: sim.substeps(),
+            },
+            SolverName::Adaptive => SolverSettings::Adaptive {
+                rtol: sim.rtol(),
+                atol: sim.atol(),
+            },
+        },
+        dt: sim.dt,
+        steps: steps_f as usize,
+        x0,
+    })
+}
+
+fn windows(ctx: &Ctx<'_>, m: &MetricsSection) -> Result<Vec<Window>, ScenarioError> {
+    let mut windows = vec![Window::all()];
+    for (k, w) in m.window.iter().enumerate() {
+        let key = format!("metrics.window[{k}]");
+        if w.start.is_nan() {
+            return Err(ctx.err(format!("{key}.start"), "must be a number, found NaN"));
+        }
+        if w.end.is_nan() {
+            return Err(ctx.err(format!("{key}.end"), "must be a number, found NaN"));
+        }
+        if w.start > w.end {
+            return Err(ctx.err(
+                key,
+                format!("needs start <= end, found [{}, {}]", w.start, w.end),
+            ));
+        }
+        windows.push(w.clone());
+    }
+    Ok(windows)
+}
+
+fn signal(
+    ctx: &Ctx<'_>,
+    r: &ReferenceSection,
+    base: Option<&Path>,
+) -> Result<Signal, ScenarioError> {
+    use ReferenceKind as K;
+    let present = [
+        ("value", r.value.is_some()),
+        ("time", r.time.is_some()),
+        ("before", r.before.is_some()),
+        ("after", r.after.is_some()),
+        ("times", r.times.is_some()),
+        ("values", r.values.is_some()),
+        ("at_break", r.at_break.is_some()),
+        ("amplitude", r.amplitude.is_some()),
+        ("period", r.period.is_some()),
+        ("frequency", r.frequency.is_some()),
+        ("phase", r.phase.is_some()),
+        ("offset", r.offset.is_some()),
+        ("slope", r.slope.is_some()),
+        ("start", r.start.is_some()),
+        ("path", r.path.is_some()),
+    ];
+    let (name, req, opt): (&str, &[&str], &[&str]) = match r.kind {
+        K::Constant => ("constant", &["value"], &[]),
+        K::Step => ("step", &["time", "before", "after"], &["at_break"]),
+        K::Piecewise => ("piecewise", &["times", "values"], &["at_break"]),
+        K::Square => ("square", &["amplitude", "period"], &["offset"]),
+        K::Sine => ("sine", &["amplitude", "frequency"], &["phase", "offset"]),
+        K::Ramp => ("ramp", &["slope"], &["start", "offset"]),
+        K::Csv => ("csv", &["path"], &[]),
+    };
+    ctx.keys("reference", name, req, opt, &present)?;
+    let num = |k: &str, v: Option<f64>| ctx.finite(&format!("reference.{k}"), v.unwrap_or(0.0));
+    let at_break = r.at_break.unwrap_or_default();
+    Ok(match r.kind {
+        K::Constant => Signal::Constant(num("value", r.value)?),
+        K::Step => Signal::Piecewise {
+            times: vec![num("time", r.time)?],
+            values: vec![num("before", r.before)?, num("after", r.after)?],
+            at_break,
+        },
+        K::Piecewise => {
+            let times = r.times.clone().unwrap_or_default();
+            let values = r.values.clone().unwrap_or_default();
+            if values.len() != times.len() + 1 {
+                return Err(ctx.err(
+                    "reference.values",
+                    format!(
+                        "needs one more value than breakpoints ({} times), found {}",
+                        times.len(),
+                        values.len()
+                    ),
+                ));
+            }
+            for (k, v) in times.iter().enumerate() {
+                ctx.finite(&format!("reference.times[{k}]"), *v)?;
+            }
+            for (k, v) in values.iter().enumerate() {
+                ctx.finite(&format!("reference.values[{k}]"), *v)?;
+            }
+            if times.windows(2).any(|w| w[1] <= w[0]) {
+                return Err(ctx.err("reference.times", "breakpoints must be strictly increasing"));
+            }
+            Signal::Piecewise {
+                times,
+                values,
+                at_break,
+            }
+        }
+        K::Square => {
+            let period = num("period", r.period)?;
+            if period.is_nan() || period <= 0.0 {
+                return Err(ctx.err("reference.period", format!("must be > 0, found {period}")));
+            }
+            Signal::Square {
+                amplitude: num("amplitude", r.amplitude)?,
+                period,
+                offset: num("offset", r.offset)?,
+            }
+        }
+        K::Sine => {
+            let frequency = num("frequency", r.frequency)?;
+            if frequency < 0.0 {
+                return Err(ctx.err(
+                    "reference.frequency",
+                    format!("must be >= 0, found {frequency}"),
+                ));
+            }
+            Signal::Sine {
+                amplitude: num("amplitude", r.amplitude)?,
+                frequency,
+                phase: num("phase", r.phase)?,
+                offset: num("offset", r.offset)?,
+            }
+        }
+        K::Ramp => Signal::Ramp {
+            slope: num("slope", r.slope)?,
+            start: num("start", r.start)?,
+            offset: num("offset", r.offset)?,
+        },
+        K::Csv => {
+            let path = r.path.clone().unwrap_or_default();
+            let full = match base {
+                Some(b) if path.is_relative() => b.join(&path),
+                _ => path,
+            };
+            let (t, r) = read_samples(&full).map_err(|e| ctx.err("reference.path", e))?;
+            Signal::Samples { t, r }
+        }
+    })
+}
+
+/// Reads `t,r` samples from a CSV file with a header naming the columns `t` and `r`.
+fn read_samples(path: &Path) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let mut rdr =
+        csv::Reader::from_path(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let headers = rdr
+        .headers()
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .clone();
+    let col = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h.trim() == name)
+            .ok_or_else(|| format!("{}: no column `{name}` in the header", path.display()))
+    };
+    let (it, ir) = (col("t")?, col("r")?);
+    let (mut t, mut r) = (Vec::new(), Vec::new());
+    for (k, rec) in rdr.records().enumerate() {
+        let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+        let num = |i: usize, what: &str| -> Result<f64, String> {
+            let s = rec.get(i).unwrap_or("").trim();
+            let v: f64 = s.parse().map_err(|_| {
+                format!(
+                    "{}: row {}: `{what}` = `{s}` is not a number",
+                    path.display(),
+                    k + 2
+                )
+            })?;
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(format!(
+                    "{}: row {}: `{what}` is not finite",
+                    path.display(),
+                    k + 2
+                ))
+            }
+        };
+        t.push(num(it, "t")?);
+        r.push(num(ir, "r")?);
+    }
+    if t.is_empty() {
+        return Err(format!("{}: no samples", path.display()));
+    }
+    if t.windows(2).any(|w| w[1] <= w[0]) {
+        return Err(format!(
+            "{}: times must be strictly increasing",
+            path.display()
+        ));
+    }
+    Ok((t, r))
+}
