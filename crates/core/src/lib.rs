@@ -60,7 +60,7 @@ pub mod refmodel;
 pub mod region;
 pub mod switch;
 
-pub use error::{ConfigError, StepError};
+pub use error::{ConfigError, Param, StepError};
 pub use output::{Output, Stage};
 
 /// The scalar types the controllers run on: `f32` and `f64`.
@@ -101,7 +101,7 @@ pub(crate) fn inf<T: Real>() -> T {
 pub mod prelude {
     pub use crate::Real;
     pub use crate::block::{Block, Method, Sampled};
-    pub use crate::error::{ConfigError, StepError};
+    pub use crate::error::{ConfigError, Param, StepError};
     pub use crate::mrac::{Mrac, MracSpec, ParamSharing};
     pub use crate::output::{Output, Stage};
     pub use crate::pid::{AntiWindup, IntegratorPolicy, Pid, PidGains, PidSpec};

@@ -28,7 +28,7 @@ use crate::block::{Block, Continuous};
 use crate::pid::RegionState;
 use crate::projection::{clamp, project};
 use crate::refmodel::ReferenceModel;
-use crate::{ConfigError, Output, Real, Stage, StepError, inf, linalg};
+use crate::{ConfigError, Output, Param, Real, Stage, StepError, inf, linalg};
 
 /// Whether each region has its own `(F, K)` or one set serves all.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -159,36 +159,36 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
         spec: MracSpec<T, N, L>,
         rm: &ReferenceModel<T, N, L, H>,
     ) -> Result<Self, ConfigError> {
-        let nf = |what, region| Err(ConfigError::NonFinite { what, region });
+        let nf = |param, region| Err(ConfigError::NonFinite { param, region });
         let mut bp = [RowSVector::zeros(); L];
         for (i, bpi) in bp.iter_mut().enumerate().take(rm.regions()) {
             let p = &spec.p[i];
             if p.iter().any(|v| !v.is_finite()) {
-                return nf("P_m", Some(i));
+                return nf(Param::P, Some(i));
             }
             if !linalg::is_symmetric(p) {
                 return Err(ConfigError::NotSymmetric {
-                    what: "P_m",
+                    param: Param::P,
                     region: i,
                 });
             }
             if !linalg::is_positive_definite(p) {
                 return Err(ConfigError::NotPositiveDefinite {
-                    what: "P_m",
+                    param: Param::P,
                     region: i,
                 });
             }
             if !spec.gamma_f[i].is_finite() {
-                return nf("R_1 (gamma_f)", Some(i));
+                return nf(Param::GammaF, Some(i));
             }
             if !spec.gamma_k[i].is_finite() {
-                return nf("R_2 (gamma_k)", Some(i));
+                return nf(Param::GammaK, Some(i));
             }
             if spec.f0[i].iter().any(|v| !v.is_finite()) {
-                return nf("F_0", Some(i));
+                return nf(Param::F0, Some(i));
             }
             if !spec.k0[i].is_finite() {
-                return nf("K_0", Some(i));
+                return nf(Param::K0, Some(i));
             }
             *bpi = rm.b(i).transpose() * p;
         }
@@ -197,10 +197,11 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
             .iter()
             .chain(spec.f_max.iter())
             .any(|v| crate::is_nan(*v))
-            || crate::is_nan(spec.k_min)
-            || crate::is_nan(spec.k_max)
         {
-            return nf("projection bound", None);
+            return nf(Param::FBounds, None);
+        }
+        if crate::is_nan(spec.k_min) || crate::is_nan(spec.k_max) {
+            return nf(Param::KBounds, None);
         }
         if spec
             .f_min
@@ -208,10 +209,14 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
             .zip(spec.f_max.iter())
             .any(|(lo, hi)| lo > hi)
         {
-            return Err(ConfigError::BoundsOrder { what: "F bounds" });
+            return Err(ConfigError::BoundsOrder {
+                param: Param::FBounds,
+            });
         }
         if spec.k_min > spec.k_max {
-            return Err(ConfigError::BoundsOrder { what: "K bounds" });
+            return Err(ConfigError::BoundsOrder {
+                param: Param::KBounds,
+            });
         }
         let sets = match spec.sharing {
             ParamSharing::PerRegion => rm.regions(),
@@ -224,28 +229,32 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
                 .all(|(v, (lo, hi))| v >= lo && v <= hi);
             if !inside {
                 return Err(ConfigError::InitialOutsideBounds {
-                    what: "F",
+                    param: Param::F0,
                     region: i,
                 });
             }
             if spec.k0[i] < spec.k_min || spec.k0[i] > spec.k_max {
                 return Err(ConfigError::InitialOutsideBounds {
-                    what: "K",
+                    param: Param::K0,
                     region: i,
                 });
             }
         }
         if !spec.sigma.is_finite() {
-            return nf("sigma", None);
+            return nf(Param::Sigma, None);
         }
         if !spec.dead_zone.is_finite() {
-            return nf("dead zone", None);
+            return nf(Param::DeadZone, None);
         }
         if spec.sigma < T::zero() {
-            return Err(ConfigError::Negative { what: "sigma" });
+            return Err(ConfigError::Negative {
+                param: Param::Sigma,
+            });
         }
         if spec.dead_zone < T::zero() {
-            return Err(ConfigError::Negative { what: "dead zone" });
+            return Err(ConfigError::Negative {
+                param: Param::DeadZone,
+            });
         }
         Ok(Self { spec, bp })
     }

@@ -27,7 +27,7 @@ use nalgebra::{RowSVector, SVector};
 
 use crate::block::{Block, Continuous, check_inputs};
 use crate::refmodel::ReferenceModel;
-use crate::{ConfigError, Output, Real, Stage, StepError, inf};
+use crate::{ConfigError, Output, Param, Real, Stage, StepError, inf};
 
 /// Row gains of one region: `u = k_p e + k_i z + k_d (filtered e')`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -129,10 +129,10 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
     pub(crate) fn validate(&self, regions: usize) -> Result<(), ConfigError> {
         let finite = |r: &RowSVector<T, N>| r.iter().all(|v| v.is_finite());
         for (i, g) in self.gains.iter().take(regions).enumerate() {
-            for (what, row) in [("k_p", &g.kp), ("k_i", &g.ki), ("k_d", &g.kd)] {
+            for (param, row) in [(Param::Kp, &g.kp), (Param::Ki, &g.ki), (Param::Kd, &g.kd)] {
                 if !finite(row) {
                     return Err(ConfigError::NonFinite {
-                        what,
+                        param,
                         region: Some(i),
                     });
                 }
@@ -143,31 +143,29 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
         }
         if !crate::positive(self.derivative_filter) {
             return Err(ConfigError::NotPositive {
-                what: "derivative filter N",
+                param: Param::DerivativeFilter,
             });
         }
         if crate::is_nan(self.u_min) {
             return Err(ConfigError::NonFinite {
-                what: "u_min",
+                param: Param::UMin,
                 region: None,
             });
         }
         if crate::is_nan(self.u_max) {
             return Err(ConfigError::NonFinite {
-                what: "u_max",
+                param: Param::UMax,
                 region: None,
             });
         }
         if self.u_min > self.u_max {
-            return Err(ConfigError::BoundsOrder {
-                what: "output limits",
-            });
+            return Err(ConfigError::BoundsOrder { param: Param::UMin });
         }
         if let AntiWindup::BackCalculation { tracking_time } = self.anti_windup
             && !crate::positive_finite(tracking_time)
         {
             return Err(ConfigError::NotPositive {
-                what: "anti-windup tracking time",
+                param: Param::TrackingTime,
             });
         }
         Ok(())

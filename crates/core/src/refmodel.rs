@@ -12,7 +12,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::region::Partition;
-use crate::{ConfigError, Real, linalg};
+use crate::{ConfigError, Param, Real, linalg};
 
 /// Which state picks the reference model's region.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -49,13 +49,13 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, 
         for i in 0..partition.count() {
             if a[i].iter().any(|v| !v.is_finite()) {
                 return Err(ConfigError::NonFinite {
-                    what: "A_m",
+                    param: Param::RefA,
                     region: Some(i),
                 });
             }
             if b[i].iter().any(|v| !v.is_finite()) {
                 return Err(ConfigError::NonFinite {
-                    what: "b_m",
+                    param: Param::RefB,
                     region: Some(i),
                 });
             }
@@ -147,7 +147,7 @@ mod tests {
         assert_eq!(
             ReferenceModel::try_new(part, [nan, good], b, RefRegionSource::default()),
             Err(ConfigError::NonFinite {
-                what: "A_m",
+                param: Param::RefA,
                 region: Some(0)
             })
         );

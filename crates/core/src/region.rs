@@ -16,7 +16,7 @@
 
 use nalgebra::{RowSVector, SMatrix, SVector};
 
-use crate::{ConfigError, Real, inf};
+use crate::{ConfigError, Param, Real, inf};
 
 /// One closed polyhedral region `{ x : H x <= h }` with at most `H` half-spaces.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,7 +51,7 @@ impl<T: Real, const N: usize, const H: usize> Region<T, N, H> {
         }
         if row.iter().any(|v| !v.is_finite()) || crate::is_nan(rhs) {
             return Err(ConfigError::NonFinite {
-                what: "half-space",
+                param: Param::HalfSpace,
                 region: None,
             });
         }
@@ -161,7 +161,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Partition<T, N, L,
         }
         if !threshold.is_finite() {
             return Err(ConfigError::NonFinite {
-                what: "threshold",
+                param: Param::Threshold,
                 region: None,
             });
         }

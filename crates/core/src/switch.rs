@@ -36,7 +36,7 @@ use crate::block::{Block, Continuous};
 use crate::mrac::{MracCont, MracLaw, MracSpec};
 use crate::pid::{PidCont, PidSpec, RegionState, pid_output, sample_regions};
 use crate::refmodel::ReferenceModel;
-use crate::{ConfigError, Output, Real, Stage, StepError, c, inf};
+use crate::{ConfigError, Output, Param, Real, Stage, StepError, c, inf};
 
 /// Stage latching across region visits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -239,18 +239,18 @@ impl<T: Real> SwitchSpec<T> {
     /// [`ConfigError::NotPositive`], [`ConfigError::Negative`], [`ConfigError::OutOfRange`],
     /// [`ConfigError::NonFinite`], [`ConfigError::Incompatible`] naming the setting.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let pos = |v: T, what| {
+        let pos = |v: T, param| {
             if v > T::zero() && v.is_finite() {
                 Ok(())
             } else {
-                Err(ConfigError::NotPositive { what })
+                Err(ConfigError::NotPositive { param })
             }
         };
-        let nonneg = |v: T, what| {
+        let nonneg = |v: T, param| {
             if v >= T::zero() && v.is_finite() {
                 Ok(())
             } else {
-                Err(ConfigError::Negative { what })
+                Err(ConfigError::Negative { param })
             }
         };
         match self.criterion {
@@ -259,8 +259,8 @@ impl<T: Real> SwitchSpec<T> {
                 singular_guard,
                 ..
             } => {
-                pos(eps, "eps")?;
-                nonneg(singular_guard, "singular guard")?;
+                pos(eps, Param::Eps)?;
+                nonneg(singular_guard, Param::SingularGuard)?;
             }
             Criterion::Residual {
                 eps_u,
@@ -268,10 +268,10 @@ impl<T: Real> SwitchSpec<T> {
                 u_floor,
             } => {
                 if let Some(e) = eps_u {
-                    pos(e, "eps_u")?;
+                    pos(e, Param::EpsU)?;
                 }
-                pos(eps_rel, "eps_rel")?;
-                pos(u_floor, "u_floor")?;
+                pos(eps_rel, Param::EpsRel)?;
+                pos(u_floor, Param::UFloor)?;
             }
             Criterion::Identifier {
                 eps_id,
@@ -283,30 +283,26 @@ impl<T: Real> SwitchSpec<T> {
                 rls,
             } => {
                 if let Some(r) = rls {
-                    nonneg(r.forgetting, "forgetting")?;
-                    pos(r.p0, "p0")?;
+                    nonneg(r.forgetting, Param::Forgetting)?;
+                    pos(r.p0, Param::P0)?;
                     if r.p_max < r.p0 || !r.p_max.is_finite() {
-                        return Err(ConfigError::OutOfRange {
-                            what: "p_max must be at least p0",
-                        });
+                        return Err(ConfigError::OutOfRange { param: Param::PMax });
                     }
                 }
-                pos(eps_id, "eps_id")?;
-                pos(lambda, "lambda")?;
+                pos(eps_id, Param::EpsId)?;
+                pos(lambda, Param::Lambda)?;
                 if rls.is_none() {
-                    pos(gamma, "gamma")?;
+                    pos(gamma, Param::Gamma)?;
                 }
-                pos(b_min, "b_min")?;
+                pos(b_min, Param::BMin)?;
                 if !a0.is_finite() {
                     return Err(ConfigError::NonFinite {
-                        what: "a0",
+                        param: Param::A0,
                         region: None,
                     });
                 }
                 if b0 <= b_min || !b0.is_finite() {
-                    return Err(ConfigError::OutOfRange {
-                        what: "b0 must exceed b_min",
-                    });
+                    return Err(ConfigError::OutOfRange { param: Param::B0 });
                 }
             }
         }
@@ -314,14 +310,14 @@ impl<T: Real> SwitchSpec<T> {
             && !matches!(self.criterion, Criterion::Identifier { .. })
         {
             return Err(ConfigError::Incompatible {
-                what: "certainty-equivalence initialisation needs the identifier criterion",
+                param: Param::MracInit,
             });
         }
-        nonneg(self.t_min, "T_min")?;
-        nonneg(self.t_hold, "T_hold")?;
-        nonneg(self.t_blend, "T_blend")?;
+        nonneg(self.t_min, Param::TMin)?;
+        nonneg(self.t_hold, Param::THold)?;
+        nonneg(self.t_blend, Param::TBlend)?;
         if !crate::positive(self.t_max) {
-            return Err(ConfigError::NotPositive { what: "T_max" });
+            return Err(ConfigError::NotPositive { param: Param::TMax });
         }
         Ok(())
     }

@@ -995,8 +995,8 @@ fn ident_err(criterion: Criterion<f64>) -> ConfigError {
     e
 }
 
-fn np(what: &'static str) -> ConfigError {
-    ConfigError::NotPositive { what }
+fn np(param: Param) -> ConfigError {
+    ConfigError::NotPositive { param }
 }
 
 #[test]
@@ -1019,22 +1019,22 @@ fn identifier_gains_must_be_positive_and_finite() {
     for v in [0.0, -1.0, NAN, INF] {
         assert_eq!(
             ident_err(ident_with!(eps_id = v)),
-            np("eps_id"),
+            np(Param::EpsId),
             "eps_id = {v}"
         );
         assert_eq!(
             ident_err(ident_with!(lambda = v)),
-            np("lambda"),
+            np(Param::Lambda),
             "lambda = {v}"
         );
         assert_eq!(
             ident_err(ident_with!(gamma = v)),
-            np("gamma"),
+            np(Param::Gamma),
             "gamma = {v}"
         );
         assert_eq!(
             ident_err(ident_with!(b_min = v)),
-            np("b_min"),
+            np(Param::BMin),
             "b_min = {v}"
         );
     }
@@ -1044,9 +1044,7 @@ fn identifier_gains_must_be_positive_and_finite() {
 
 #[test]
 fn b0_must_exceed_b_min() {
-    let order = ConfigError::OutOfRange {
-        what: "b0 must exceed b_min",
-    };
+    let order = ConfigError::OutOfRange { param: Param::B0 };
     // b0 = b_min (0.5), below it, negative, NaN, infinite: rejected.
     for v in [0.5, 0.2, -4.0, NAN, INF] {
         assert_eq!(ident_err(ident_with!(b0 = v)), order, "b0 = {v}");
@@ -1064,7 +1062,7 @@ fn a0_must_be_finite() {
         assert_eq!(
             ident_err(ident_with!(a0 = v)),
             ConfigError::NonFinite {
-                what: "a0",
+                param: Param::A0,
                 region: None
             }
         );
@@ -1078,13 +1076,11 @@ fn rls_settings() {
     for p0 in [0.0, -1.0, NAN] {
         assert_eq!(
             ident_err(rls_criterion(0.5, p0, 100.0)),
-            np("p0"),
+            np(Param::P0),
             "p0 = {p0}"
         );
     }
-    let order = ConfigError::OutOfRange {
-        what: "p_max must be at least p0",
-    };
+    let order = ConfigError::OutOfRange { param: Param::PMax };
     for p_max in [1.0, 0.0, -3.0, NAN, INF] {
         assert_eq!(
             ident_err(rls_criterion(0.5, 2.0, p_max)),
@@ -1095,7 +1091,9 @@ fn rls_settings() {
     for forgetting in [-0.1, NAN, INF] {
         assert_eq!(
             ident_err(rls_criterion(forgetting, 1.0, 100.0)),
-            ConfigError::Negative { what: "forgetting" },
+            ConfigError::Negative {
+                param: Param::Forgetting
+            },
             "forgetting = {forgetting}"
         );
     }
@@ -1107,7 +1105,7 @@ fn rls_settings() {
 #[test]
 fn certainty_equivalence_needs_the_identifier() {
     let incompatible = ConfigError::Incompatible {
-        what: "certainty-equivalence initialisation needs the identifier criterion",
+        param: Param::MracInit,
     };
     for criterion in [Criterion::<f64>::paper(), Criterion::residual()] {
         let spec = SwitchSpec {

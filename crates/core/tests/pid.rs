@@ -404,7 +404,7 @@ fn bumpless_transfer_onto_zero_integral_gain_is_refused() {
     assert_eq!(
         p.bumpless_transfer(gains, &mut st, &disc, &x),
         Err(ConfigError::NonFinite {
-            what: "k_p",
+            param: Param::Kp,
             region: Some(0)
         })
     );

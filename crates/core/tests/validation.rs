@@ -115,32 +115,32 @@ fn zero_half_space() {
 
 #[test]
 fn non_finite_partition_and_reference_model() {
-    let nf = |what, region| ConfigError::NonFinite { what, region };
+    let nf = |param, region| ConfigError::NonFinite { param, region };
     assert_eq!(
         Partition::<f64, 2, 2, 1>::threshold(0, NAN),
-        Err(nf("threshold", None))
+        Err(nf(Param::Threshold, None))
     );
     assert_eq!(
         Partition::<f64, 2, 2, 1>::threshold(0, INF),
-        Err(nf("threshold", None))
+        Err(nf(Param::Threshold, None))
     );
     let r = Region::<f64, 2, 1>::whole();
     assert_eq!(
         r.with(RowVector2::new(INF, 0.0), 0.0),
-        Err(nf("half-space", None))
+        Err(nf(Param::HalfSpace, None))
     );
     assert_eq!(
         r.with(RowVector2::new(1.0, 0.0), NAN),
-        Err(nf("half-space", None))
+        Err(nf(Param::HalfSpace, None))
     );
     let [a1, _] = am::<f64>();
     assert_eq!(
         rm_err([a1, matrix![0.0, NAN; -1.0, -1.0]], bm()),
-        nf("A_m", Some(1))
+        nf(Param::RefA, Some(1))
     );
     assert_eq!(
         rm_err(am(), [vector![0.0, INF], bm()[1]]),
-        nf("b_m", Some(0))
+        nf(Param::RefB, Some(0))
     );
 }
 
@@ -166,18 +166,18 @@ fn not_hurwitz() {
 
 #[test]
 fn non_finite_pid_gains_and_limits() {
-    let nf = |what, region| ConfigError::NonFinite { what, region };
-    assert_eq!(pid_err(|s| s.gains[0].kp[1] = NAN), nf("k_p", Some(0)));
-    assert_eq!(pid_err(|s| s.gains[1].ki[0] = INF), nf("k_i", Some(1)));
+    let nf = |param, region| ConfigError::NonFinite { param, region };
+    assert_eq!(pid_err(|s| s.gains[0].kp[1] = NAN), nf(Param::Kp, Some(0)));
+    assert_eq!(pid_err(|s| s.gains[1].ki[0] = INF), nf(Param::Ki, Some(1)));
     assert_eq!(
         pid_err(|s| {
             s.derivative_filter = 10.0;
             s.gains[1].kd[0] = NAN;
         }),
-        nf("k_d", Some(1))
+        nf(Param::Kd, Some(1))
     );
-    assert_eq!(pid_err(|s| s.u_max = NAN), nf("u_max", None));
-    assert_eq!(pid_err(|s| s.u_min = NAN), nf("u_min", None));
+    assert_eq!(pid_err(|s| s.u_max = NAN), nf(Param::UMax, None));
+    assert_eq!(pid_err(|s| s.u_min = NAN), nf(Param::UMin, None));
 }
 
 #[test]
@@ -190,18 +190,18 @@ fn derivative_needs_filter() {
 
 #[test]
 fn not_positive_pid_settings() {
-    let np = |what| ConfigError::NotPositive { what };
+    let np = |param| ConfigError::NotPositive { param };
     for n in [0.0, -1.0, NAN, -INF] {
         assert_eq!(
             pid_err(|s| s.derivative_filter = n),
-            np("derivative filter N"),
+            np(Param::DerivativeFilter),
             "N = {n}"
         );
     }
     for tt in [0.0, -0.5, INF, NAN] {
         assert_eq!(
             pid_err(|s| s.anti_windup = AntiWindup::BackCalculation { tracking_time: tt }),
-            np("anti-windup tracking time"),
+            np(Param::TrackingTime),
             "T_t = {tt}"
         );
     }
@@ -209,27 +209,27 @@ fn not_positive_pid_settings() {
 
 #[test]
 fn bounds_order() {
-    let bo = |what| ConfigError::BoundsOrder { what };
+    let bo = |param| ConfigError::BoundsOrder { param };
     assert_eq!(
         pid_err(|s| {
             s.u_min = 1.0;
             s.u_max = -1.0;
         }),
-        bo("output limits")
+        bo(Param::UMin)
     );
     assert_eq!(
         mrac_err(|s| {
             s.f_min[1] = 2.0;
             s.f_max[1] = 1.0;
         }),
-        bo("F bounds")
+        bo(Param::FBounds)
     );
     assert_eq!(
         mrac_err(|s| {
             s.k_min = 2.0;
             s.k_max = 1.0;
         }),
-        bo("K bounds")
+        bo(Param::KBounds)
     );
     // Equal bounds are ordered (a fixed parameter), if the initial value sits on them.
     assert!(Mrac::try_new(ref_model(), mrac_spec::<f64>().with_bounds(0.0, 0.0)).is_ok());
@@ -240,7 +240,7 @@ fn not_symmetric_p() {
     assert_eq!(
         mrac_err(|s| s.p[1] = matrix![3.0, 1.0; 1.1, 2.0]),
         ConfigError::NotSymmetric {
-            what: "P_m",
+            param: Param::P,
             region: 1
         }
     );
@@ -249,7 +249,7 @@ fn not_symmetric_p() {
 #[test]
 fn not_positive_definite_p() {
     let npd = |region| ConfigError::NotPositiveDefinite {
-        what: "P_m",
+        param: Param::P,
         region,
     };
     // Eigenvalues 3 and -1.
@@ -262,66 +262,67 @@ fn not_positive_definite_p() {
 
 #[test]
 fn non_finite_mrac_settings() {
-    let nf = |what, region| ConfigError::NonFinite { what, region };
-    assert_eq!(mrac_err(|s| s.p[1][(0, 0)] = NAN), nf("P_m", Some(1)));
-    assert_eq!(
-        mrac_err(|s| s.gamma_f[0] = NAN),
-        nf("R_1 (gamma_f)", Some(0))
-    );
-    assert_eq!(
-        mrac_err(|s| s.gamma_k[1] = INF),
-        nf("R_2 (gamma_k)", Some(1))
-    );
-    assert_eq!(mrac_err(|s| s.f0[1][0] = NAN), nf("F_0", Some(1)));
-    assert_eq!(mrac_err(|s| s.k0[0] = INF), nf("K_0", Some(0)));
-    assert_eq!(mrac_err(|s| s.f_max[0] = NAN), nf("projection bound", None));
-    assert_eq!(mrac_err(|s| s.k_min = NAN), nf("projection bound", None));
-    assert_eq!(mrac_err(|s| s.sigma = INF), nf("sigma", None));
-    assert_eq!(mrac_err(|s| s.dead_zone = NAN), nf("dead zone", None));
+    let nf = |param, region| ConfigError::NonFinite { param, region };
+    assert_eq!(mrac_err(|s| s.p[1][(0, 0)] = NAN), nf(Param::P, Some(1)));
+    assert_eq!(mrac_err(|s| s.gamma_f[0] = NAN), nf(Param::GammaF, Some(0)));
+    assert_eq!(mrac_err(|s| s.gamma_k[1] = INF), nf(Param::GammaK, Some(1)));
+    assert_eq!(mrac_err(|s| s.f0[1][0] = NAN), nf(Param::F0, Some(1)));
+    assert_eq!(mrac_err(|s| s.k0[0] = INF), nf(Param::K0, Some(0)));
+    assert_eq!(mrac_err(|s| s.f_max[0] = NAN), nf(Param::FBounds, None));
+    assert_eq!(mrac_err(|s| s.k_min = NAN), nf(Param::KBounds, None));
+    assert_eq!(mrac_err(|s| s.sigma = INF), nf(Param::Sigma, None));
+    assert_eq!(mrac_err(|s| s.dead_zone = NAN), nf(Param::DeadZone, None));
 }
 
 #[test]
 fn negative_mrac_settings() {
     assert_eq!(
         mrac_err(|s| s.sigma = -0.1),
-        ConfigError::Negative { what: "sigma" }
+        ConfigError::Negative {
+            param: Param::Sigma
+        }
     );
     assert_eq!(
         mrac_err(|s| s.dead_zone = -0.1),
-        ConfigError::Negative { what: "dead zone" }
+        ConfigError::Negative {
+            param: Param::DeadZone
+        }
     );
 }
 
 #[test]
 fn initial_outside_bounds() {
-    let io = |what, region| ConfigError::InitialOutsideBounds { what, region };
-    assert_eq!(mrac_err(|s| s.f0[1][1] = 1000.5), io("F", 1));
-    assert_eq!(mrac_err(|s| s.k0[0] = -2000.0), io("K", 0));
+    let io = |param, region| ConfigError::InitialOutsideBounds { param, region };
+    assert_eq!(mrac_err(|s| s.f0[1][1] = 1000.5), io(Param::F0, 1));
+    assert_eq!(mrac_err(|s| s.k0[0] = -2000.0), io(Param::K0, 0));
     // With a shared set only set 0 is used, and checked.
     assert_eq!(
         mrac_err(|s| {
             s.sharing = ParamSharing::Shared;
             s.k0[0] = 1e4;
         }),
-        io("K", 0)
+        io(Param::K0, 0)
     );
 }
 
 #[test]
 fn switch_settings() {
-    let np = |what| ConfigError::NotPositive { what };
-    let neg = |what| ConfigError::Negative { what };
+    let np = |param| ConfigError::NotPositive { param };
+    let neg = |param| ConfigError::Negative { param };
     let paper = |eps, guard| Criterion::Paper {
         eps,
         pinv_zero: true,
         singular_guard: guard,
     };
     for eps in [0.0, -0.01, NAN, INF] {
-        assert_eq!(switch_err(|s| s.criterion = paper(eps, 1e-12)), np("eps"));
+        assert_eq!(
+            switch_err(|s| s.criterion = paper(eps, 1e-12)),
+            np(Param::Eps)
+        );
     }
     assert_eq!(
         switch_err(|s| s.criterion = paper(0.01, -1e-12)),
-        neg("singular guard")
+        neg(Param::SingularGuard)
     );
     let residual = |eps_u, eps_rel, u_floor| Criterion::Residual {
         eps_u,
@@ -330,21 +331,21 @@ fn switch_settings() {
     };
     assert_eq!(
         switch_err(|s| s.criterion = residual(Some(0.0), 0.05, 1.0)),
-        np("eps_u")
+        np(Param::EpsU)
     );
     assert_eq!(
         switch_err(|s| s.criterion = residual(None, -0.05, 1.0)),
-        np("eps_rel")
+        np(Param::EpsRel)
     );
     assert_eq!(
         switch_err(|s| s.criterion = residual(None, 0.05, 0.0)),
-        np("u_floor")
+        np(Param::UFloor)
     );
-    assert_eq!(switch_err(|s| s.t_min = -0.01), neg("T_min"));
-    assert_eq!(switch_err(|s| s.t_hold = NAN), neg("T_hold"));
-    assert_eq!(switch_err(|s| s.t_blend = -1.0), neg("T_blend"));
-    assert_eq!(switch_err(|s| s.t_max = 0.0), np("T_max"));
-    assert_eq!(switch_err(|s| s.t_max = NAN), np("T_max"));
+    assert_eq!(switch_err(|s| s.t_min = -0.01), neg(Param::TMin));
+    assert_eq!(switch_err(|s| s.t_hold = NAN), neg(Param::THold));
+    assert_eq!(switch_err(|s| s.t_blend = -1.0), neg(Param::TBlend));
+    assert_eq!(switch_err(|s| s.t_max = 0.0), np(Param::TMax));
+    assert_eq!(switch_err(|s| s.t_max = NAN), np(Param::TMax));
 }
 
 #[test]
@@ -364,14 +365,14 @@ fn identifier_settings() {
     };
     assert_eq!(
         ident(|e, _, _| *e = 0.0),
-        ConfigError::NotPositive { what: "eps_id" }
+        ConfigError::NotPositive {
+            param: Param::EpsId
+        }
     );
     // b_hat(0) must start above its projection floor b_min.
     assert_eq!(
         ident(|_, bmin, b0| *b0 = *bmin),
-        ConfigError::OutOfRange {
-            what: "b0 must exceed b_min"
-        }
+        ConfigError::OutOfRange { param: Param::B0 }
     );
     assert!(
         Switch::try_new(
@@ -407,7 +408,7 @@ fn switch_forwards_pid_and_mrac_errors() {
     assert_eq!(
         Switch::try_new(ref_model(), pid_spec(), m, SwitchSpec::paper()),
         Err(ConfigError::NotPositiveDefinite {
-            what: "P_m",
+            param: Param::P,
             region: 0
         })
     );
@@ -434,7 +435,7 @@ fn errors_display_one_based_regions() {
     let msg = ConfigError::NotHurwitz { region: 1 }.to_string();
     assert!(msg.contains("region 2"), "{msg}");
     let msg = ConfigError::NonFinite {
-        what: "k_p",
+        param: Param::Kp,
         region: Some(0),
     }
     .to_string();
@@ -593,33 +594,31 @@ fn reference_state_outside_the_partition_is_refused() {
     assert_eq!(fingerprint(&ctl), before);
 }
 
-/// Compile-time guard: a new `ConfigError` variant breaks this exhaustive match, a reminder to
-/// add a test above that reaches it through the public API.
-fn tested_by(e: ConfigError) -> &'static str {
-    match e {
-        ConfigError::RegionCount { .. } => "region_count",
-        ConfigError::TooManyHalfSpaces { .. } => "too_many_half_spaces",
-        ConfigError::StateIndex { .. } => "state_index",
-        ConfigError::NonFinite { .. } => "non_finite_*",
-        ConfigError::ZeroHalfSpace { .. } => "zero_half_space",
-        ConfigError::NotHurwitz { .. } => "not_hurwitz",
-        ConfigError::NotSymmetric { .. } => "not_symmetric_p",
-        ConfigError::NotPositiveDefinite { .. } => "not_positive_definite_p",
-        ConfigError::NotPositive { .. } => "not_positive_pid_settings, switch_settings",
-        ConfigError::Negative { .. } => "negative_mrac_settings, switch_settings",
-        ConfigError::BoundsOrder { .. } => "bounds_order",
-        ConfigError::InitialOutsideBounds { .. } => "initial_outside_bounds",
-        ConfigError::DerivativeNeedsFilter { .. } => "derivative_needs_filter",
-        ConfigError::BumplessImpossible => "bumpless_impossible",
-        ConfigError::Incompatible { .. } => "incompatible_settings",
-        ConfigError::OutOfRange { .. } => "identifier_settings",
-    }
-}
+// The compile-time guard over every `ConfigError` variant (an exhaustive match) lives in the
+// crate's own unit tests (`src/error.rs`): the enum is `#[non_exhaustive]`, so a match outside
+// the crate needs a wildcard arm and could not act as the guard.
 
+/// Every error names its parameter and region as the simulator maps them.
 #[test]
-fn every_config_error_variant_has_a_test() {
-    assert_eq!(
-        tested_by(ConfigError::BumplessImpossible),
-        "bumpless_impossible"
-    );
+fn errors_name_their_parameter_and_region() {
+    let rm_err = ReferenceModel::try_new(
+        partition(),
+        [matrix![0.0, 1.0; 1.0, -1.0], am()[1]],
+        bm(),
+        RefRegionSource::ReferenceState,
+    )
+    .unwrap_err();
+    assert_eq!((rm_err.param(), rm_err.region()), (Param::RefA, Some(0)));
+    let e = SwitchSpec::<f64> {
+        t_hold: -1.0,
+        ..SwitchSpec::paper()
+    }
+    .validate()
+    .unwrap_err();
+    assert_eq!((e.param(), e.region()), (Param::THold, None));
+    assert_eq!(e.to_string(), "T_hold must be >= 0");
+    let e = Partition::<f64, 2, 2, 1>::threshold(5, 0.1).unwrap_err();
+    assert_eq!((e.param(), e.region()), (Param::Threshold, None));
+    let e = Partition::<f64, 2, 2, 1>::threshold(0, f64::NAN).unwrap_err();
+    assert_eq!(e.to_string(), "threshold is not finite");
 }

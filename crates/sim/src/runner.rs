@@ -4,13 +4,13 @@
 //! each controller serves firmware and simulator.
 
 use nalgebra::{RowSVector, SMatrix, SVector};
-use pwlctl_core::ConfigError;
 use pwlctl_core::block::Method;
 use pwlctl_core::mrac::{Mrac, MracSpec, ParamSharing};
 use pwlctl_core::pid::{AntiWindup, IntegratorPolicy, Pid, PidGains, PidSpec};
 use pwlctl_core::refmodel::{RefRegionSource, ReferenceModel};
 use pwlctl_core::region::{Partition, Region};
 use pwlctl_core::switch::{Criterion, Latch, MracInit, Rls, Switch, SwitchSpec};
+use pwlctl_core::{ConfigError, Param};
 
 use crate::plant::FixedPlant;
 use crate::scenario::{
@@ -398,74 +398,49 @@ fn switch_spec(sc: &Scenario) -> Result<SwitchSpec<f64>, ScenarioError> {
 
 /// The key path of a core configuration error.
 fn map_err(sc: &Scenario, e: ConfigError) -> ScenarioError {
-    let reg = |i: usize| format!("[{i}]");
-    let key = match e {
-        ConfigError::NotHurwitz { region } => format!("reference_model.region{}.a", reg(region)),
-        ConfigError::NonFinite { what, region } => match (what, region) {
-            ("A_m", Some(i)) => format!("reference_model.region{}.a", reg(i)),
-            ("b_m", Some(i)) => format!("reference_model.region{}.b", reg(i)),
-            ("P_m", Some(i)) => format!("controller.mrac.region{}.p", reg(i)),
-            ("R_1 (gamma_f)", Some(i)) => format!("controller.mrac.region{}.gamma_f", reg(i)),
-            ("R_2 (gamma_k)", Some(i)) => format!("controller.mrac.region{}.gamma_k", reg(i)),
-            ("F_0", Some(i)) => format!("controller.mrac.region{}.f0", reg(i)),
-            ("K_0", Some(i)) => format!("controller.mrac.region{}.k0", reg(i)),
-            ("projection bound", _) => "controller.mrac.bounds".into(),
-            ("sigma", _) => "controller.mrac.sigma".into(),
-            ("dead zone", _) => "controller.mrac.dead_zone".into(),
-            ("u_min", _) => "controller.pid.u_min".into(),
-            ("a0", _) => "controller.switch.a0".into(),
-            ("u_max", _) => "controller.pid.u_max".into(),
-            _ => "controller".into(),
-        },
-        ConfigError::NotSymmetric { region, .. }
-        | ConfigError::NotPositiveDefinite { region, .. } => {
-            format!("controller.mrac.region{}.p", reg(region))
-        }
-        ConfigError::InitialOutsideBounds { what, region } => format!(
-            "controller.mrac.region{}.{}",
-            reg(region),
-            if what == "F" { "f0" } else { "k0" }
-        ),
-        ConfigError::OutOfRange { what } => match what {
-            "b0 must exceed b_min" => "controller.switch.b0".into(),
-            "p_max must be at least p0" => "controller.switch.p_max".into(),
-            _ => "controller.switch".into(),
-        },
-        ConfigError::BoundsOrder { what } => match what {
-            "output limits" => "controller.pid.u_min".into(),
-            _ => "controller.mrac.bounds".into(),
-        },
-        ConfigError::Negative { what } | ConfigError::NotPositive { what } => match what {
-            "sigma" => "controller.mrac.sigma".into(),
-            "dead zone" => "controller.mrac.dead_zone".into(),
-            "derivative filter N" => "controller.pid.derivative_filter".into(),
-            "anti-windup tracking time" => "controller.pid.tracking_time".into(),
-            "eps" => "controller.switch.eps".into(),
-            "singular guard" => "controller.switch.singular_guard".into(),
-            "eps_u" => "controller.switch.eps_u".into(),
-            "eps_rel" => "controller.switch.eps_rel".into(),
-            "u_floor" => "controller.switch.u_floor".into(),
-            "T_min" => "controller.switch.t_min".into(),
-            "T_hold" => "controller.switch.t_hold".into(),
-            "T_blend" => "controller.switch.t_blend".into(),
-            "T_max" => "controller.switch.t_max".into(),
-            "eps_id" => "controller.switch.eps_id".into(),
-            "lambda" => "controller.switch.lambda".into(),
-            "gamma" => "controller.switch.gamma".into(),
-            "b_min" => "controller.switch.b_min".into(),
-            "forgetting" => "controller.switch.forgetting".into(),
-            "p0" => "controller.switch.p0".into(),
-            _ => "controller".into(),
-        },
-        ConfigError::DerivativeNeedsFilter { region } => {
-            format!("controller.pid.region{}.kd", reg(region))
-        }
-        ConfigError::RegionCount { .. }
-        | ConfigError::TooManyHalfSpaces { .. }
-        | ConfigError::ZeroHalfSpace { .. }
-        | ConfigError::StateIndex { .. } => "regions".into(),
-        ConfigError::BumplessImpossible => "controller.pid".into(),
-        ConfigError::Incompatible { .. } => "controller.switch.mrac_init".into(),
+    let region = |name: &str| match e.region() {
+        Some(i) => format!("{name}[{i}]"),
+        None => name.to_owned(),
+    };
+    let key = match e.param() {
+        Param::Regions | Param::HalfSpace | Param::Threshold => "regions".into(),
+        Param::RefA => format!("{}.a", region("reference_model.region")),
+        Param::RefB => format!("{}.b", region("reference_model.region")),
+        Param::Kp | Param::Ki if e.region().is_none() => "controller.pid".into(),
+        Param::Kp => format!("{}.kp", region("controller.pid.region")),
+        Param::Ki => format!("{}.ki", region("controller.pid.region")),
+        Param::Kd => format!("{}.kd", region("controller.pid.region")),
+        Param::DerivativeFilter => "controller.pid.derivative_filter".into(),
+        Param::UMin => "controller.pid.u_min".into(),
+        Param::UMax => "controller.pid.u_max".into(),
+        Param::TrackingTime => "controller.pid.tracking_time".into(),
+        Param::P => format!("{}.p", region("controller.mrac.region")),
+        Param::GammaF => format!("{}.gamma_f", region("controller.mrac.region")),
+        Param::GammaK => format!("{}.gamma_k", region("controller.mrac.region")),
+        Param::F0 => format!("{}.f0", region("controller.mrac.region")),
+        Param::K0 => format!("{}.k0", region("controller.mrac.region")),
+        Param::FBounds | Param::KBounds => "controller.mrac.bounds".into(),
+        Param::Sigma => "controller.mrac.sigma".into(),
+        Param::DeadZone => "controller.mrac.dead_zone".into(),
+        Param::Eps => "controller.switch.eps".into(),
+        Param::SingularGuard => "controller.switch.singular_guard".into(),
+        Param::EpsU => "controller.switch.eps_u".into(),
+        Param::EpsRel => "controller.switch.eps_rel".into(),
+        Param::UFloor => "controller.switch.u_floor".into(),
+        Param::EpsId => "controller.switch.eps_id".into(),
+        Param::Lambda => "controller.switch.lambda".into(),
+        Param::Gamma => "controller.switch.gamma".into(),
+        Param::BMin => "controller.switch.b_min".into(),
+        Param::A0 => "controller.switch.a0".into(),
+        Param::B0 => "controller.switch.b0".into(),
+        Param::Forgetting => "controller.switch.forgetting".into(),
+        Param::P0 => "controller.switch.p0".into(),
+        Param::PMax => "controller.switch.p_max".into(),
+        Param::MracInit => "controller.switch.mrac_init".into(),
+        Param::TMin => "controller.switch.t_min".into(),
+        Param::THold => "controller.switch.t_hold".into(),
+        Param::TBlend => "controller.switch.t_blend".into(),
+        Param::TMax => "controller.switch.t_max".into(),
     };
     sc.error(key, e.to_string())
 }
