@@ -147,12 +147,27 @@ pub fn check_inputs<T: Real, const N: usize>(r: T, x: &SVector<T, N>) -> Result<
 
 /// How the sampled-data form advances the controller state over one period.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum Method {
     /// Forward Euler: `c += dt f(c)`.
     Euler,
     /// Classical fourth-order Runge-Kutta on the controller's own ODE (`x`, `r`, `u` held).
     #[default]
     Rk4,
+}
+
+impl Method {
+    /// The name used in scenario files and by serde.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Euler => "euler",
+            Self::Rk4 => "rk4",
+        }
+    }
 }
 
 /// The sampled-data form of a controller: what firmware calls once per period.

@@ -60,6 +60,9 @@ pub mod refmodel;
 pub mod region;
 pub mod switch;
 
+#[cfg(feature = "serde")]
+mod serde_arrays;
+
 pub use error::{ConfigError, Param, StepError};
 pub use output::{Output, Stage};
 
@@ -104,8 +107,10 @@ pub mod prelude {
     pub use crate::error::{ConfigError, Param, StepError};
     pub use crate::mrac::{Mrac, MracSpec, ParamSharing};
     pub use crate::output::{Output, Stage};
-    pub use crate::pid::{AntiWindup, IntegratorPolicy, Pid, PidGains, PidSpec};
+    pub use crate::pid::{AntiWindup, AntiWindupKind, IntegratorPolicy, Pid, PidGains, PidSpec};
     pub use crate::refmodel::{RefRegionSource, ReferenceModel};
     pub use crate::region::{Partition, Region};
-    pub use crate::switch::{Latch, MracInit, Switch, SwitchSpec};
+    pub use crate::switch::{
+        Criterion, CriterionKind, EstimatorKind, Latch, MracInit, Rls, Switch, SwitchSpec,
+    };
 }

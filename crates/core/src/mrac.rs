@@ -32,6 +32,11 @@ use crate::{ConfigError, Output, Param, Real, Stage, StepError, inf, linalg};
 
 /// Whether each region has its own `(F, K)` or one set serves all.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum ParamSharing {
     /// One set per region; only the plant's current region's set adapts (the paper).
     #[default]
@@ -40,18 +45,41 @@ pub enum ParamSharing {
     Shared,
 }
 
+impl ParamSharing {
+    /// The name used in scenario files and by serde.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::PerRegion => "per_region",
+            Self::Shared => "shared",
+        }
+    }
+}
+
 /// Everything that configures the MRAC law; validated against a reference model.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de>"
+    ))
+)]
 pub struct MracSpec<T: Real, const N: usize, const L: usize> {
     /// `P_mi`, symmetric positive definite (eq. (3), (50)).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub p: [SMatrix<T, N, N>; L],
     /// `R_i1`, the adaptation gain of `F_i`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub gamma_f: [T; L],
     /// `R_i2`, the adaptation gain of `K_i`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub gamma_k: [T; L],
     /// Initial `F_i` (default 0).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub f0: [RowSVector<T, N>; L],
     /// Initial `K_i` (default 0).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub k0: [T; L],
     /// Lower projection bound of each entry of `F` (default `-inf`).
     pub f_min: RowSVector<T, N>,

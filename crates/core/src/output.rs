@@ -8,12 +8,27 @@ use crate::Real;
 /// The stage of a region in the switch controller (a PID or an MRAC controller is always in its
 /// own stage).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum Stage {
     /// The PID stage (eq. (13)).
     #[default]
     Pid,
     /// The MRAC stage (eq. (6)).
     Mrac,
+}
+
+impl Stage {
+    /// The name used in scenario files and by serde.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Pid => "pid",
+            Self::Mrac => "mrac",
+        }
+    }
 }
 
 /// A controller's output with its diagnostics. Units: `u` in the plant's input unit; `x`-like

@@ -31,6 +31,14 @@ use crate::{ConfigError, Output, Param, Real, Stage, StepError, inf};
 
 /// Row gains of one region: `u = k_p e + k_i z + k_d (filtered e')`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de>"
+    ))
+)]
 pub struct PidGains<T: Real, const N: usize> {
     /// Proportional gain (u per state unit).
     pub kp: RowSVector<T, N>,
@@ -58,6 +66,17 @@ impl<T: Real, const N: usize> PidGains<T, N> {
 
 /// Integrator anti-windup under output limits.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(
+        rename_all = "snake_case",
+        bound(
+            serialize = "T: serde::Serialize",
+            deserialize = "T: serde::Deserialize<'de>"
+        )
+    )
+)]
 pub enum AntiWindup<T: Real> {
     /// None: the integrator integrates `e` whatever the limits.
     None,
@@ -71,8 +90,52 @@ pub enum AntiWindup<T: Real> {
     },
 }
 
+/// The kind of an [`AntiWindup`] scheme, without its parameters (the scenario file's word).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
+pub enum AntiWindupKind {
+    /// [`AntiWindup::None`].
+    None,
+    /// [`AntiWindup::Clamping`].
+    #[default]
+    Clamping,
+    /// [`AntiWindup::BackCalculation`].
+    BackCalculation,
+}
+
+impl AntiWindupKind {
+    /// The name used in scenario files and by serde.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Clamping => "clamping",
+            Self::BackCalculation => "back_calculation",
+        }
+    }
+}
+
+impl<T: Real> AntiWindup<T> {
+    /// The scheme's kind.
+    pub fn kind(&self) -> AntiWindupKind {
+        match self {
+            Self::None => AntiWindupKind::None,
+            Self::Clamping => AntiWindupKind::Clamping,
+            Self::BackCalculation { .. } => AntiWindupKind::BackCalculation,
+        }
+    }
+}
+
 /// What the integrator does when the plant changes region.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum IntegratorPolicy {
     /// One integrator for all regions, never reset (the paper's and the presets' reading).
     #[default]
@@ -80,13 +143,34 @@ pub enum IntegratorPolicy {
     /// One integrator per region, each integrating only while its region is active.
     PerRegion,
     /// One integrator, reset to zero on each region entry.
+    #[cfg_attr(feature = "serde", serde(rename = "reset"))]
     ResetOnEntry,
+}
+
+impl IntegratorPolicy {
+    /// The name used in scenario files and by serde.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Shared => "shared",
+            Self::PerRegion => "per_region",
+            Self::ResetOnEntry => "reset",
+        }
+    }
 }
 
 /// Everything that configures the PID law; validated by [`Pid::try_new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de>"
+    ))
+)]
 pub struct PidSpec<T: Real, const N: usize, const L: usize> {
     /// Gains per region.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub gains: [PidGains<T, N>; L],
     /// Derivative filter coefficient `N` (1/s, > 0); `+inf` means no derivative term.
     pub derivative_filter: T,

@@ -16,21 +16,95 @@ use crate::{ConfigError, Param, Real, linalg};
 
 /// Which state picks the reference model's region.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum RefRegionSource {
     /// The reference model's own state `x_m` (the presets' reading).
     #[default]
+    #[cfg_attr(feature = "serde", serde(rename = "reference"))]
     ReferenceState,
     /// The plant state `x` (the literal reading of eq. (2): "as indicated by `x(t) in S_i`").
+    #[cfg_attr(feature = "serde", serde(rename = "plant"))]
     PlantState,
+}
+
+impl RefRegionSource {
+    /// The name used in scenario files and by serde.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::ReferenceState => "reference",
+            Self::PlantState => "plant",
+        }
+    }
 }
 
 /// A validated piecewise-linear reference model with its partition.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(
+        try_from = "ReferenceModelRepr<T, N, L, H>",
+        into = "ReferenceModelRepr<T, N, L, H>",
+        bound(
+            serialize = "T: serde::Serialize",
+            deserialize = "T: serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct ReferenceModel<T: Real, const N: usize, const L: usize, const H: usize> {
     partition: Partition<T, N, L, H>,
     a: [SMatrix<T, N, N>; L],
     b: [SVector<T, N>; L],
     source: RefRegionSource,
+}
+
+/// The serialised form of a [`ReferenceModel`]; deserialising goes through
+/// [`ReferenceModel::try_new`], so a non-Hurwitz model is refused.
+#[cfg(feature = "serde")]
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(
+    rename = "ReferenceModel",
+    bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de>"
+    )
+)]
+struct ReferenceModelRepr<T: Real, const N: usize, const L: usize, const H: usize> {
+    partition: Partition<T, N, L, H>,
+    #[serde(with = "crate::serde_arrays")]
+    a: [SMatrix<T, N, N>; L],
+    #[serde(with = "crate::serde_arrays")]
+    b: [SVector<T, N>; L],
+    #[serde(default)]
+    source: RefRegionSource,
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real, const N: usize, const L: usize, const H: usize>
+    TryFrom<ReferenceModelRepr<T, N, L, H>> for ReferenceModel<T, N, L, H>
+{
+    type Error = ConfigError;
+    fn try_from(r: ReferenceModelRepr<T, N, L, H>) -> Result<Self, ConfigError> {
+        Self::try_new(r.partition, r.a, r.b, r.source)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real, const N: usize, const L: usize, const H: usize> From<ReferenceModel<T, N, L, H>>
+    for ReferenceModelRepr<T, N, L, H>
+{
+    fn from(m: ReferenceModel<T, N, L, H>) -> Self {
+        Self {
+            partition: m.partition,
+            a: m.a,
+            b: m.b,
+            source: m.source,
+        }
+    }
 }
 
 impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, N, L, H> {

@@ -20,6 +20,18 @@ use crate::{ConfigError, Param, Real, inf};
 
 /// One closed polyhedral region `{ x : H x <= h }` with at most `H` half-spaces.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(
+        try_from = "RegionRepr<T, N, H>",
+        into = "RegionRepr<T, N, H>",
+        bound(
+            serialize = "T: serde::Serialize",
+            deserialize = "T: serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct Region<T: Real, const N: usize, const H: usize> {
     rows: SMatrix<T, H, N>,
     rhs: SVector<T, H>,
@@ -107,6 +119,18 @@ impl<T: Real, const N: usize, const H: usize> Region<T, N, H> {
 
 /// An ordered list of `count <= L` regions; see the module docs for the tie rule.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(
+        try_from = "PartitionRepr<T, N, L, H>",
+        into = "PartitionRepr<T, N, L, H>",
+        bound(
+            serialize = "T: serde::Serialize",
+            deserialize = "T: serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct Partition<T: Real, const N: usize, const L: usize, const H: usize> {
     regions: [Region<T, N, H>; L],
     count: usize,
@@ -190,6 +214,97 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Partition<T, N, L,
             .iter()
             .take(self.count)
             .position(|r| r.contains(x))
+    }
+}
+
+/// The serialised form of a [`Region`]: the rows in use (`used` of them) of `rows` and `rhs`.
+/// Deserialising rebuilds the region through [`Region::with`] (rows past `used` are ignored),
+/// so a malformed region is refused.
+#[cfg(feature = "serde")]
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(
+    rename = "Region",
+    bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de>"
+    )
+)]
+struct RegionRepr<T: Real, const N: usize, const H: usize> {
+    rows: SMatrix<T, H, N>,
+    rhs: SVector<T, H>,
+    used: usize,
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real, const N: usize, const H: usize> TryFrom<RegionRepr<T, N, H>> for Region<T, N, H> {
+    type Error = ConfigError;
+    fn try_from(r: RegionRepr<T, N, H>) -> Result<Self, ConfigError> {
+        if r.used > H {
+            return Err(ConfigError::TooManyHalfSpaces {
+                region: 0,
+                capacity: H,
+            });
+        }
+        let mut out = Self::whole();
+        for k in 0..r.used {
+            out = out.with(r.rows.row(k).into_owned(), r.rhs[k])?;
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real, const N: usize, const H: usize> From<Region<T, N, H>> for RegionRepr<T, N, H> {
+    fn from(r: Region<T, N, H>) -> Self {
+        // Unused bounds are +inf internally; written as 0 (they are ignored when read back) so
+        // that formats without an infinity (JSON) can hold every region.
+        let mut rhs = r.rhs;
+        for k in r.used..H {
+            rhs[k] = T::zero();
+        }
+        Self {
+            rows: r.rows,
+            rhs,
+            used: r.used,
+        }
+    }
+}
+
+/// The serialised form of a [`Partition`]; deserialising goes through [`Partition::try_new`].
+#[cfg(feature = "serde")]
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(
+    rename = "Partition",
+    bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de>"
+    )
+)]
+struct PartitionRepr<T: Real, const N: usize, const L: usize, const H: usize> {
+    #[serde(with = "crate::serde_arrays")]
+    regions: [Region<T, N, H>; L],
+    count: usize,
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real, const N: usize, const L: usize, const H: usize> TryFrom<PartitionRepr<T, N, L, H>>
+    for Partition<T, N, L, H>
+{
+    type Error = ConfigError;
+    fn try_from(r: PartitionRepr<T, N, L, H>) -> Result<Self, ConfigError> {
+        Self::try_new(r.regions, r.count)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real, const N: usize, const L: usize, const H: usize> From<Partition<T, N, L, H>>
+    for PartitionRepr<T, N, L, H>
+{
+    fn from(p: Partition<T, N, L, H>) -> Self {
+        Self {
+            regions: p.regions,
+            count: p.count,
+        }
     }
 }
 

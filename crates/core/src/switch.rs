@@ -40,6 +40,11 @@ use crate::{ConfigError, Output, Param, Real, Stage, StepError, c, inf};
 
 /// Stage latching across region visits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum Latch {
     /// Once a region reaches MRAC it stays MRAC, also on re-entry (the presets).
     #[default]
@@ -48,8 +53,23 @@ pub enum Latch {
     RestartOnEntry,
 }
 
+impl Latch {
+    /// The name used in scenario files and by serde.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Latched => "latched",
+            Self::RestartOnEntry => "restart_on_entry",
+        }
+    }
+}
+
 /// The MRAC parameters a region starts from at its hand-over.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum MracInit {
     /// Continue from the `F_i, K_i` learnt during the PID stage (the presets).
     #[default]
@@ -61,8 +81,30 @@ pub enum MracInit {
     CertaintyEquivalence,
 }
 
+impl MracInit {
+    /// The name used in scenario files and by serde.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Continue => "continue",
+            Self::Zero => "zero",
+            Self::CertaintyEquivalence => "certainty_equivalence",
+        }
+    }
+}
+
 /// The hand-over test evaluated while a region is in its PID stage.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(
+        rename_all = "snake_case",
+        bound(
+            serialize = "T: serde::Serialize",
+            deserialize = "T: serde::Deserialize<'de>"
+        )
+    )
+)]
 pub enum Criterion<T: Real> {
     /// Eq. (16) with the pseudo-inverse estimate of eq. (23).
     Paper {
@@ -103,6 +145,64 @@ pub enum Criterion<T: Real> {
     },
 }
 
+/// The kind of a [`Criterion`], without its parameters (the scenario file's word).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
+pub enum CriterionKind {
+    /// [`Criterion::Paper`].
+    #[default]
+    Paper,
+    /// [`Criterion::Residual`].
+    Residual,
+    /// [`Criterion::Identifier`].
+    Identifier,
+}
+
+impl CriterionKind {
+    /// The name used in scenario files and by serde.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Residual => "residual",
+            Self::Identifier => "identifier",
+        }
+    }
+}
+
+impl CriterionKind {
+    /// Every kind, in declaration order.
+    pub const ALL: [Self; 3] = [Self::Paper, Self::Residual, Self::Identifier];
+}
+
+/// The identifier's estimation law (the scenario file's word).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
+pub enum EstimatorKind {
+    /// The normalised gradient law.
+    #[default]
+    Gradient,
+    /// Recursive least squares ([`Rls`]).
+    Rls,
+}
+
+impl EstimatorKind {
+    /// The name used in scenario files and by serde.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Gradient => "gradient",
+            Self::Rls => "rls",
+        }
+    }
+}
+
 /// Settings of the continuous-time recursive-least-squares identifier (Ioannou & Sun,
 /// *Robust Adaptive Control*, 4.3.6, least squares with forgetting and a covariance bound):
 ///
@@ -113,6 +213,14 @@ pub enum Criterion<T: Real> {
 ///
 /// with `P_i(0) = p0 I` per region and the same `b >= b_min` projection as the gradient law.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de>"
+    ))
+)]
 pub struct Rls<T: Real> {
     /// Forgetting rate `beta` (1/s, `>= 0`).
     pub forgetting: T,
@@ -124,6 +232,24 @@ pub struct Rls<T: Real> {
 }
 
 impl<T: Real> Criterion<T> {
+    /// The criterion's kind.
+    pub fn kind(&self) -> CriterionKind {
+        match self {
+            Self::Paper { .. } => CriterionKind::Paper,
+            Self::Residual { .. } => CriterionKind::Residual,
+            Self::Identifier { .. } => CriterionKind::Identifier,
+        }
+    }
+
+    /// The identifier's estimation law (`None` for the other criteria).
+    pub fn estimator(&self) -> Option<EstimatorKind> {
+        match self {
+            Self::Identifier { rls: None, .. } => Some(EstimatorKind::Gradient),
+            Self::Identifier { rls: Some(_), .. } => Some(EstimatorKind::Rls),
+            Self::Paper { .. } | Self::Residual { .. } => None,
+        }
+    }
+
     /// The paper's test with its presets' conventions: `eps = 0.01`, `pinv_zero`, guard 1e-12.
     pub fn paper() -> Self {
         Self::Paper {
@@ -159,6 +285,14 @@ impl<T: Real> Criterion<T> {
 
 /// Settings of the switch controller; validated by [`Switch::try_new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de>"
+    ))
+)]
 pub struct SwitchSpec<T: Real> {
     /// The hand-over test.
     pub criterion: Criterion<T>,
