@@ -2,7 +2,9 @@
 //! from the core's typed configuration errors to the key each one is about.
 
 use nalgebra::{DMatrix, DVector};
-use pwlctl_core::ConfigError;
+use pwlctl_core::{ConfigError, Param};
+
+use super::keys::SwitchKey;
 
 /// A scenario error: the file, the key path (`controller.pid.region[1].kp`) and what is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -122,75 +124,54 @@ impl Ctx<'_> {
 /// Parses TOML text into a [`ScenarioFile`] (syntax, types, unknown and missing keys).
 ///
 /// # Errors
-/// The key path of a core configuration error.
+/// The key path a core configuration error is about. The `match` on [`Param`] is exhaustive:
+/// a parameter the core adds and this map does not know fails to compile.
 pub(crate) fn config_key(e: &ConfigError) -> String {
-    let reg = |i: usize| format!("[{i}]");
-    match *e {
-        ConfigError::NotHurwitz { region } => format!("reference_model.region{}.a", reg(region)),
-        ConfigError::NonFinite { what, region } => match (what, region) {
-            ("A_m", Some(i)) => format!("reference_model.region{}.a", reg(i)),
-            ("b_m", Some(i)) => format!("reference_model.region{}.b", reg(i)),
-            ("P_m", Some(i)) => format!("controller.mrac.region{}.p", reg(i)),
-            ("R_1 (gamma_f)", Some(i)) => format!("controller.mrac.region{}.gamma_f", reg(i)),
-            ("R_2 (gamma_k)", Some(i)) => format!("controller.mrac.region{}.gamma_k", reg(i)),
-            ("F_0", Some(i)) => format!("controller.mrac.region{}.f0", reg(i)),
-            ("K_0", Some(i)) => format!("controller.mrac.region{}.k0", reg(i)),
-            ("projection bound", _) => "controller.mrac.bounds".into(),
-            ("sigma", _) => "controller.mrac.sigma".into(),
-            ("dead zone", _) => "controller.mrac.dead_zone".into(),
-            ("u_min", _) => "controller.pid.u_min".into(),
-            ("a0", _) => "controller.switch.a0".into(),
-            ("u_max", _) => "controller.pid.u_max".into(),
-            _ => "controller".into(),
-        },
-        ConfigError::NotSymmetric { region, .. }
-        | ConfigError::NotPositiveDefinite { region, .. } => {
-            format!("controller.mrac.region{}.p", reg(region))
-        }
-        ConfigError::InitialOutsideBounds { what, region } => format!(
-            "controller.mrac.region{}.{}",
-            reg(region),
-            if what == "F" { "f0" } else { "k0" }
-        ),
-        ConfigError::OutOfRange { what } => match what {
-            "b0 must exceed b_min" => "controller.switch.b0".into(),
-            "p_max must be at least p0" => "controller.switch.p_max".into(),
-            _ => "controller.switch".into(),
-        },
-        ConfigError::BoundsOrder { what } => match what {
-            "output limits" => "controller.pid.u_min".into(),
-            _ => "controller.mrac.bounds".into(),
-        },
-        ConfigError::Negative { what } | ConfigError::NotPositive { what } => match what {
-            "sigma" => "controller.mrac.sigma".into(),
-            "dead zone" => "controller.mrac.dead_zone".into(),
-            "derivative filter N" => "controller.pid.derivative_filter".into(),
-            "anti-windup tracking time" => "controller.pid.tracking_time".into(),
-            "eps" => "controller.switch.eps".into(),
-            "singular guard" => "controller.switch.singular_guard".into(),
-            "eps_u" => "controller.switch.eps_u".into(),
-            "eps_rel" => "controller.switch.eps_rel".into(),
-            "u_floor" => "controller.switch.u_floor".into(),
-            "T_min" => "controller.switch.t_min".into(),
-            "T_hold" => "controller.switch.t_hold".into(),
-            "T_blend" => "controller.switch.t_blend".into(),
-            "T_max" => "controller.switch.t_max".into(),
-            "eps_id" => "controller.switch.eps_id".into(),
-            "lambda" => "controller.switch.lambda".into(),
-            "gamma" => "controller.switch.gamma".into(),
-            "b_min" => "controller.switch.b_min".into(),
-            "forgetting" => "controller.switch.forgetting".into(),
-            "p0" => "controller.switch.p0".into(),
-            _ => "controller".into(),
-        },
-        ConfigError::DerivativeNeedsFilter { region } => {
-            format!("controller.pid.region{}.kd", reg(region))
-        }
-        ConfigError::RegionCount { .. }
-        | ConfigError::TooManyHalfSpaces { .. }
-        | ConfigError::ZeroHalfSpace { .. }
-        | ConfigError::StateIndex { .. } => "regions".into(),
-        ConfigError::BumplessImpossible => "controller.pid".into(),
-        ConfigError::Incompatible { .. } => "controller.switch.mrac_init".into(),
+    let region = |name: &str| match e.region() {
+        Some(i) => format!("{name}[{i}]"),
+        None => name.to_owned(),
+    };
+    let pid = |k: &str| format!("{}.{k}", region("controller.pid.region"));
+    let mrac = |k: &str| format!("{}.{k}", region("controller.mrac.region"));
+    let switch = |k: SwitchKey| k.path();
+    match e.param() {
+        Param::Regions | Param::HalfSpace | Param::Threshold => "regions".into(),
+        Param::RefA => format!("{}.a", region("reference_model.region")),
+        Param::RefB => format!("{}.b", region("reference_model.region")),
+        Param::Kp | Param::Ki if e.region().is_none() => "controller.pid".into(),
+        Param::Kp => pid("kp"),
+        Param::Ki => pid("ki"),
+        Param::Kd => pid("kd"),
+        Param::DerivativeFilter => "controller.pid.derivative_filter".into(),
+        Param::UMin => "controller.pid.u_min".into(),
+        Param::UMax => "controller.pid.u_max".into(),
+        Param::TrackingTime => "controller.pid.tracking_time".into(),
+        Param::P => mrac("p"),
+        Param::GammaF => mrac("gamma_f"),
+        Param::GammaK => mrac("gamma_k"),
+        Param::F0 => mrac("f0"),
+        Param::K0 => mrac("k0"),
+        Param::FBounds | Param::KBounds => "controller.mrac.bounds".into(),
+        Param::Sigma => "controller.mrac.sigma".into(),
+        Param::DeadZone => "controller.mrac.dead_zone".into(),
+        Param::Eps => switch(SwitchKey::Eps),
+        Param::SingularGuard => switch(SwitchKey::SingularGuard),
+        Param::EpsU => switch(SwitchKey::EpsU),
+        Param::EpsRel => switch(SwitchKey::EpsRel),
+        Param::UFloor => switch(SwitchKey::UFloor),
+        Param::EpsId => switch(SwitchKey::EpsId),
+        Param::Lambda => switch(SwitchKey::Lambda),
+        Param::Gamma => switch(SwitchKey::Gamma),
+        Param::BMin => switch(SwitchKey::BMin),
+        Param::A0 => switch(SwitchKey::A0),
+        Param::B0 => switch(SwitchKey::B0),
+        Param::Forgetting => switch(SwitchKey::Forgetting),
+        Param::P0 => switch(SwitchKey::P0),
+        Param::PMax => switch(SwitchKey::PMax),
+        Param::MracInit => switch(SwitchKey::MracInit),
+        Param::TMin => switch(SwitchKey::TMin),
+        Param::THold => switch(SwitchKey::THold),
+        Param::TBlend => switch(SwitchKey::TBlend),
+        Param::TMax => switch(SwitchKey::TMax),
     }
 }
