@@ -9,7 +9,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::register_font;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use pwlctl_sim::trace::{Sample, StageName, Trace};
+use pwlctl_core::Stage;
+use pwlctl_sim::trace::{Sample, Trace};
 
 use crate::{FONT_FAMILY, PALETTE, PlotError, SIZE, TIMELINE_SIZE};
 
@@ -560,8 +561,8 @@ fn steps(tr: &Trace, f: impl Fn(&Sample) -> i32) -> Vec<(f64, i32)> {
 impl TimelineFigure {
     pub(crate) fn new(title: &str, tr: &Trace) -> Self {
         let stage = |s: &Sample| match s.stage {
-            StageName::Pid => 0,
-            StageName::Mrac => 1,
+            Stage::Pid => 0,
+            Stage::Mrac => 1,
         };
         let region = steps(tr, |s| region_value(s.region));
         let (t0, t1) = region
@@ -772,7 +773,7 @@ mod tests {
                 r: 0.0,
                 region,
                 ref_region: 1,
-                stage: StageName::Pid,
+                stage: Stage::Pid,
                 handover: false,
                 u: 0.0,
                 u_pid: 0.0,

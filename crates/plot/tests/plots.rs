@@ -5,8 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
+use pwlctl_core::Stage;
 use pwlctl_plot::{PlotError, SIZE, TIMELINE_SIZE};
-use pwlctl_sim::trace::{Sample, StageName, Trace};
+use pwlctl_sim::trace::{Sample, Trace};
 
 /// A two-state run over `0..=2` s (dt = 0.01 s): `x_m = (1 - e^{-2t}, 2 e^{-2t})`, the plant
 /// `x = (1 - e^{-a t}, a e^{-a t})`; region 2 once `x1 > 0.1`, the model's once `xm1 > 0.1`;
@@ -26,11 +27,7 @@ fn synthetic(a: f64, diverge_at: Option<f64>) -> Trace {
             r: 1.0,
             region: if x[0] > 0.1 { 2 } else { 1 },
             ref_region: if xm[0] > 0.1 { 2 } else { 1 },
-            stage: if t < 0.5 {
-                StageName::Pid
-            } else {
-                StageName::Mrac
-            },
+            stage: if t < 0.5 { Stage::Pid } else { Stage::Mrac },
             handover: k == 50,
             u: 2.0 - x[0] - 0.5 * x[1],
             u_pid: 0.0,

@@ -17,10 +17,8 @@ use toml::Value;
 
 use crate::metrics::{Window, metrics};
 use crate::runner;
-use crate::scenario::keys::{MRAC_KEYS, MRAC_REGION_KEYS, PID_KEYS, word};
-use crate::scenario::{
-    ControllerKind, CriterionName, Edit, EstimatorName, Scenario, ScenarioError, SwitchKey,
-};
+use crate::scenario::keys::{MRAC_KEYS, MRAC_REGION_KEYS, PID_KEYS, named};
+use crate::scenario::{ControllerKind, CriterionKind, Edit, Scenario, ScenarioError, SwitchKey};
 use crate::solver::RunResult;
 use crate::trace::Trace;
 
@@ -70,13 +68,16 @@ impl Variant {
                     format!("`{part}` is not KEY=VALUE (and only a switch takes a criterion name)"),
                 ));
             }
-            let c = CriterionName::from_name(part).ok_or_else(|| {
-                verr(
-                    base,
-                    label,
-                    format!("unknown criterion `{part}` (paper, residual or identifier)"),
-                )
-            })?;
+            let c = CriterionKind::ALL
+                .into_iter()
+                .find(|c| c.as_str() == part)
+                .ok_or_else(|| {
+                    verr(
+                        base,
+                        label,
+                        format!("unknown criterion `{part}` (paper, residual or identifier)"),
+                    )
+                })?;
             edits.push(Edit::Criterion(c));
         }
         for part in settings {
@@ -127,20 +128,8 @@ fn edits_for(l: usize, kind: ControllerKind, key: &str, v: Value) -> Result<Vec<
         && let Some(sk) = SwitchKey::from_name(key)
     {
         return Ok(match sk {
-            SwitchKey::Criterion => {
-                let w = word(&v)?;
-                vec![Edit::Criterion(
-                    CriterionName::from_name(w).ok_or(format!("unknown criterion `{w}`"))?,
-                )]
-            }
-            SwitchKey::Estimator => {
-                let e = match word(&v)? {
-                    "gradient" => EstimatorName::Gradient,
-                    "rls" => EstimatorName::Rls,
-                    w => return Err(format!("unknown estimator `{w}` (gradient or rls)")),
-                };
-                vec![Edit::Estimator(e)]
-            }
+            SwitchKey::Criterion => vec![Edit::Criterion(named(&v)?)],
+            SwitchKey::Estimator => vec![Edit::Estimator(named(&v)?)],
             _ => vec![Edit::Set(sk.path(), v)],
         });
     }

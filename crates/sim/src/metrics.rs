@@ -184,8 +184,9 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::trace::{Sample, StageName};
+    use crate::trace::Sample;
     use approx::assert_abs_diff_eq;
+    use pwlctl_core::Stage;
 
     fn sample(t: f64, x1: f64, xm1: f64, u: f64, region: usize) -> Sample {
         Sample {
@@ -193,7 +194,7 @@ mod tests {
             r: 1.0,
             region,
             ref_region: 1,
-            stage: StageName::Pid,
+            stage: Stage::Pid,
             handover: false,
             u,
             u_pid: u,

@@ -129,7 +129,7 @@ fn record<B: Block<f64, N>, const N: usize>(
         r,
         region: out.region + 1,
         ref_region: out.ref_region + 1,
-        stage: out.stage.into(),
+        stage: out.stage,
         handover: out.handover,
         u: out.u,
         u_pid: out.u_pid_sat,

@@ -18,7 +18,7 @@ pub struct Sample {
     /// Reference-model region (1-based).
     pub ref_region: usize,
     /// Stage of the plant's region (`pid` or `mrac`).
-    pub stage: StageName,
+    pub stage: Stage,
     /// Whether the plant's region handed over from PID to MRAC at this sample.
     pub handover: bool,
     /// Control applied, evaluated with the states and `r` at `t_k`.
@@ -39,35 +39,6 @@ pub struct Sample {
     pub xhat: Option<Vec<f64>>,
     /// The value of the switching test, where evaluated at `t_k`.
     pub residual: Option<f64>,
-}
-
-/// Stage label as written in traces.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum StageName {
-    /// PID stage.
-    Pid,
-    /// MRAC stage.
-    Mrac,
-}
-
-impl From<Stage> for StageName {
-    fn from(s: Stage) -> Self {
-        match s {
-            Stage::Pid => Self::Pid,
-            Stage::Mrac => Self::Mrac,
-        }
-    }
-}
-
-impl StageName {
-    /// `pid` or `mrac`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Pid => "pid",
-            Self::Mrac => "mrac",
-        }
-    }
 }
 
 /// A whole run: samples in time order, all of dimension `n`.

@@ -4,6 +4,10 @@
 
 use std::path::PathBuf;
 
+use pwlctl_core::block::Method;
+use pwlctl_core::mrac::ParamSharing;
+use pwlctl_core::pid::{AntiWindupKind, IntegratorPolicy};
+use pwlctl_core::refmodel::RefRegionSource;
 use serde::{Deserialize, Serialize};
 
 use super::ScenarioError;
@@ -138,24 +142,13 @@ pub struct HalfSpaceSpec {
     pub rhs: f64,
 }
 
-/// Which state picks the reference model's region.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RefSource {
-    /// `x_m` (the presets).
-    #[default]
-    Reference,
-    /// The plant state `x`.
-    Plant,
-}
-
 /// `[reference_model]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RefModelSection {
     /// Region source.
     #[serde(default)]
-    pub source: RefSource,
+    pub source: RefRegionSource,
     /// `[[reference_model.region]]`.
     pub region: Vec<RefModelRegion>,
 }
@@ -228,42 +221,16 @@ pub struct ControllerSection {
     pub switch: Option<toml::Table>,
 }
 
-/// Integrator policy names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum IntegratorName {
-    /// One integrator, never reset (the paper).
-    #[default]
-    Shared,
-    /// One per region.
-    PerRegion,
-    /// Reset on region entry.
-    Reset,
-}
-
-/// Anti-windup names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AntiWindupName {
-    /// None.
-    None,
-    /// Conditional integration.
-    #[default]
-    Clamping,
-    /// Back-calculation (needs `tracking_time`).
-    BackCalculation,
-}
-
 /// `[controller.pid]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PidSection {
     /// Integrator policy on region change.
     #[serde(default)]
-    pub integrator: IntegratorName,
+    pub integrator: IntegratorPolicy,
     /// Anti-windup scheme.
     #[serde(default)]
-    pub anti_windup: AntiWindupName,
+    pub anti_windup: AntiWindupKind,
     /// Back-calculation tracking time (s).
     #[serde(default)]
     pub tracking_time: Option<f64>,
@@ -293,24 +260,13 @@ pub struct PidRegion {
     pub kd: Option<Vec<f64>>,
 }
 
-/// Parameter sharing names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SharingName {
-    /// One set per region.
-    #[default]
-    PerRegion,
-    /// One shared set.
-    Shared,
-}
-
 /// `[controller.mrac]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MracSection {
     /// Parameter sets per region or shared.
     #[serde(default)]
-    pub sharing: SharingName,
+    pub sharing: ParamSharing,
     /// Box bounds `[lo, hi]` for every entry of F and K (default none).
     #[serde(default)]
     pub bounds: Option<[f64; 2]>,
@@ -430,17 +386,6 @@ pub enum SolverName {
     Adaptive,
 }
 
-/// Discretisation names for the sampled solver.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum MethodName {
-    /// Forward Euler.
-    Euler,
-    /// RK4.
-    #[default]
-    Rk4,
-}
-
 /// `[simulation]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -457,7 +402,7 @@ pub struct SimulationSection {
     pub x0: Option<Vec<f64>>,
     /// `sampled`: the controller's discretisation (default `rk4`).
     #[serde(default)]
-    pub method: Option<MethodName>,
+    pub method: Option<Method>,
     /// `sampled`: plant RK4 steps per sample (default 1).
     #[serde(default)]
     pub substeps: Option<usize>,
@@ -471,7 +416,7 @@ pub struct SimulationSection {
 
 impl SimulationSection {
     /// The sampled solver's discretisation.
-    pub fn method(&self) -> MethodName {
+    pub fn method(&self) -> Method {
         self.method.unwrap_or_default()
     }
     /// The sampled solver's plant sub-steps per sample.

@@ -8,76 +8,27 @@
 //! [`SwitchKey::used_by`], how it sets the spec in [`SwitchKey::apply`]), the `Param` arm in
 //! [`super::error`], and a line in `docs/scenario-format.md`.
 
-use pwlctl_core::switch::{Criterion, Latch, MracInit, Rls, SwitchSpec};
+use pwlctl_core::switch::{Criterion, CriterionKind, EstimatorKind, Rls, SwitchSpec};
 use toml::Value;
 
-/// A hand-over criterion, as named in files.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum CriterionName {
-    /// Eq. (16).
-    #[default]
-    Paper,
-    /// Residual of the MRAC law against the PID.
-    Residual,
-    /// Series-parallel identifier, certainty-equivalence gains at the hand-over.
-    Identifier,
-}
-
-impl CriterionName {
-    /// Every criterion.
-    pub const ALL: [Self; 3] = [Self::Paper, Self::Residual, Self::Identifier];
-
-    /// The name used in files.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Paper => "paper",
-            Self::Residual => "residual",
-            Self::Identifier => "identifier",
-        }
-    }
-
-    /// The criterion of this name.
-    pub fn from_name(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|c| c.as_str() == s)
-    }
-
-    /// The core settings of this criterion with its defaults.
-    pub fn defaults(self) -> SwitchSpec<f64> {
-        match self {
-            Self::Paper => SwitchSpec::paper(),
-            Self::Residual => SwitchSpec::residual(),
-            Self::Identifier => SwitchSpec::identifier(),
-        }
-    }
-
-    /// The criterion of a core spec.
-    pub fn of(c: &Criterion<f64>) -> Self {
-        match c {
-            Criterion::Paper { .. } => Self::Paper,
-            Criterion::Residual { .. } => Self::Residual,
-            Criterion::Identifier { .. } => Self::Identifier,
-        }
+/// The core's settings of criterion `c` with its defaults.
+pub fn criterion_defaults(c: CriterionKind) -> SwitchSpec<f64> {
+    match c {
+        CriterionKind::Paper => SwitchSpec::paper(),
+        CriterionKind::Residual => SwitchSpec::residual(),
+        CriterionKind::Identifier => SwitchSpec::identifier(),
     }
 }
 
-/// The identifier's estimator, as named in files.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum EstimatorName {
-    /// Normalised gradient law.
-    #[default]
-    Gradient,
-    /// Recursive least squares with forgetting and a covariance bound.
-    Rls,
-}
-
-impl EstimatorName {
-    /// The name used in files.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Gradient => "gradient",
-            Self::Rls => "rls",
-        }
-    }
+/// A value of one of the core's named settings (`"shared"`, `"restart_on_entry"`, ...), read
+/// with the core's own serde spellings.
+///
+/// # Errors
+/// The value's type, or the unknown name with the names expected.
+pub fn named<E: serde::de::DeserializeOwned>(v: &Value) -> Result<E, String> {
+    v.clone()
+        .try_into::<E>()
+        .map_err(|e| e.message().split_whitespace().collect::<Vec<_>>().join(" "))
 }
 
 /// A key of `[controller.switch]`.
@@ -227,9 +178,9 @@ impl SwitchKey {
     }
 
     /// Whether `criterion` with `estimator` uses the key (`None`: with either estimator).
-    pub fn used_by(self, criterion: CriterionName, estimator: Option<EstimatorName>) -> bool {
-        use CriterionName as C;
-        use EstimatorName as E;
+    pub fn used_by(self, criterion: CriterionKind, estimator: Option<EstimatorKind>) -> bool {
+        use CriterionKind as C;
+        use EstimatorKind as E;
         if self.common() {
             return true;
         }
@@ -255,21 +206,8 @@ impl SwitchKey {
     pub fn apply(self, spec: &mut SwitchSpec<f64>, v: &Value) -> Result<(), String> {
         match self {
             Self::Criterion | Self::Estimator => {}
-            Self::Latch => {
-                spec.latch = match word(v)? {
-                    "latched" => Latch::Latched,
-                    "restart_on_entry" => Latch::RestartOnEntry,
-                    w => return Err(unknown(w, "latched, restart_on_entry")),
-                }
-            }
-            Self::MracInit => {
-                spec.mrac_init = match word(v)? {
-                    "continue" => MracInit::Continue,
-                    "zero" => MracInit::Zero,
-                    "certainty_equivalence" => MracInit::CertaintyEquivalence,
-                    w => return Err(unknown(w, "continue, zero, certainty_equivalence")),
-                }
-            }
+            Self::Latch => spec.latch = named(v)?,
+            Self::MracInit => spec.mrac_init = named(v)?,
             Self::AdaptInPid => spec.adapt_in_pid = boolean(v)?,
             Self::TMin => spec.t_min = number(v)?,
             Self::THold => spec.t_hold = number(v)?,
@@ -351,10 +289,6 @@ pub fn boolean(v: &Value) -> Result<bool, String> {
 pub fn word(v: &Value) -> Result<&str, String> {
     v.as_str()
         .ok_or_else(|| format!("expected a name (a string), found {}", v.type_str()))
-}
-
-fn unknown(w: &str, expected: &str) -> String {
-    format!("unknown variant `{w}`, expected one of {expected}")
 }
 
 /// Keys of `[controller.mrac]` that `compare` variants may set by name.

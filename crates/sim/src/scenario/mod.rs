@@ -38,7 +38,8 @@ mod resolve;
 
 pub use error::ScenarioError;
 pub use file::ControllerKind;
-pub use keys::{CriterionName, EstimatorName, SwitchKey};
+pub use keys::SwitchKey;
+pub use pwlctl_core::switch::{CriterionKind, EstimatorKind};
 
 /// The most states the runner dispatches to (`n = 1..=MAX_STATES`).
 pub const MAX_STATES: usize = 8;
@@ -55,9 +56,9 @@ pub enum Edit {
     Set(String, toml::Value),
     /// Change the switch's criterion: the keys of the old criterion and the stage settings whose
     /// defaults depend on the criterion are dropped (nothing changes when it already is this one).
-    Criterion(CriterionName),
+    Criterion(CriterionKind),
     /// Set the identifier's estimator, dropping the other estimator's keys.
-    Estimator(EstimatorName),
+    Estimator(EstimatorKind),
 }
 
 /// A validated, resolved scenario: typed settings, every default applied.

@@ -2,7 +2,9 @@
 
 use toml::Value;
 
-use super::keys::{CriterionName, EstimatorName, SwitchKey};
+use pwlctl_core::switch::{CriterionKind, EstimatorKind};
+
+use super::keys::SwitchKey;
 
 fn table<'a>(root: &'a mut Value, path: &[&str]) -> Option<&'a mut toml::Table> {
     let mut cur = root;
@@ -56,12 +58,12 @@ pub(super) fn set_path(root: &mut Value, path: &str, v: Value) -> Result<(), Str
 
 /// Switches the criterion to `name`, dropping the old criterion's keys and the stage settings
 /// whose defaults depend on the criterion; nothing changes when it already is `name`.
-pub(super) fn set_criterion(doc: &mut Value, name: CriterionName) {
+pub(super) fn set_criterion(doc: &mut Value, name: CriterionKind) {
     if let Some(sw) = table(doc, &["controller", "switch"]) {
         let current = sw
             .get(SwitchKey::Criterion.name())
             .and_then(Value::as_str)
-            .unwrap_or(CriterionName::default().as_str());
+            .unwrap_or(CriterionKind::default().as_str());
         if current == name.as_str() {
             return;
         }
@@ -78,10 +80,10 @@ pub(super) fn set_criterion(doc: &mut Value, name: CriterionName) {
 }
 
 /// Sets the identifier's estimator, dropping the other estimator's keys.
-pub(super) fn set_estimator(doc: &mut Value, e: EstimatorName) {
+pub(super) fn set_estimator(doc: &mut Value, e: EstimatorKind) {
     if let Some(sw) = table(doc, &["controller", "switch"]) {
         for k in SwitchKey::ALL {
-            if !k.used_by(CriterionName::Identifier, Some(e)) {
+            if !k.used_by(CriterionKind::Identifier, Some(e)) {
                 sw.remove(k.name());
             }
         }

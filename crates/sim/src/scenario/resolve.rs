@@ -3,15 +3,12 @@
 use std::path::Path;
 
 use nalgebra::DVector;
-use pwlctl_core::block::Method;
-use pwlctl_core::mrac::ParamSharing;
-use pwlctl_core::pid::{AntiWindup, IntegratorPolicy};
-use pwlctl_core::refmodel::RefRegionSource;
+use pwlctl_core::pid::{AntiWindup, AntiWindupKind};
 use pwlctl_core::switch::{Criterion, SwitchSpec};
 
 use super::error::{Ctx, config_key};
 use super::file::*;
-use super::keys::{self, CriterionName, EstimatorName, SwitchKey};
+use super::keys::{self, SwitchKey};
 use super::{
     ControllerSettings, MAX_HALFSPACES, MAX_REGIONS, MAX_STATES, MracRegionSettings, MracSettings,
     PidRegionSettings, PidSettings, RefModelSettings, Scenario, ScenarioError, SimulationSettings,
@@ -20,6 +17,7 @@ use super::{
 use crate::metrics::Window;
 use crate::plant::{PwlPlant, Reading};
 use crate::signal::Signal;
+use pwlctl_core::switch::{CriterionKind, EstimatorKind};
 
 /// Resolves a parsed file; `stem` names the scenario when the file has no `name`.
 pub(super) fn resolve(
@@ -152,11 +150,11 @@ fn reference_model(
         a.push(ctx.matrix(&format!("reference_model.region[{i}].a"), &r.a, n)?);
         b.push(ctx.vector(&format!("reference_model.region[{i}].b"), &r.b, n)?);
     }
-    let source = match rm.source {
-        RefSource::Reference => RefRegionSource::ReferenceState,
-        RefSource::Plant => RefRegionSource::PlantState,
-    };
-    Ok(RefModelSettings { a, b, source })
+    Ok(RefModelSettings {
+        a,
+        b,
+        source: rm.source,
+    })
 }
 
 fn plant(ctx: &Ctx<'_>, pl: &PlantSection, n: usize, l: usize) -> Result<PwlPlant, ScenarioError> {
@@ -271,19 +269,19 @@ fn pid(ctx: &Ctx<'_>, p: &PidSection, n: usize, l: usize) -> Result<PidSettings,
             },
         });
     }
-    if p.tracking_time.is_some() && p.anti_windup != AntiWindupName::BackCalculation {
+    if p.tracking_time.is_some() && p.anti_windup != AntiWindupKind::BackCalculation {
         return Err(ctx.err(
             "controller.pid.tracking_time",
             "key `tracking_time` is only used by anti_windup = \"back_calculation\"",
         ));
     }
     let anti_windup = match (p.anti_windup, p.tracking_time) {
-        (AntiWindupName::None, _) => AntiWindup::None,
-        (AntiWindupName::Clamping, _) => AntiWindup::Clamping,
-        (AntiWindupName::BackCalculation, Some(t)) => {
+        (AntiWindupKind::None, _) => AntiWindup::None,
+        (AntiWindupKind::Clamping, _) => AntiWindup::Clamping,
+        (AntiWindupKind::BackCalculation, Some(t)) => {
             AntiWindup::BackCalculation { tracking_time: t }
         }
-        (AntiWindupName::BackCalculation, None) => {
+        (AntiWindupKind::BackCalculation, None) => {
             return Err(ctx.err(
                 "controller.pid.tracking_time",
                 "missing: back-calculation anti-windup needs a tracking time (s)",
@@ -296,11 +294,7 @@ fn pid(ctx: &Ctx<'_>, p: &PidSection, n: usize, l: usize) -> Result<PidSettings,
         u_min: p.u_min,
         u_max: p.u_max,
         anti_windup,
-        integrator: match p.integrator {
-            IntegratorName::Shared => IntegratorPolicy::Shared,
-            IntegratorName::PerRegion => IntegratorPolicy::PerRegion,
-            IntegratorName::Reset => IntegratorPolicy::ResetOnEntry,
-        },
+        integrator: p.integrator,
     })
 }
 
@@ -325,10 +319,7 @@ fn mrac(ctx: &Ctx<'_>, m: &MracSection, n: usize, l: usize) -> Result<MracSettin
         bounds: m.bounds,
         sigma: m.sigma,
         dead_zone: m.dead_zone,
-        sharing: match m.sharing {
-            SharingName::PerRegion => ParamSharing::PerRegion,
-            SharingName::Shared => ParamSharing::Shared,
-        },
+        sharing: m.sharing,
     })
 }
 
@@ -344,35 +335,18 @@ fn switch(
         return Ok(SwitchSpec::paper());
     };
     let err = |k: SwitchKey, reason: String| ctx.err(k.path(), reason);
-    let criterion = match t.get(SwitchKey::Criterion.name()) {
-        None => CriterionName::default(),
-        Some(v) => {
-            let w = keys::word(v).map_err(|e| err(SwitchKey::Criterion, e))?;
-            CriterionName::from_name(w).ok_or_else(|| {
-                err(
-                    SwitchKey::Criterion,
-                    format!("unknown variant `{w}`, expected one of paper, residual, identifier"),
-                )
-            })?
-        }
+    let criterion: CriterionKind = match t.get(SwitchKey::Criterion.name()) {
+        None => CriterionKind::default(),
+        Some(v) => keys::named(v).map_err(|e| err(SwitchKey::Criterion, e))?,
     };
-    let estimator = match t.get(SwitchKey::Estimator.name()) {
-        Some(v) if criterion == CriterionName::Identifier => {
-            match keys::word(v).map_err(|e| err(SwitchKey::Estimator, e))? {
-                "gradient" => EstimatorName::Gradient,
-                "rls" => EstimatorName::Rls,
-                w => {
-                    return Err(err(
-                        SwitchKey::Estimator,
-                        format!("unknown variant `{w}`, expected one of gradient, rls"),
-                    ));
-                }
-            }
+    let estimator: EstimatorKind = match t.get(SwitchKey::Estimator.name()) {
+        Some(v) if criterion == CriterionKind::Identifier => {
+            keys::named(v).map_err(|e| err(SwitchKey::Estimator, e))?
         }
-        _ => EstimatorName::default(),
+        _ => EstimatorKind::default(),
     };
-    let mut spec = criterion.defaults();
-    if estimator == EstimatorName::Rls
+    let mut spec = keys::criterion_defaults(criterion);
+    if estimator == EstimatorKind::Rls
         && let Criterion::Identifier { rls, .. } = &mut spec.criterion
     {
         *rls = Some(keys::rls_defaults());
@@ -385,7 +359,7 @@ fn switch(
             ));
         };
         if !key.used_by(criterion, Some(estimator)) {
-            let with = if criterion == CriterionName::Identifier {
+            let with = if criterion == CriterionKind::Identifier {
                 format!(" with estimator `{}`", estimator.as_str())
             } else {
                 String::new()
@@ -481,10 +455,7 @@ fn simulation(
         solver: match sim.solver {
             SolverName::JointRk4 => SolverSettings::JointRk4,
             SolverName::Sampled => SolverSettings::Sampled {
-                method: match sim.method() {
-                    MethodName::Euler => Method::Euler,
-                    MethodName::Rk4 => Method::Rk4,
-                },
+                method: sim.method(),
                 substeps: sim.substeps(),
             },
             SolverName::Adaptive => SolverSettings::Adaptive {
