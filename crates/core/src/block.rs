@@ -4,18 +4,24 @@
 //! with a derivative, an output, and discrete logic (regions, stages, latches) updated at sample
 //! instants `t_k`. Two execution semantics come from this one definition:
 //!
-//! * **joint** (the paper's, used by the simulator): at each `t_k` call [`Block::sample`], then
-//!   integrate `c` together with the plant over `[t_k, t_k + dt)` by an ODE solver, evaluating
-//!   [`Block::output`] and [`Block::derivative`] at every solver stage with the discrete state
-//!   frozen, then [`Block::constrain`];
+//! * **joint** (the paper's, used by the simulator): at each `t_k` call [`Block::sample`] and
+//!   [`Block::output`] (the trace's record), then integrate `c` together with the plant over
+//!   `[t_k, t_k + dt)` by an ODE solver, calling [`Block::eval`], [`Block::u`] and
+//!   [`Block::derivative`] at every solver stage with the discrete state frozen, then
+//!   [`Block::constrain`];
 //! * **sampled** (what firmware runs, [`Sampled::step`]): at each `t_k` sample, compute `u`, hold
 //!   it and the measurement `x` over the period (zero-order hold) while `c` is advanced by a
 //!   chosen discretisation ([`Method`]).
 //!
+//! No absolute time appears anywhere: [`Block::sample`] gets the time since the previous sample
+//! and the controllers keep elapsed times that stop growing once past every threshold that reads
+//! them, and [`Sampled`] counts samples in a `u64`, so an `f32` controller decides the same at
+//! hour 100 as at second 10.
+//!
 //! Step functions never allocate or panic; invalid measurements are refused with a
 //! [`StepError`] and leave the state unchanged.
 
-use nalgebra::{RowSVector, SVector};
+use nalgebra::SVector;
 
 use crate::{Output, Real, StepError, c};
 
@@ -26,16 +32,24 @@ pub trait Continuous<T>: Clone {
 }
 
 /// A controller as a continuous-time block with discrete logic.
+///
+/// A joint solver does, at every stage, `let e = b.eval(..); b.u(&e); b.derivative(.., &e)`,
+/// and at a sample `b.output(.., &e)` for the trace. Nothing in the trait reads absolute time:
+/// the discrete logic sees only the time since the previous sample.
 pub trait Block<T: Real, const N: usize> {
     /// Continuous state; its derivative has the same type.
     type Cont: Continuous<T>;
-    /// Discrete state (regions, stages, latches).
+    /// Discrete state (regions, stages, latches, elapsed times).
     type Disc: Clone;
+    /// What one evaluation at (cont, disc, r, x) computes and both the input and the derivative
+    /// need (u, the PID parts with their saturation, ...). Cheap to copy.
+    type Eval: Copy;
 
     /// The initial continuous and discrete state.
     fn initial(&self) -> (Self::Cont, Self::Disc);
 
-    /// The discrete logic at sample time `t` (s) with reference `r` and measured state `x`.
+    /// The discrete logic at a sample; `dt` is the time since the previous sample (s; ignored at
+    /// the first sample). No absolute time anywhere.
     ///
     /// # Errors
     /// A [`StepError`] for a non-finite `r` or `x`, or a state in no region; the state is then
@@ -44,45 +58,47 @@ pub trait Block<T: Real, const N: usize> {
         &self,
         cont: &mut Self::Cont,
         disc: &mut Self::Disc,
-        t: T,
+        dt: T,
         r: T,
         x: &SVector<T, N>,
     ) -> Result<(), StepError>;
 
-    /// The output for the frozen discrete state and the given continuous state, `r` and `x`.
-    fn output(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>)
-    -> Output<T, N>;
+    /// One evaluation for the frozen discrete state and the given continuous state, `r` and
+    /// `x`.
+    fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>) -> Self::Eval;
 
-    /// The derivative of the continuous state; `out` is the output applied to the plant
-    /// (recomputed at every solver stage in joint semantics, held in sampled semantics).
+    /// The control applied to the plant for this evaluation.
+    fn u(&self, eval: &Self::Eval) -> T;
+
+    /// The derivative of the continuous state for the evaluation `eval` (recomputed at every
+    /// solver stage in joint semantics, held over the period in sampled semantics).
     fn derivative(
         &self,
         cont: &Self::Cont,
         disc: &Self::Disc,
         r: T,
         x: &SVector<T, N>,
-        out: &Output<T, N>,
+        eval: &Self::Eval,
     ) -> Self::Cont;
+
+    /// The full output with diagnostics (called once per sample, not per solver stage).
+    fn output(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        eval: &Self::Eval,
+    ) -> Output<T, N>;
 
     /// Puts the continuous state back inside its constraints (projection bounds) after a step.
     fn constrain(&self, _cont: &mut Self::Cont) {}
-
-    /// The reference-model state `x_m`.
-    fn reference_state<'a>(&self, cont: &'a Self::Cont) -> &'a SVector<T, N>;
-
-    /// The adaptive parameters `(F_i, K_i)` used in the plant's current region, if any.
-    fn adaptive_params(
-        &self,
-        _cont: &Self::Cont,
-        _disc: &Self::Disc,
-    ) -> Option<(RowSVector<T, N>, T)> {
-        None
-    }
 }
 
 impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
     type Cont = B::Cont;
     type Disc = B::Disc;
+    type Eval = B::Eval;
     fn initial(&self) -> (Self::Cont, Self::Disc) {
         (*self).initial()
     }
@@ -90,20 +106,17 @@ impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
         &self,
         cont: &mut Self::Cont,
         disc: &mut Self::Disc,
-        t: T,
+        dt: T,
         r: T,
         x: &SVector<T, N>,
     ) -> Result<(), StepError> {
-        (*self).sample(cont, disc, t, r, x)
+        (*self).sample(cont, disc, dt, r, x)
     }
-    fn output(
-        &self,
-        cont: &Self::Cont,
-        disc: &Self::Disc,
-        r: T,
-        x: &SVector<T, N>,
-    ) -> Output<T, N> {
-        (*self).output(cont, disc, r, x)
+    fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>) -> Self::Eval {
+        (*self).eval(cont, disc, r, x)
+    }
+    fn u(&self, eval: &Self::Eval) -> T {
+        (*self).u(eval)
     }
     fn derivative(
         &self,
@@ -111,22 +124,22 @@ impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
         disc: &Self::Disc,
         r: T,
         x: &SVector<T, N>,
-        out: &Output<T, N>,
+        eval: &Self::Eval,
     ) -> Self::Cont {
-        (*self).derivative(cont, disc, r, x, out)
+        (*self).derivative(cont, disc, r, x, eval)
     }
-    fn constrain(&self, cont: &mut Self::Cont) {
-        (*self).constrain(cont)
-    }
-    fn reference_state<'a>(&self, cont: &'a Self::Cont) -> &'a SVector<T, N> {
-        (*self).reference_state(cont)
-    }
-    fn adaptive_params(
+    fn output(
         &self,
         cont: &Self::Cont,
         disc: &Self::Disc,
-    ) -> Option<(RowSVector<T, N>, T)> {
-        (*self).adaptive_params(cont, disc)
+        r: T,
+        x: &SVector<T, N>,
+        eval: &Self::Eval,
+    ) -> Output<T, N> {
+        (*self).output(cont, disc, r, x, eval)
+    }
+    fn constrain(&self, cont: &mut Self::Cont) {
+        (*self).constrain(cont)
     }
 }
 
@@ -176,26 +189,30 @@ pub struct Sampled<T: Real, const N: usize, B: Block<T, N>> {
     block: B,
     cont: B::Cont,
     disc: B::Disc,
-    t: T,
+    /// The period passed with the previous sample: the time since it, for the next one.
+    prev_dt: T,
+    /// Samples taken since the start or the last reset.
+    samples: u64,
     method: Method,
 }
 
 impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
-    /// The controller `block` at its initial state, time 0.
+    /// The controller `block` at its initial state, no sample taken.
     pub fn new(block: B, method: Method) -> Self {
         let (cont, disc) = block.initial();
         Self {
             block,
             cont,
             disc,
-            t: T::zero(),
+            prev_dt: T::zero(),
+            samples: 0,
             method,
         }
     }
 
-    /// One sample: decide the discrete logic for `(r, x)` at the current time, return `u` with
-    /// diagnostics, and advance the controller state over `dt` seconds with `u`, `x` and `r`
-    /// held.
+    /// One sample: decide the discrete logic for `(r, x)` (the time since the previous sample
+    /// being the previous call's `dt`), return `u` with diagnostics, and advance the controller
+    /// state over `dt` seconds with `u`, `x` and `r` held.
     ///
     /// # Errors
     /// [`StepError::BadTimeStep`] for a non-positive or non-finite `dt`, and the errors of
@@ -220,10 +237,11 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
             return Err(StepError::BadTimeStep);
         }
         self.block
-            .sample(&mut self.cont, &mut self.disc, self.t, r, x)?;
-        let out = self.block.output(&self.cont, &self.disc, r, x);
+            .sample(&mut self.cont, &mut self.disc, self.prev_dt, r, x)?;
+        let ev = self.block.eval(&self.cont, &self.disc, r, x);
+        let out = self.block.output(&self.cont, &self.disc, r, x, &ev);
         observe(&self.cont, &self.disc, &out);
-        let f = |c: &B::Cont| self.block.derivative(c, &self.disc, r, x, &out);
+        let f = |c: &B::Cont| self.block.derivative(c, &self.disc, r, x, &ev);
         match self.method {
             Method::Euler => {
                 let k1 = f(&self.cont);
@@ -249,16 +267,18 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
             }
         }
         self.block.constrain(&mut self.cont);
-        self.t += dt;
+        self.prev_dt = dt;
+        self.samples = self.samples.saturating_add(1);
         Ok(out)
     }
 
-    /// Back to the initial state at time 0.
+    /// Back to the initial state, no sample taken.
     pub fn reset(&mut self) {
         let (cont, disc) = self.block.initial();
         self.cont = cont;
         self.disc = disc;
-        self.t = T::zero();
+        self.prev_dt = T::zero();
+        self.samples = 0;
     }
 
     /// The controller configuration.
@@ -276,8 +296,10 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
         &self.disc
     }
 
-    /// Time of the next sample (s).
-    pub fn time(&self) -> T {
-        self.t
+    /// Number of samples taken (since the start or the last [`Self::reset`]): an integer, so
+    /// it neither drifts nor stops counting in `f32`. The time of the next sample is
+    /// `samples() * dt` for a fixed period.
+    pub fn samples(&self) -> u64 {
+        self.samples
     }
 }

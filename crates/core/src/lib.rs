@@ -64,7 +64,7 @@ pub mod switch;
 mod serde_arrays;
 
 pub use error::{ConfigError, Param, StepError};
-pub use output::{Output, Stage};
+pub use output::{IdentEstimate, Output, Stage};
 
 /// The scalar types the controllers run on: `f32` and `f64`.
 pub trait Real: nalgebra::RealField + Copy {}

@@ -412,9 +412,19 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Mrac<T, N, L, H> {
     }
 }
 
+/// One evaluation of an MRAC controller (its [`Block::Eval`]): the error and `u`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MracEval<T: Real, const N: usize> {
+    /// Tracking error `e = x_m - x`.
+    pub e: SVector<T, N>,
+    /// `u = F_i x + K_i r`.
+    pub u: T,
+}
+
 impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mrac<T, N, L, H> {
     type Cont = MracState<T, N, L>;
     type Disc = RegionState;
+    type Eval = MracEval<T, N>;
 
     fn initial(&self) -> (Self::Cont, Self::Disc) {
         (
@@ -430,7 +440,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         &self,
         cont: &mut Self::Cont,
         disc: &mut Self::Disc,
-        _t: T,
+        _dt: T,
         r: T,
         x: &SVector<T, N>,
     ) -> Result<(), StepError> {
@@ -444,33 +454,29 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         Ok(())
     }
 
-    fn output(
-        &self,
-        cont: &Self::Cont,
-        disc: &Self::Disc,
-        r: T,
-        x: &SVector<T, N>,
-    ) -> Output<T, N> {
-        let u = self.law.output(&cont.params, disc.region, r, x);
-        Output {
-            u,
-            u_mrac: u,
-            region: disc.region,
-            ref_region: disc.ref_region,
-            stage: Stage::Mrac,
+    #[inline]
+    fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>) -> Self::Eval {
+        MracEval {
             e: cont.xm - x,
-            ..Output::zero()
+            u: self.law.output(&cont.params, disc.region, r, x),
         }
     }
 
+    #[inline]
+    fn u(&self, eval: &Self::Eval) -> T {
+        eval.u
+    }
+
+    #[inline]
     fn derivative(
         &self,
         cont: &Self::Cont,
         disc: &Self::Disc,
         r: T,
         x: &SVector<T, N>,
-        _out: &Output<T, N>,
+        _eval: &Self::Eval,
     ) -> Self::Cont {
+        // The error of this state (in sampled semantics `eval` is held from the sample).
         let e = cont.xm - x;
         MracState {
             xm: self.rm.derivative(disc.ref_region, &cont.xm, r),
@@ -478,20 +484,30 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         }
     }
 
-    fn constrain(&self, cont: &mut Self::Cont) {
-        self.law.constrain(&mut cont.params);
-    }
-
-    fn reference_state<'a>(&self, cont: &'a Self::Cont) -> &'a SVector<T, N> {
-        &cont.xm
-    }
-
-    fn adaptive_params(
+    fn output(
         &self,
         cont: &Self::Cont,
         disc: &Self::Disc,
-    ) -> Option<(RowSVector<T, N>, T)> {
+        _r: T,
+        _x: &SVector<T, N>,
+        eval: &Self::Eval,
+    ) -> Output<T, N> {
         let s = self.law.set(disc.region);
-        Some((cont.params.f[s], cont.params.k[s]))
+        Output {
+            u: eval.u,
+            u_mrac: eval.u,
+            region: disc.region,
+            ref_region: disc.ref_region,
+            stage: Stage::Mrac,
+            e: eval.e,
+            blend: T::one(),
+            xm: cont.xm,
+            params: Some((cont.params.f[s], cont.params.k[s])),
+            ..Output::zero()
+        }
+    }
+
+    fn constrain(&self, cont: &mut Self::Cont) {
+        self.law.constrain(&mut cont.params);
     }
 }

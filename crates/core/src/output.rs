@@ -1,7 +1,7 @@
 //! The output every controller returns: the control `u` and what a trace or a test needs to see
 //! inside the controller.
 
-use nalgebra::SVector;
+use nalgebra::{RowSVector, SVector};
 
 use crate::Real;
 
@@ -64,13 +64,36 @@ pub struct Output<T: Real, const N: usize> {
     /// The estimated state `x_hat` of eq. (23), where the switching test evaluated it at the last
     /// sample.
     pub x_hat: Option<SVector<T, N>>,
-    /// The value of the last switching test (`||x_hat - x||_2` for the paper's criterion), where
-    /// it was evaluated.
-    pub residual: Option<T>,
+    /// The value of the hand-over criterion: `||x_hat - x||` (paper), `rho` (residual) or `nu`
+    /// (identifier), where evaluated at the last sample.
+    pub criterion: Option<T>,
+    /// The MRAC weight `l` actually applied, `u = (1 - l) u_PID + l u_MRAC`: 0 in the PID stage
+    /// and for a PID controller, 1 for an MRAC controller and after a finished blend.
+    pub blend: T,
+    /// The reference-model state `x_m` at the sample.
+    pub xm: SVector<T, N>,
+    /// `(F, K)` of the plant region's parameter set (`None` for a PID controller).
+    pub params: Option<(RowSVector<T, N>, T)>,
+    /// The identifier's estimate for the plant's region (`None` unless the identifier criterion
+    /// runs).
+    pub ident: Option<IdentEstimate<T, N>>,
+}
+
+/// The identifier's estimate of the plant's last row `x_n' = a x + b u` in one region, with its
+/// predictor state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdentEstimate<T: Real, const N: usize> {
+    /// Row estimate `a_hat`.
+    pub a: RowSVector<T, N>,
+    /// Input-gain estimate `b_hat`.
+    pub b: T,
+    /// Predictor state `xn_hat`.
+    pub xn_hat: T,
 }
 
 impl<T: Real, const N: usize> Output<T, N> {
-    /// An output with every field zero, `region = ref_region = 0` and stage PID.
+    /// An output with every field zero, `region = ref_region = 0`, stage PID and no optional
+    /// diagnostics.
     pub fn zero() -> Self {
         Self {
             u: T::zero(),
@@ -87,7 +110,11 @@ impl<T: Real, const N: usize> Output<T, N> {
             handover: false,
             e: SVector::zeros(),
             x_hat: None,
-            residual: None,
+            criterion: None,
+            blend: T::zero(),
+            xm: SVector::zeros(),
+            params: None,
+            ident: None,
         }
     }
 }

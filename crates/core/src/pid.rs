@@ -474,12 +474,22 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Pid<T, N, L, H> {
     }
 }
 
+/// One evaluation of a PID law: the error and the output parts (the [`Block::Eval`] of [`Pid`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PidEval<T: Real, const N: usize> {
+    /// Tracking error `e = x_m - x`.
+    pub e: SVector<T, N>,
+    /// The PID output parts with their saturation.
+    pub parts: PidParts<T>,
+}
+
 /// Fills the fields every controller's output shares.
 #[inline]
 pub(crate) fn pid_output<T: Real, const N: usize>(
     parts: &PidParts<T>,
     disc: &RegionState,
     e: SVector<T, N>,
+    xm: SVector<T, N>,
 ) -> Output<T, N> {
     Output {
         u: parts.sat,
@@ -496,7 +506,11 @@ pub(crate) fn pid_output<T: Real, const N: usize>(
         handover: false,
         e,
         x_hat: None,
-        residual: None,
+        criterion: None,
+        blend: T::zero(),
+        xm,
+        params: None,
+        ident: None,
     }
 }
 
@@ -532,6 +546,7 @@ pub(crate) fn sample_regions<T: Real, const N: usize, const L: usize, const H: u
 impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Pid<T, N, L, H> {
     type Cont = PidState<T, N, L>;
     type Disc = RegionState;
+    type Eval = PidEval<T, N>;
 
     fn initial(&self) -> (Self::Cont, Self::Disc) {
         (
@@ -547,11 +562,45 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Pi
         &self,
         cont: &mut Self::Cont,
         disc: &mut Self::Disc,
-        _t: T,
+        _dt: T,
         r: T,
         x: &SVector<T, N>,
     ) -> Result<(), StepError> {
         sample_regions(&self.rm, &self.spec, &cont.xm, &mut cont.pid, disc, r, x).map(|_| ())
+    }
+
+    #[inline]
+    fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, _r: T, x: &SVector<T, N>) -> Self::Eval {
+        let e = cont.xm - x;
+        PidEval {
+            e,
+            parts: self.spec.parts(&cont.pid, disc.region, &e),
+        }
+    }
+
+    #[inline]
+    fn u(&self, eval: &Self::Eval) -> T {
+        eval.parts.sat
+    }
+
+    #[inline]
+    fn derivative(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        eval: &Self::Eval,
+    ) -> Self::Cont {
+        // The error of this state (in sampled semantics `eval` is held from the sample while
+        // the reference model moves); the parts and their saturation come from `eval`.
+        let e = cont.xm - x;
+        PidState {
+            xm: self.rm.derivative(disc.ref_region, &cont.xm, r),
+            pid: self
+                .spec
+                .derivative(&cont.pid, disc.region, &e, &eval.parts),
+        }
     }
 
     fn output(
@@ -559,37 +608,9 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Pi
         cont: &Self::Cont,
         disc: &Self::Disc,
         _r: T,
-        x: &SVector<T, N>,
+        _x: &SVector<T, N>,
+        eval: &Self::Eval,
     ) -> Output<T, N> {
-        let e = cont.xm - x;
-        let parts = self.spec.parts(&cont.pid, disc.region, &e);
-        pid_output(&parts, disc, e)
-    }
-
-    fn derivative(
-        &self,
-        cont: &Self::Cont,
-        disc: &Self::Disc,
-        r: T,
-        x: &SVector<T, N>,
-        out: &Output<T, N>,
-    ) -> Self::Cont {
-        let e = cont.xm - x;
-        let parts = PidParts {
-            p: out.u_p,
-            i: out.u_i,
-            d: out.u_d,
-            unsat: out.u_pid_unsat,
-            sat: out.u_pid_sat,
-            saturated: out.saturated,
-        };
-        PidState {
-            xm: self.rm.derivative(disc.ref_region, &cont.xm, r),
-            pid: self.spec.derivative(&cont.pid, disc.region, &e, &parts),
-        }
-    }
-
-    fn reference_state<'a>(&self, cont: &'a Self::Cont) -> &'a SVector<T, N> {
-        &cont.xm
+        pid_output(&eval.parts, disc, eval.e, cont.xm)
     }
 }

@@ -34,7 +34,8 @@ use nalgebra::{RowSVector, SMatrix, SVector};
 
 use crate::block::{Block, Continuous};
 use crate::mrac::{MracCont, MracLaw, MracSpec};
-use crate::pid::{PidCont, PidSpec, RegionState, pid_output, sample_regions};
+use crate::output::IdentEstimate;
+use crate::pid::{PidCont, PidParts, PidSpec, RegionState, pid_output, sample_regions};
 use crate::refmodel::ReferenceModel;
 use crate::{ConfigError, Output, Param, Real, Stage, StepError, c, inf};
 
@@ -488,6 +489,8 @@ pub struct Switch<T: Real, const N: usize, const L: usize, const H: usize> {
     pid: PidSpec<T, N, L>,
     mrac: MracLaw<T, N, L>,
     spec: SwitchSpec<T>,
+    /// Where the time in region stops counting: past `T_min` and (if finite) `T_max`.
+    region_cap: T,
 }
 
 /// Continuous state of a [`Switch`] controller.
@@ -586,27 +589,88 @@ impl<T: Real, const N: usize, const L: usize> IdentCont<T, N, L> {
     }
 }
 
-/// Discrete state of a [`Switch`] controller.
+/// An elapsed time (s) accumulated sample by sample with compensated (Kahan) summation, so that
+/// it stays accurate to a few rounding units whatever the number of samples, and that stops
+/// growing once it has reached a cap (the largest threshold that reads it): it never becomes
+/// large, so `f32` keeps the same resolution at hour 100 as at second 10.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Elapsed<T: Real> {
+    t: T,
+    comp: T,
+}
+
+impl<T: Real> Elapsed<T> {
+    /// Zero elapsed time.
+    pub fn zero() -> Self {
+        Self {
+            t: T::zero(),
+            comp: T::zero(),
+        }
+    }
+
+    /// The elapsed time (s).
+    #[inline]
+    pub fn get(&self) -> T {
+        self.t
+    }
+
+    /// Adds `dt` unless the elapsed time has already reached `cap`.
+    #[inline]
+    pub fn advance(&mut self, dt: T, cap: T) {
+        if self.t >= cap {
+            return;
+        }
+        let y = dt - self.comp;
+        let t = self.t + y;
+        self.comp = (t - self.t) - y;
+        self.t = t;
+    }
+
+    /// Whether the elapsed time has reached `threshold`, with the tolerance of [`time_tol`].
+    #[inline]
+    pub fn reached(&self, threshold: T) -> bool {
+        self.t + time_tol(self.t) >= threshold
+    }
+}
+
+/// Discrete state of a [`Switch`] controller. No absolute time: elapsed times only, each
+/// saturating once past every threshold that reads it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SwitchDisc<T: Real, const N: usize, const L: usize> {
     /// Regions at the last sample.
     pub regions: RegionState,
     /// Stage of each region.
     pub stage: [Stage; L],
-    /// Hand-over time of each region (s; NaN before its hand-over).
-    pub t_switch: [T; L],
-    /// Sample time at which the plant entered its current region (s).
-    pub t_entry: T,
-    /// Start of the current run of passing samples (s), if the last sample passed.
-    pub pass_since: Option<T>,
+    /// Time since each region's hand-over (s), counted while the region is in its MRAC stage
+    /// (also while the plant is elsewhere); stops at `T_blend`.
+    pub since_switch: [Elapsed<T>; L],
+    /// Time since the plant entered its current region (s); stops past `T_min` and `T_max`.
+    pub in_region: Elapsed<T>,
+    /// Length of the current run of passing samples (s), if the last sample passed; stops at
+    /// `T_hold`.
+    pub pass_run: Option<Elapsed<T>>,
     /// Blend weight `l` of MRAC for the current sample.
     pub blend: T,
     /// Estimated state of the last test, where evaluated at the last sample.
     pub x_hat: Option<SVector<T, N>>,
-    /// Value of the last test (`||x_hat - x||` or `rho`), where evaluated at the last sample.
-    pub residual: Option<T>,
+    /// Value of the last test (`||x_hat - x||`, `rho` or `nu`), where evaluated at the last
+    /// sample.
+    pub criterion: Option<T>,
     /// Whether the plant's region handed over at the last sample.
     pub handover: bool,
+}
+
+/// One evaluation of a [`Switch`] (its [`Block::Eval`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwitchEval<T: Real, const N: usize> {
+    /// Tracking error `e = x_m - x`.
+    pub e: SVector<T, N>,
+    /// The PID parts with their saturation.
+    pub parts: PidParts<T>,
+    /// `u_MRAC = F_i x + K_i r` in the MRAC stage (0 in the PID stage, where it is not applied).
+    pub u_mrac: T,
+    /// The applied control `(1 - l) u_PID + l u_MRAC`.
+    pub u: T,
 }
 
 impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H> {
@@ -624,11 +688,17 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
         pid.validate(rm.regions())?;
         let mrac = MracLaw::try_new(mrac, &rm)?;
         spec.validate()?;
+        let region_cap = if spec.t_max.is_finite() {
+            spec.t_min.max(spec.t_max)
+        } else {
+            spec.t_min
+        };
         Ok(Self {
             rm,
             pid,
             mrac,
             spec,
+            region_cap,
         })
     }
 
@@ -712,16 +782,17 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
     }
 }
 
-/// The tolerance of time comparisons at `t`: 1e-9 s plus a few rounding units of `T` at `t`
-/// (so that `f32` sample times, accumulated with rounding, still meet `T_min` on time).
+/// The tolerance of time comparisons at elapsed time `t`: 1e-9 s plus a few rounding units of `T`
+/// at `t` (so that `f32` elapsed times, accumulated with rounding, still meet `T_min` on time).
 #[inline]
-fn time_tol<T: Real>(t: T) -> T {
+pub fn time_tol<T: Real>(t: T) -> T {
     c::<T>(1e-9) + T::default_epsilon() * c::<T>(16.0) * (t.abs() + T::one())
 }
 
 impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Switch<T, N, L, H> {
     type Cont = SwitchCont<T, N, L>;
     type Disc = SwitchDisc<T, N, L>;
+    type Eval = SwitchEval<T, N>;
 
     fn initial(&self) -> (Self::Cont, Self::Disc) {
         (
@@ -749,12 +820,12 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             SwitchDisc {
                 regions: RegionState::default(),
                 stage: [Stage::Pid; L],
-                t_switch: [c(f64::NAN); L],
-                t_entry: T::zero(),
-                pass_since: None,
+                since_switch: [Elapsed::zero(); L],
+                in_region: Elapsed::zero(),
+                pass_run: None,
                 blend: T::zero(),
                 x_hat: None,
-                residual: None,
+                criterion: None,
                 handover: false,
             },
         )
@@ -764,10 +835,14 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         &self,
         cont: &mut Self::Cont,
         disc: &mut Self::Disc,
-        t: T,
+        dt: T,
         r: T,
         x: &SVector<T, N>,
     ) -> Result<(), StepError> {
+        let first = !disc.regions.started;
+        if !first && !crate::positive_finite(dt) {
+            return Err(StepError::BadTimeStep);
+        }
         let entered = sample_regions(
             &self.rm,
             &self.pid,
@@ -777,42 +852,50 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             r,
             x,
         )?;
+        let sp = &self.spec;
+        if !first {
+            disc.in_region.advance(dt, self.region_cap);
+            if let Some(run) = disc.pass_run.as_mut() {
+                run.advance(dt, sp.t_hold);
+            }
+            for (st, since) in disc.stage.iter().zip(disc.since_switch.iter_mut()) {
+                if *st == Stage::Mrac {
+                    since.advance(dt, sp.t_blend);
+                }
+            }
+        }
         let i = disc.regions.region;
-        let tol = time_tol(t);
         if entered {
-            disc.t_entry = t;
-            disc.pass_since = None;
-            if self.spec.latch == Latch::RestartOnEntry {
+            disc.in_region = Elapsed::zero();
+            disc.pass_run = None;
+            if sp.latch == Latch::RestartOnEntry {
                 disc.stage[i] = Stage::Pid;
             }
         }
         disc.x_hat = None;
-        disc.residual = None;
+        disc.criterion = None;
         disc.handover = false;
         if disc.stage[i] == Stage::Pid {
             let e = cont.xm - x;
             let u_pid = self.pid.parts(&cont.pid, i, &e).sat;
             let (ok, xh, val) = self.test(cont, i, r, x, u_pid);
             disc.x_hat = xh;
-            disc.residual = val;
-            let in_region = t - disc.t_entry;
-            let pass = ok && in_region + tol >= self.spec.t_min;
-            disc.pass_since = match (pass, disc.pass_since) {
-                (false, _) => None,
-                (true, None) => Some(t),
-                (true, since) => since,
+            disc.criterion = val;
+            let pass = ok && disc.in_region.reached(sp.t_min);
+            disc.pass_run = if pass {
+                Some(disc.pass_run.unwrap_or_else(Elapsed::zero))
+            } else {
+                None
             };
-            let held = disc
-                .pass_since
-                .is_some_and(|s| t - s + tol >= self.spec.t_hold);
-            let timed_out = in_region + tol >= self.spec.t_max;
+            let held = disc.pass_run.is_some_and(|run| run.reached(sp.t_hold));
+            let timed_out = disc.in_region.reached(sp.t_max);
             if held || timed_out {
                 disc.stage[i] = Stage::Mrac;
-                disc.t_switch[i] = t;
+                disc.since_switch[i] = Elapsed::zero();
                 disc.handover = true;
-                disc.pass_since = None;
+                disc.pass_run = None;
                 let s = self.mrac.set(i);
-                match self.spec.mrac_init {
+                match sp.mrac_init {
                     MracInit::Continue => {}
                     MracInit::Zero => {
                         cont.mrac.f[s] = RowSVector::zeros();
@@ -828,8 +911,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             }
         }
         disc.blend = if disc.stage[i] == Stage::Mrac {
-            if self.spec.t_blend > T::zero() {
-                ((t - disc.t_switch[i]) / self.spec.t_blend).min(T::one())
+            if sp.t_blend > T::zero() {
+                (disc.since_switch[i].get() / sp.t_blend).min(T::one())
             } else {
                 T::one()
             }
@@ -839,47 +922,81 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         Ok(())
     }
 
+    #[inline]
+    fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>) -> Self::Eval {
+        let i = disc.regions.region;
+        let e = cont.xm - x;
+        let parts = self.pid.parts(&cont.pid, i, &e);
+        if disc.stage[i] == Stage::Mrac {
+            let u_mrac = self.mrac.output(&cont.mrac, i, r, x);
+            let l = disc.blend;
+            SwitchEval {
+                e,
+                parts,
+                u_mrac,
+                u: (T::one() - l) * parts.sat + l * u_mrac,
+            }
+        } else {
+            SwitchEval {
+                e,
+                parts,
+                u_mrac: T::zero(),
+                u: parts.sat,
+            }
+        }
+    }
+
+    #[inline]
+    fn u(&self, eval: &Self::Eval) -> T {
+        eval.u
+    }
+
     fn output(
         &self,
         cont: &Self::Cont,
         disc: &Self::Disc,
         r: T,
         x: &SVector<T, N>,
+        eval: &Self::Eval,
     ) -> Output<T, N> {
         let i = disc.regions.region;
-        let e = cont.xm - x;
-        let parts = self.pid.parts(&cont.pid, i, &e);
-        let mut out = pid_output(&parts, &disc.regions, e);
-        out.u_mrac = self.mrac.output(&cont.mrac, i, r, x);
+        let mut out = pid_output(&eval.parts, &disc.regions, eval.e, cont.xm);
         out.stage = disc.stage[i];
-        if out.stage == Stage::Mrac {
-            let l = disc.blend;
-            out.u = (T::one() - l) * parts.sat + l * out.u_mrac;
-        }
+        out.u = eval.u;
+        out.u_mrac = if out.stage == Stage::Mrac {
+            eval.u_mrac
+        } else {
+            self.mrac.output(&cont.mrac, i, r, x)
+        };
+        out.blend = disc.blend;
         out.x_hat = disc.x_hat;
-        out.residual = disc.residual;
+        out.criterion = disc.criterion;
         out.handover = disc.handover;
+        let s = self.mrac.set(i);
+        out.params = Some((cont.mrac.f[s], cont.mrac.k[s]));
+        if let Criterion::Identifier { .. } = self.spec.criterion {
+            out.ident = Some(IdentEstimate {
+                a: cont.ident.a[i],
+                b: cont.ident.b[i],
+                xn_hat: cont.ident.xn_hat,
+            });
+        }
         out
     }
 
+    #[inline]
     fn derivative(
         &self,
         cont: &Self::Cont,
         disc: &Self::Disc,
         r: T,
         x: &SVector<T, N>,
-        out: &Output<T, N>,
+        eval: &Self::Eval,
     ) -> Self::Cont {
         let i = disc.regions.region;
-        let e = cont.xm - x;
-        let parts = crate::pid::PidParts {
-            p: out.u_p,
-            i: out.u_i,
-            d: out.u_d,
-            unsat: out.u_pid_unsat,
-            sat: out.u_pid_sat,
-            saturated: out.saturated,
-        };
+        // The error of this state (in sampled semantics `eval` is held from the sample while
+        // the reference model moves); the PID parts and the applied `u` come from `eval`.
+        let e = &(cont.xm - x);
         let adapt = disc.stage[i] == Stage::Mrac || self.spec.adapt_in_pid;
         let mut ident = IdentCont::zero();
         if let Criterion::Identifier {
@@ -893,7 +1010,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             let id = &cont.ident;
             ident.active = true;
             ident.rls = rls.is_some();
-            let u = out.u;
+            let u = eval.u;
             let err = id.xn_hat - x[N - 1];
             let m2 = T::one() + x.norm_squared() + u * u;
             ident.xn_hat = -lambda * err + (id.a[i] * x)[0] + id.b[i] * u;
@@ -929,9 +1046,9 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         SwitchCont {
             ident,
             xm: self.rm.derivative(disc.regions.ref_region, &cont.xm, r),
-            pid: self.pid.derivative(&cont.pid, i, &e, &parts),
+            pid: self.pid.derivative(&cont.pid, i, e, &eval.parts),
             mrac: if adapt {
-                self.mrac.derivative(&cont.mrac, i, &e, x, r)
+                self.mrac.derivative(&cont.mrac, i, e, x, r)
             } else {
                 MracCont::zero()
             },
@@ -948,18 +1065,5 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
                 }
             }
         }
-    }
-
-    fn reference_state<'a>(&self, cont: &'a Self::Cont) -> &'a SVector<T, N> {
-        &cont.xm
-    }
-
-    fn adaptive_params(
-        &self,
-        cont: &Self::Cont,
-        disc: &Self::Disc,
-    ) -> Option<(RowSVector<T, N>, T)> {
-        let s = self.mrac.set(disc.regions.region);
-        Some((cont.mrac.f[s], cont.mrac.k[s]))
     }
 }

@@ -43,8 +43,8 @@ fn run<B: Block<f64, 2>>(block: B) -> Run {
     };
     for k in 0..SAMPLES {
         let r = case1_r(k);
-        let xm = *ctl.block().reference_state(ctl.cont());
         let out = ctl.step(r, &x, DT).unwrap();
+        let xm = out.xm;
         for j in 0..2 {
             run.max_abs_x[j] = run.max_abs_x[j].max(x[j].abs());
             run.mse[j] += (xm[j] - x[j]).powi(2) / SAMPLES as f64;
@@ -52,7 +52,7 @@ fn run<B: Block<f64, 2>>(block: B) -> Run {
         run.mse_at_rest += xm[0].powi(2) / SAMPLES as f64;
         run.max_abs_u = run.max_abs_u.max(out.u.abs());
         assert!(out.u.is_finite(), "u not finite at sample {k}");
-        if let Some((f, kk)) = ctl.block().adaptive_params(ctl.cont(), ctl.disc()) {
+        if let Some((f, kk)) = out.params {
             let inside = |v: f64| v.is_finite() && v.abs() <= 1000.0;
             run.params_ok &= f.iter().all(|v| inside(*v)) && inside(kk);
         }

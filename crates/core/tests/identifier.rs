@@ -19,9 +19,10 @@ use common::{XorShift, c, col, mrac_spec, pid_spec, ref_model, row};
 use nalgebra::{Matrix2, RowVector2, Vector2, matrix};
 use proptest::prelude::*;
 use pwlctl_core::block::{Block, Continuous};
+use pwlctl_core::pid::PidParts;
 use pwlctl_core::pid::RegionState;
 use pwlctl_core::prelude::*;
-use pwlctl_core::switch::{Criterion, Rls, SwitchCont, SwitchDisc};
+use pwlctl_core::switch::{Criterion, Rls, SwitchCont, SwitchDisc, SwitchEval};
 
 /// Tolerance for `f64` values computed with a handful of operations (the hand values below
 /// are exact in binary, so the results are too; the tolerance only guards the order of
@@ -92,16 +93,23 @@ fn at_region<T: Real>(
     (cont, disc)
 }
 
-/// An output applying `u`; the PID part reported beside it is a different value (100), so a
-/// derivative that used `u_PID` instead of the applied `u` would show.
-fn applied<T: Real>(u: f64, region: usize) -> Output<T, 2> {
-    let mut out = Output::zero();
-    out.u = c(u);
-    out.u_pid_unsat = c(100.0);
-    out.u_pid_sat = c(100.0);
-    out.u_p = c(100.0);
-    out.region = region;
-    out
+/// An evaluation applying `u` at `(cont, x)`; the PID part beside it is a different value
+/// (100), so a derivative that used `u_PID` instead of the applied `u` would show.
+fn applied<T: Real>(cont: &SwitchCont<T, 2, 2>, x: &Vector2<T>, u: f64) -> SwitchEval<T, 2> {
+    let hundred = c::<T>(100.0);
+    SwitchEval {
+        e: cont.xm - x,
+        parts: PidParts {
+            p: hundred,
+            i: T::zero(),
+            d: T::zero(),
+            unsat: hundred,
+            sat: hundred,
+            saturated: false,
+        },
+        u_mrac: T::zero(),
+        u: c(u),
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -143,7 +151,7 @@ fn gradient_derivative_by_hand<T: Real>(i: usize, stage: Stage, tol: T) {
     cont.ident.b[i] = c(4.0);
     cont.ident.a[j] = row(7.0, 7.0);
     cont.ident.b[j] = c(9.0);
-    let d = sw.derivative(&cont, &disc, c(0.7), &x, &applied(2.0, i));
+    let d = sw.derivative(&cont, &disc, c(0.7), &x, &applied(&cont, &x, 2.0));
     let id = d.ident;
     assert_abs_diff_eq!(id.xn_hat, c(-13.0 - 1.5 * s), epsilon = tol);
     assert_abs_diff_eq!(id.a[i], row(-16.0 * s, -32.0), epsilon = tol);
@@ -194,7 +202,13 @@ fn predictor_error_zero_freezes_the_estimate() {
     let (mut cont, disc) = at_region(&sw, 0, P);
     cont.ident.xn_hat = 1.0;
     cont.ident.a[0] = row(-3.0, -1.0);
-    let d = sw.derivative(&cont, &disc, 0.0, &col(-0.5, 1.0), &applied(2.0, 0));
+    let d = sw.derivative(
+        &cont,
+        &disc,
+        0.0,
+        &col(-0.5, 1.0),
+        &applied(&cont, &col(-0.5, 1.0), 2.0),
+    );
     assert_abs_diff_eq!(d.ident.xn_hat, 8.5, epsilon = TOL);
     assert_abs_diff_eq!(d.ident.a[0], row(0.0, 0.0), epsilon = 0.0);
     assert_abs_diff_eq!(d.ident.b[0], 0.0, epsilon = 0.0);
@@ -212,7 +226,13 @@ fn projected_db(b: f64, u: f64) -> f64 {
     let (mut cont, disc) = at_region(&sw, 0, P);
     cont.ident.xn_hat = 2.0;
     cont.ident.b[0] = b;
-    let d = sw.derivative(&cont, &disc, 0.0, &col(-0.5, 1.0), &applied(u, 0));
+    let d = sw.derivative(
+        &cont,
+        &disc,
+        0.0,
+        &col(-0.5, 1.0),
+        &applied(&cont, &col(-0.5, 1.0), u),
+    );
     // The projection acts on b only.
     assert_abs_diff_eq!(d.ident.a[0], row(16.0, -32.0), epsilon = TOL);
     d.ident.b[0]
@@ -296,7 +316,13 @@ fn rls_derivative(criterion: Criterion<f64>) -> SwitchCont<f64, 2, 2> {
     id.paa[0] = matrix![2.0, 0.5; 0.5, 1.0];
     id.pab[0] = col(1.0, 0.5);
     id.pbb[0] = 3.0;
-    sw.derivative(&cont, &disc, 0.0, &col(-1.0, 1.0), &applied(1.0, 0))
+    sw.derivative(
+        &cont,
+        &disc,
+        0.0,
+        &col(-1.0, 1.0),
+        &applied(&cont, &col(-1.0, 1.0), 1.0),
+    )
 }
 
 fn assert_rls_common(d: &SwitchCont<f64, 2, 2>) {
@@ -384,13 +410,25 @@ fn rls_uses_the_same_b_min_projection() {
     id.paa[0] = matrix![2.0, 0.5; 0.5, 1.0];
     id.pab[0] = col(1.0, 0.5);
     id.pbb[0] = 3.0;
-    let d = sw.derivative(&cont, &disc, 0.0, &col(-1.0, 1.0), &applied(1.0, 0));
+    let d = sw.derivative(
+        &cont,
+        &disc,
+        0.0,
+        &col(-1.0, 1.0),
+        &applied(&cont, &col(-1.0, 1.0), 1.0),
+    );
     assert_abs_diff_eq!(d.ident.b[0], 0.0, epsilon = 0.0);
     assert_abs_diff_eq!(d.ident.a[0], row(0.25, -0.5), epsilon = TOL);
     assert_abs_diff_eq!(d.ident.pbb[0], -0.0625, epsilon = TOL);
     // u = -1 flips g_b = p_ab . x + p_bb u = -0.5 - 3 = -3.5 and b_1' = 3.5 * 2 / 4 = 1.75 > 0:
     // kept at b_min.
-    let d = sw.derivative(&cont, &disc, 0.0, &col(-1.0, 1.0), &applied(-1.0, 0));
+    let d = sw.derivative(
+        &cont,
+        &disc,
+        0.0,
+        &col(-1.0, 1.0),
+        &applied(&cont, &col(-1.0, 1.0), -1.0),
+    );
     assert_abs_diff_eq!(d.ident.b[0], 1.75, epsilon = TOL);
 }
 
@@ -447,8 +485,8 @@ fn joint_rk4<B: Block<f64, 2>>(
     plant: impl Fn(&Vector2<f64>, f64) -> Vector2<f64>,
 ) {
     let f = |x: &Vector2<f64>, c: &B::Cont| {
-        let o = block.output(c, disc, r, x);
-        (plant(x, o.u), block.derivative(c, disc, r, x, &o))
+        let ev = block.eval(c, disc, r, x);
+        (plant(x, block.u(&ev)), block.derivative(c, disc, r, x, &ev))
     };
     let stage = |a: f64, dx: &Vector2<f64>, dc: &B::Cont| {
         let mut c = cont.clone();
@@ -506,7 +544,7 @@ fn handover_installs_the_certainty_equivalence_gains() {
         assert!(x[0] <= 0.1, "plant left region 1 at t = {t}: x = {x:?}");
         max_e = max_e.max((cont.ident.xn_hat - x[1]).abs());
         max_x1 = max_x1.max(x[0].abs());
-        sw.sample(&mut cont, &mut disc, t, r, &x).unwrap();
+        sw.sample(&mut cont, &mut disc, DT, r, &x).unwrap();
         assert_eq!(disc.regions.region, 0);
         if k < 55 {
             assert_eq!(disc.stage[0], P, "t = {t}");
@@ -514,7 +552,8 @@ fn handover_installs_the_certainty_equivalence_gains() {
         } else {
             assert!(disc.handover, "no hand-over at t = {t}");
             assert_eq!(disc.stage[0], M);
-            assert_abs_diff_eq!(disc.t_switch[0], 0.55, epsilon = 1e-12);
+            // Handed over at this very sample: no time since the hand-over yet.
+            assert_abs_diff_eq!(disc.since_switch[0].get(), 0.0, epsilon = 0.0);
             // The gains installed are the CE gains of the estimate at this sample...
             let (f, kk) = sw.certainty_equivalence(&cont.ident, 0);
             assert_abs_diff_eq!(cont.mrac.f[0], f, epsilon = TOL);
@@ -547,10 +586,9 @@ fn default_estimate_does_not_hand_over_on_eq43_at_the_same_time() {
     let (mut cont, mut disc) = sw.initial();
     let mut x = Vector2::<f64>::zeros();
     let mut max_nu = 0.0f64;
-    for k in 0..=55 {
-        sw.sample(&mut cont, &mut disc, k as f64 * DT, -1.0, &x)
-            .unwrap();
-        max_nu = max_nu.max(disc.residual.unwrap_or(0.0));
+    for _ in 0..=55 {
+        sw.sample(&mut cont, &mut disc, DT, -1.0, &x).unwrap();
+        max_nu = max_nu.max(disc.criterion.unwrap_or(0.0));
         joint_rk4(&sw, &mut cont, &disc, &mut x, -1.0, DT, eq43_region1);
     }
     assert_eq!(disc.stage[0], P);
@@ -579,7 +617,7 @@ fn sampled_handover_installs_the_gains_of_the_estimate_at_that_sample() {
                 at_sample = Some((*cont, *disc));
             })
             .unwrap();
-        assert!(out.residual.unwrap() <= 1e-3, "nu = {:?}", out.residual);
+        assert!(out.criterion.unwrap() <= 1e-3, "nu = {:?}", out.criterion);
         assert_eq!(out.handover, k == 55, "sample {k}");
         if out.handover {
             seen = at_sample;
@@ -626,17 +664,17 @@ const T_MIN: f64 = 0.05;
 
 /// One sample of `ctl` at `(r, x)`, with whether it passed the identifier test by the rule
 /// (`nu <= eps_id`, `b_hat > b_min` and `t_k - t_entry >= T_min`; the plant stays in region 1
-/// here, so `t_entry = 0`), read from the output's `residual` (= nu) and the state sampled.
+/// here, so `t_entry = 0`), read from the output's `criterion` (= nu) and the state sampled.
 fn step_passing<B: Block<f64, 2, Cont = SwitchCont<f64, 2, 2>>>(
     ctl: &mut Sampled<f64, 2, B>,
     r: f64,
     x: [f64; 2],
 ) -> (Output<f64, 2>, bool) {
-    let t = ctl.time();
+    let t = ctl.samples() as f64 * DT;
     let b_ok = ctl.cont().ident.b[0] > B_MIN;
     let out = ctl.step(r, &col(x[0], x[1]), DT).unwrap();
     assert_eq!(out.region, 0);
-    let nu = out.residual;
+    let nu = out.criterion;
     let pass = nu.is_some_and(|nu| nu <= EPS_ID) && b_ok && t + 1e-9 >= T_MIN;
     (out, pass)
 }
@@ -651,7 +689,7 @@ fn t_hold_needs_51_consecutive_passing_samples() {
     let mut run = 0usize;
     for k in 0..=60 {
         let (out, pass) = step_passing(&mut ctl, 0.0, [0.0, 0.0]);
-        // After the hand-over the test is no longer evaluated (residual None): no pass.
+        // After the hand-over the test is no longer evaluated (criterion None): no pass.
         assert_eq!(pass, (5..=55).contains(&k), "sample {k}");
         run = if pass { run + 1 } else { 0 };
         assert_eq!(out.handover, k == 55, "sample {k}");
@@ -664,7 +702,8 @@ fn t_hold_needs_51_consecutive_passing_samples() {
             assert_eq!(run, 51);
         }
     }
-    assert_abs_diff_eq!(ctl.disc().t_switch[0], 0.55, epsilon = BLEND_TOL);
+    // Handed over at sample 55: 5 samples of 0.01 s since then.
+    assert_abs_diff_eq!(ctl.disc().since_switch[0].get(), 0.05, epsilon = BLEND_TOL);
 }
 
 #[test]
@@ -681,7 +720,7 @@ fn a_failing_sample_restarts_the_hold() {
         let x = if k == 20 { [0.0, 0.5] } else { [0.0, 0.0] };
         let (out, pass) = step_passing(&mut ctl, 0.0, x);
         if k == 20 {
-            assert_abs_diff_eq!(out.residual.unwrap(), 0.5 / 1.5f64.sqrt(), epsilon = TOL);
+            assert_abs_diff_eq!(out.criterion.unwrap(), 0.5 / 1.5f64.sqrt(), epsilon = TOL);
         }
         if !pass {
             last_fail = k;
@@ -838,7 +877,7 @@ fn check_residual_jumps(case: &ResidualCase) -> Result<usize, TestCaseError> {
         );
         prop_assert_eq!(out.stage, M);
         prop_assert!(approx::abs_diff_eq!(out.u, out.u_mrac, epsilon = 0.0));
-        let rho = out.residual.unwrap();
+        let rho = out.criterion.unwrap();
         prop_assert!(approx::abs_diff_eq!(
             rho,
             jump,

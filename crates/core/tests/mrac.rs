@@ -75,8 +75,7 @@ fn laws_by_hand_region_1() {
     });
     let st = state([[0.0; 2]; 2], [0.0; 2]);
     let (r, x) = (2.0, col(-0.3, 0.4));
-    let out = m.output(&st, &disc(0), r, &x);
-    let d = m.derivative(&st, &disc(0), r, &x, &out);
+    let d = m.derivative(&st, &disc(0), r, &x, &m.eval(&st, &disc(0), r, &x));
     // e = [0.3, -0.4], s = [2, 2] e = -0.2 (also through the public `signal`).
     assert_abs_diff_eq!(m.law().signal(0, &col(0.3, -0.4)), -0.2, epsilon = TOL);
     // F_1' = 3 (-0.2) [-0.3, 0.4] = [0.18, -0.24]; K_1' = 0.5 (-0.2) 2 = -0.2.
@@ -94,8 +93,7 @@ fn laws_by_hand_region_2_use_its_p() {
     let m = mrac_with(|_| {});
     let st = state([[0.0; 2]; 2], [0.0; 2]);
     let (r, x) = (2.0, col(0.3, 0.4));
-    let out = m.output(&st, &disc(1), r, &x);
-    let d = m.derivative(&st, &disc(1), r, &x, &out);
+    let d = m.derivative(&st, &disc(1), r, &x, &m.eval(&st, &disc(1), r, &x));
     // e = [-0.3, -0.4], s = [2, 4] e = -0.6 - 1.6 = -2.2;
     // F_2' = -2.2 [0.3, 0.4] = [-0.66, -0.88]; K_2' = -2.2 * 2 = -4.4.
     assert_abs_diff_eq!(d.params.f[1], row(-0.66, -0.88), epsilon = TOL);
@@ -109,8 +107,7 @@ fn laws_by_hand_f32() {
     let m = Mrac::try_new(ref_model::<f32>(), MracSpec::new(p_m())).unwrap();
     let (st, _) = m.initial();
     let (r, x) = (2.0f32, col::<f32>(0.3, 0.4));
-    let out = m.output(&st, &disc(1), r, &x);
-    let d = m.derivative(&st, &disc(1), r, &x, &out);
+    let d = m.derivative(&st, &disc(1), r, &x, &m.eval(&st, &disc(1), r, &x));
     assert_abs_diff_eq!(d.params.f[1], row::<f32>(-0.66, -0.88), epsilon = 1e-6);
     assert_abs_diff_eq!(d.params.k[1], -4.4f32, epsilon = 1e-6);
 }
@@ -137,16 +134,16 @@ fn projection_freezes_only_outward_entries() {
     // x = [-0.3, 0.4], r = 2: raw F' = [0.06, -0.08] pushes F_11 = 1 up and F_12 = -1 down:
     // both frozen; raw K' = -0.4 pulls K = 1 inward: kept.
     let (r, x) = (2.0, col(-0.3, 0.4));
-    let d = m.derivative(&st, &disc(0), r, &x, &m.output(&st, &disc(0), r, &x));
+    let d = m.derivative(&st, &disc(0), r, &x, &m.eval(&st, &disc(0), r, &x));
     assert_abs_diff_eq!(d.params.f[0], row(0.0, 0.0), epsilon = TOL);
     assert_abs_diff_eq!(d.params.k[0], -0.4, epsilon = TOL);
     // r = -2: raw K' = +0.4 pushes K = 1 up: frozen.
-    let d = m.derivative(&st, &disc(0), -2.0, &x, &m.output(&st, &disc(0), -2.0, &x));
+    let d = m.derivative(&st, &disc(0), -2.0, &x, &m.eval(&st, &disc(0), -2.0, &x));
     assert_abs_diff_eq!(d.params.k[0], 0.0, epsilon = TOL);
     // x = [0.1, 0.4] (boundary, region 1): e = [-0.1, -0.4], s = -1, raw F' = [-0.1, -0.4]:
     // F_11 pulled inward (kept), F_12 pushed further down (frozen).
     let x = col(0.1, 0.4);
-    let d = m.derivative(&st, &disc(0), r, &x, &m.output(&st, &disc(0), r, &x));
+    let d = m.derivative(&st, &disc(0), r, &x, &m.eval(&st, &disc(0), r, &x));
     assert_abs_diff_eq!(d.params.f[0], row(-0.1, 0.0), epsilon = TOL);
 }
 
@@ -177,7 +174,7 @@ fn sigma_modification_by_hand() {
     });
     let st = state([[1.0, -2.0], [0.0, 0.0]], [0.5, 0.0]);
     let (r, x) = (2.0, col(-0.3, 0.4));
-    let d = m.derivative(&st, &disc(0), r, &x, &m.output(&st, &disc(0), r, &x));
+    let d = m.derivative(&st, &disc(0), r, &x, &m.eval(&st, &disc(0), r, &x));
     // F' = s x^T - sigma F = [0.06 - 0.5, -0.08 + 1.0] = [-0.44, 0.92];
     // K' = s r - sigma K = -0.4 - 0.25 = -0.65.
     assert_abs_diff_eq!(d.params.f[0], row(-0.44, 0.92), epsilon = TOL);
@@ -208,13 +205,13 @@ fn dead_zone_stops_adaptation_inside_it() {
     let st = state([[0.0; 2]; 2], [0.0; 2]);
     let (r, x) = (2.0, col(-0.3, 0.4)); // e = [0.3, -0.4], ||e|| = 0.5
     let inside = mrac_with(|s| s.dead_zone = 0.6);
-    let d = inside.derivative(&st, &disc(0), r, &x, &inside.output(&st, &disc(0), r, &x));
+    let d = inside.derivative(&st, &disc(0), r, &x, &inside.eval(&st, &disc(0), r, &x));
     assert_abs_diff_eq!(d.params.f[0], row(0.0, 0.0), epsilon = TOL);
     assert_abs_diff_eq!(d.params.k[0], 0.0, epsilon = TOL);
     // The reference model is not affected by the dead zone.
     assert_abs_diff_eq!(d.xm, col(0.0, 4.0), epsilon = TOL);
     let outside = mrac_with(|s| s.dead_zone = 0.4);
-    let d = outside.derivative(&st, &disc(0), r, &x, &outside.output(&st, &disc(0), r, &x));
+    let d = outside.derivative(&st, &disc(0), r, &x, &outside.eval(&st, &disc(0), r, &x));
     assert_abs_diff_eq!(d.params.f[0], row(0.06, -0.08), epsilon = TOL);
     assert_abs_diff_eq!(d.params.k[0], -0.4, epsilon = TOL);
 }
@@ -227,14 +224,15 @@ fn per_region_sets_adapt_separately() {
     // s = 2*(-0.3) + 4*(-0.36) = -2.04; its own set is still zero, so u = 0.
     let out = ctl.step(2.0, &col(0.3, 0.4), DT).unwrap();
     assert_abs_diff_eq!(out.u, 0.0, epsilon = TOL);
-    let p = &ctl.cont().params;
+    let p = ctl.cont().params;
     // F_2 = dt (-2.04) [0.3, 0.4] = [-0.00612, -0.00816]; K_2 = dt (-2.04) 2 = -0.0408.
     assert_abs_diff_eq!(p.f[1], row(-0.00612, -0.00816), epsilon = TOL);
     assert_abs_diff_eq!(p.k[1], -0.0408, epsilon = TOL);
     // The set of region 1 is where step 1 left it.
     assert_abs_diff_eq!(p.f[0], row(0.0006, -0.0008), epsilon = TOL);
     assert_abs_diff_eq!(p.k[0], -0.004, epsilon = TOL);
-    let (f, k) = ctl.block().adaptive_params(ctl.cont(), ctl.disc()).unwrap();
+    // The next sample (plant still in region 2) reports region 2's set as it was at the sample.
+    let (f, k) = ctl.step(2.0, &col(0.3, 0.4), DT).unwrap().params.unwrap();
     assert_abs_diff_eq!(f, p.f[1], epsilon = 0.0);
     assert_abs_diff_eq!(k, p.k[1], epsilon = 0.0);
 }

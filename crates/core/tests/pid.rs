@@ -42,7 +42,7 @@ fn proportional_part_per_region() {
     assert_abs_diff_eq!(out.u_pid_sat, 9.8, epsilon = TOL);
     assert_abs_diff_eq!(out.u_mrac, 0.0, epsilon = TOL);
     assert!(!out.saturated);
-    assert!(out.x_hat.is_none() && out.residual.is_none());
+    assert!(out.x_hat.is_none() && out.criterion.is_none());
     // Region 2 (x1 = 0.5): e = [-0.5, -0.2], u_p = 15*(-0.5) + 3*(-0.2) = -8.1. The shared
     // integrator holds z = dt e_1 = [0.005, -0.002]: u_i = 2*0.005 + 2*(-0.002) = 0.006.
     let out = ctl.step(0.0, &col(0.5, 0.2), DT).unwrap();
@@ -157,7 +157,7 @@ fn block_output_and_derivative_by_hand() {
         started: true,
     };
     let (r, x) = (1.5, col(-0.3, 0.4));
-    let out = p.output(&state, &disc, r, &x);
+    let out = p.output(&state, &disc, r, &x, &p.eval(&state, &disc, r, &x));
     // e = x_m - x = [0.5, -0.5]; u_p = 20*0.5 - 0.5 = 9.5; u_i = 10*0.1 + 1*0.2 = 1.2;
     // u_d = 50 (0.1 (0.5 - 0.3) + 0.05 (-0.5 + 0.2)) = 50 (0.02 - 0.015) = 0.25; u = 10.95.
     assert_abs_diff_eq!(out.e, col(0.5, -0.5), epsilon = TOL);
@@ -166,7 +166,7 @@ fn block_output_and_derivative_by_hand() {
     assert_abs_diff_eq!(out.u_d, 0.25, epsilon = TOL);
     assert_abs_diff_eq!(out.u, 10.95, epsilon = TOL);
     assert_eq!((out.region, out.ref_region), (0, 1));
-    let d = p.derivative(&state, &disc, r, &x, &out);
+    let d = p.derivative(&state, &disc, r, &x, &p.eval(&state, &disc, r, &x));
     // x_m' = A_m2 x_m + b_m r (reference region 2) = [-0.1, -5*0.2 + 5*0.1 + 2*1.5] = [-0.1, 2.5].
     assert_abs_diff_eq!(d.xm, col(-0.1, 2.5), epsilon = TOL);
     // z_1' = e, the unused integrator of region 2 does not move; w' = N (e - w) = [10, -15].
@@ -228,10 +228,10 @@ fn clamping_freezes_the_integrator_only_when_pushing_outward() {
     let x = col(0.1, 0.0);
     p.sample(&mut st, &mut disc, 0.0, 0.0, &x).unwrap();
     st.pid.z[0] = col(1.0, 0.0);
-    let out = p.output(&st, &disc, 0.0, &x);
+    let out = p.output(&st, &disc, 0.0, &x, &p.eval(&st, &disc, 0.0, &x));
     assert!(out.saturated);
     assert_abs_diff_eq!(out.u_pid_unsat, 8.0, epsilon = TOL);
-    let d = p.derivative(&st, &disc, 0.0, &x, &out);
+    let d = p.derivative(&st, &disc, 0.0, &x, &p.eval(&st, &disc, 0.0, &x));
     assert_abs_diff_eq!(d.pid.z[0], col(-0.1, 0.0), epsilon = TOL);
 }
 
@@ -261,8 +261,7 @@ fn back_calculation_by_hand_and_its_steady_state() {
     let x = col(-0.5, 0.2);
     let (mut st, mut disc) = p.initial();
     p.sample(&mut st, &mut disc, 0.0, 0.0, &x).unwrap();
-    let out = p.output(&st, &disc, 0.0, &x);
-    let d = p.derivative(&st, &disc, 0.0, &x, &out);
+    let d = p.derivative(&st, &disc, 0.0, &x, &p.eval(&st, &disc, 0.0, &x));
     // z' = e + k_i^T (u_sat - u_unsat) / (|k_i|^2 T_t)
     //    = [0.5, -0.2] + [10, 1] (5 - 9.8) / (101 * 0.5)
     //    = [0.5 - 0.950495049504950, -0.2 - 0.095049504950495].
@@ -354,7 +353,12 @@ fn bumpless_transfer_keeps_u_continuous() {
     p.sample(&mut st, &mut disc, 0.0, 0.0, &x).unwrap();
     st.pid.z[0] = col(0.1, 0.2);
     // Old: u = 9.8 + 10*0.1 + 1*0.2 = 11.0.
-    assert_abs_diff_eq!(p.output(&st, &disc, 0.0, &x).u, 11.0, epsilon = TOL);
+    assert_abs_diff_eq!(
+        p.output(&st, &disc, 0.0, &x, &p.eval(&st, &disc, 0.0, &x))
+            .u,
+        11.0,
+        epsilon = TOL
+    );
     let mut gains = pi_gains();
     gains[0] = PidGains::pi(row(10.0, 2.0), row(4.0, 3.0));
     let new = p.bumpless_transfer(gains, &mut st, &disc, &x).unwrap();
@@ -362,7 +366,12 @@ fn bumpless_transfer_keeps_u_continuous() {
     // z += [4, 3] (11 - 5.6) / 25 = [0.864, 0.648], so z = [0.964, 0.848] and
     // u = 4.6 + 4*0.964 + 3*0.848 = 11.0.
     assert_abs_diff_eq!(st.pid.z[0], col(0.964, 0.848), epsilon = TOL);
-    assert_abs_diff_eq!(new.output(&st, &disc, 0.0, &x).u, 11.0, epsilon = TOL);
+    assert_abs_diff_eq!(
+        new.output(&st, &disc, 0.0, &x, &new.eval(&st, &disc, 0.0, &x))
+            .u,
+        11.0,
+        epsilon = TOL
+    );
     assert_abs_diff_eq!(new.spec().gains[0].kp, row(10.0, 2.0), epsilon = TOL);
 }
 
@@ -378,7 +387,12 @@ fn bumpless_transfer_moves_the_active_per_region_integrator() {
     let mut gains = pi_gains();
     gains[1].ki = row(1.0, 0.0);
     let new = p.bumpless_transfer(gains, &mut st, &disc, &x).unwrap();
-    assert_abs_diff_eq!(new.output(&st, &disc, 0.0, &x).u, -7.7, epsilon = TOL);
+    assert_abs_diff_eq!(
+        new.output(&st, &disc, 0.0, &x, &new.eval(&st, &disc, 0.0, &x))
+            .u,
+        -7.7,
+        epsilon = TOL
+    );
     assert_abs_diff_eq!(st.pid.z[1], col(0.4, 0.1), epsilon = TOL);
     assert_abs_diff_eq!(st.pid.z[0], col(7.0, 7.0), epsilon = TOL);
 }

@@ -276,7 +276,7 @@ proptest! {
             ctl.step(r, &Vector1::new(0.0), h).unwrap();
             let t = k as f64 * h;
             let exact = b * r / a * (1.0 - (-a * t).exp());
-            let got = ctl.block().reference_state(ctl.cont())[0];
+            let got = ctl.cont().xm[0];
             prop_assert!((got - exact).abs() <= 1e-8, "t = {t}: {got} vs {exact}");
         }
     }
@@ -304,8 +304,8 @@ proptest! {
         // Plant and reference model in region 1 (the matching holds region by region).
         let disc = RegionState { region: 0, ref_region: 0, started: true };
         let x = Vector2::new(x[0], x[1]);
-        let out = m.output(&st, &disc, r, &x);
-        let d = m.derivative(&st, &disc, r, &x, &out);
+        let out = m.output(&st, &disc, r, &x, &m.eval(&st, &disc, r, &x));
+        let d = m.derivative(&st, &disc, r, &x, &m.eval(&st, &disc, r, &x));
         let (am, p) = (common::am::<f64>()[0], p_m::<f64>()[0]);
         let b = Vector2::new(0.0, b2);
         let k0 = 2.0 / b2;

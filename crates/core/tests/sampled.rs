@@ -1,6 +1,6 @@
 //! The sampled-data form `Sampled::step`: its Euler and RK4 discretisations checked on the
 //! reference model alone (`x_m' = -a x_m + b r`, analytic solution
-//! `x_m(t) = (b r / a)(1 - e^{-a t})`), their orders of convergence, time keeping, `reset`, and
+//! `x_m(t) = (b r / a)(1 - e^{-a t})`), their orders of convergence, sample counting, `reset`, and
 //! compile-time checks of the trait impls.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -27,7 +27,7 @@ fn scalar_model<T: Real>(a: T, b: T, method: Method) -> Sampled<T, 1, Pid<T, 1, 
 }
 
 fn xm<T: Real>(ctl: &Sampled<T, 1, Pid<T, 1, 1, 1>>) -> T {
-    ctl.block().reference_state(ctl.cont())[0]
+    ctl.cont().xm[0]
 }
 
 fn analytic(a: f64, b: f64, r: f64, t: f64) -> f64 {
@@ -131,7 +131,7 @@ fn rk4_converges_at_fourth_order() {
 }
 
 #[test]
-fn time_advances_by_dt_and_reset_restores_the_start() {
+fn samples_are_counted_and_reset_restores_the_start() {
     let mut ctl = Sampled::new(
         Mrac::try_new(ref_model(), mrac_spec()).unwrap(),
         Method::Rk4,
@@ -140,10 +140,14 @@ fn time_advances_by_dt_and_reset_restores_the_start() {
     for _ in 0..9 {
         ctl.step(1.0, &col(0.3, 0.0), 0.02).unwrap();
     }
-    // 0.01 + 9 * 0.02 = 0.19.
-    assert_abs_diff_eq!(ctl.time(), 0.19, epsilon = 1e-12);
+    // 1 + 9 samples, whatever their periods.
+    assert_eq!(ctl.samples(), 10);
+    // A refused sample is not counted.
+    assert!(ctl.step(f64::NAN, &col(0.3, 0.0), 0.02).is_err());
+    assert!(ctl.step(1.0, &col(0.3, 0.0), 0.0).is_err());
+    assert_eq!(ctl.samples(), 10);
     ctl.reset();
-    assert_abs_diff_eq!(ctl.time(), 0.0, epsilon = 0.0);
+    assert_eq!(ctl.samples(), 0);
     assert_eq!(
         common::fingerprint(&ctl),
         common::fingerprint(&Sampled::new(*ctl.block(), Method::Rk4))

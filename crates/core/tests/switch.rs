@@ -99,17 +99,17 @@ fn paper_test_with_f_zero_hands_region_1_over_at_t0() {
     let out = ctl.step(1.0, &col(0.0, 0.0), DT).unwrap();
     assert_eq!(out.stage, M);
     assert_abs_diff_eq!(out.x_hat.unwrap(), col(0.0, 0.0), epsilon = 0.0);
-    assert_abs_diff_eq!(out.residual.unwrap(), 0.0, epsilon = 0.0);
+    assert_abs_diff_eq!(out.criterion.unwrap(), 0.0, epsilon = 0.0);
     // MRAC from F = K = 0: u = 0 (and the PID part is reported beside it, also 0 here).
     assert_abs_diff_eq!(out.u, 0.0, epsilon = TOL);
     assert_eq!(ctl.disc().stage, [M, P]);
-    assert_abs_diff_eq!(ctl.disc().t_switch[0], 0.0, epsilon = 0.0);
-    assert!(ctl.disc().t_switch[1].is_nan());
+    assert!(ctl.disc().handover);
+    assert_abs_diff_eq!(ctl.disc().since_switch[0].get(), 0.0, epsilon = 0.0);
     // Region 2 at x = [0.5, 0]: F_2 = 0 still, x_hat = 0, ||x|| = 0.5 > 0.01: stays PID and u
     // is the PID's.
     let out = ctl.step(1.0, &col(0.5, 0.0), DT).unwrap();
     assert_eq!((out.region, out.stage), (1, P));
-    assert_abs_diff_eq!(out.residual.unwrap(), 0.5, epsilon = TOL);
+    assert_abs_diff_eq!(out.criterion.unwrap(), 0.5, epsilon = TOL);
     assert_abs_diff_eq!(out.u, out.u_pid_sat, epsilon = 0.0);
 }
 
@@ -125,7 +125,7 @@ fn paper_test_with_f_zero_compares_norm_of_x_with_eps() {
         .step(1.0, &col(0.02, 0.0), DT)
         .unwrap();
     assert_eq!(out.stage, P);
-    assert_abs_diff_eq!(out.residual.unwrap(), 0.02, epsilon = TOL);
+    assert_abs_diff_eq!(out.criterion.unwrap(), 0.02, epsilon = TOL);
 }
 
 #[test]
@@ -136,7 +136,7 @@ fn paper_test_without_pinv_zero_is_skipped_while_f_is_zero() {
     for _ in 0..100 {
         let out = ctl.step(1.0, &col(0.0, 0.0), DT).unwrap();
         assert_eq!(out.stage, P);
-        assert!(out.x_hat.is_none() && out.residual.is_none());
+        assert!(out.x_hat.is_none() && out.criterion.is_none());
     }
     assert_abs_diff_eq!(ctl.cont().mrac.f[0], row(0.0, 0.0), epsilon = 0.0);
     // K adapted meanwhile (K' = s r with s = b^T P x_m != 0): the laws ran in the PID stage.
@@ -183,7 +183,7 @@ fn exact_eps_stage<T: Real>(eps: T) -> (Stage, T) {
     let out = Sampled::new(s, Method::Rk4)
         .step(T::zero(), &col(-0.125, 0.0), c(0.01))
         .unwrap();
-    (out.stage, out.residual.unwrap())
+    (out.stage, out.criterion.unwrap())
 }
 
 #[test]
@@ -243,7 +243,8 @@ fn timed_out(init: MracInit) -> pwlctl_core::switch::SwitchCont<f64, 2, 2> {
     // 1 s in the region >= T_max: hand-over at this sample.
     s.sample(&mut cont, &mut disc, 1.0, 1.0, &x).unwrap();
     assert_eq!(disc.stage[0], M);
-    assert_abs_diff_eq!(disc.t_switch[0], 1.0, epsilon = 0.0);
+    assert!(disc.handover);
+    assert_abs_diff_eq!(disc.in_region.get(), 1.0, epsilon = 0.0);
     cont
 }
 
@@ -294,7 +295,10 @@ fn t_min_delays_the_first_passing_sample() {
     let mut ctl = Sampled::new(sw(spec, |m| m.f0[0] = row(1.0, 1.0)), Method::Rk4);
     let xs = [[-0.5, 0.2]; 7];
     assert_eq!(stages(&mut ctl, 0.0, &xs), [P, P, P, P, P, M, M]);
-    assert_abs_diff_eq!(ctl.disc().t_switch[0], 0.05, epsilon = 1e-12);
+    // The time in the region stopped counting once past T_min (the only threshold reading it):
+    // 5 periods of 0.01 s, possibly a 6th if the sum of five rounded 0.01 falls short of 0.05.
+    let t = ctl.disc().in_region.get();
+    assert!((0.05 - 1e-12..=0.06 + 1e-12).contains(&t), "{t}");
 }
 
 #[test]
@@ -316,7 +320,8 @@ fn t_min_counts_from_region_entry() {
         [-0.5, 0.2],
     ];
     assert_eq!(stages(&mut ctl, 0.0, &xs), [P, P, P, P, P, M]);
-    assert_abs_diff_eq!(ctl.disc().t_entry, 0.03, epsilon = 1e-12);
+    // Re-entered at the 4th sample: two periods in the region since (T_min = 0.02 reached).
+    assert_abs_diff_eq!(ctl.disc().in_region.get(), 0.02, epsilon = 1e-12);
 }
 
 #[test]
@@ -401,7 +406,6 @@ fn t_max_hands_over_whatever_the_criterion() {
     let mut ctl = Sampled::new(sw(spec, |_| {}), Method::Rk4);
     let xs = [[-0.5, 0.2]; 7];
     assert_eq!(stages(&mut ctl, 1.0, &xs), [P, P, P, P, P, M, M]);
-    assert_abs_diff_eq!(ctl.disc().t_switch[0], 0.05, epsilon = 1e-12);
 }
 
 /// `F_1 = [1, 2]`, `K_1 = 0.5`, `x = [-0.125, 0.25]`, `r = 0`: `u_MRAC = -0.125 + 0.5 = 0.375`,
@@ -418,7 +422,7 @@ fn residual_first(criterion: Criterion<f64>) -> (Stage, f64) {
     assert_abs_diff_eq!(out.u_mrac, 0.375, epsilon = 0.0);
     assert_abs_diff_eq!(out.u_pid_sat, 2.25, epsilon = 0.0);
     assert!(out.x_hat.is_none());
-    (out.stage, out.residual.unwrap())
+    (out.stage, out.criterion.unwrap())
 }
 
 #[test]
@@ -447,7 +451,7 @@ fn residual_relative_form_uses_the_floor_for_small_u() {
         let out = Sampled::new(sw(spec, |m| m.k0[0] = 1.0), Method::Rk4)
             .step(0.0, &col(-0.01, 0.0), DT)
             .unwrap();
-        assert_abs_diff_eq!(out.residual.unwrap(), 0.2, epsilon = TOL);
+        assert_abs_diff_eq!(out.criterion.unwrap(), 0.2, epsilon = TOL);
         out.stage
     };
     assert_eq!(run(1.0), M);
@@ -461,7 +465,7 @@ fn residual_needs_non_zero_parameters() {
     let mut ctl = Sampled::new(sw(spec, |_| {}), Method::Rk4);
     let out = ctl.step(0.0, &col(0.0, 0.0), DT).unwrap();
     assert_eq!(out.stage, P);
-    assert_abs_diff_eq!(out.residual.unwrap(), 0.0, epsilon = 0.0);
+    assert_abs_diff_eq!(out.criterion.unwrap(), 0.0, epsilon = 0.0);
 }
 
 #[test]
@@ -481,9 +485,10 @@ fn switch_output_in_mrac_stage_is_f_x_plus_k_r() {
     // learnt set, reported beside the PID part.
     let mut ctl = Sampled::new(sw(SwitchSpec::paper(), |_| {}), Method::Rk4);
     ctl.step(1.0, &col(0.0, 0.0), DT).unwrap();
-    let (f, k) = ctl.block().adaptive_params(ctl.cont(), ctl.disc()).unwrap();
     let x = col(-0.2, 0.1);
     let out = ctl.step(1.0, &x, DT).unwrap();
+    // The parameters the output reports are those of the sample.
+    let (f, k) = out.params.unwrap();
     assert_abs_diff_eq!(out.u, (f * x)[0] + k, epsilon = TOL);
     assert_abs_diff_eq!(out.u_mrac, out.u, epsilon = 0.0);
 }

@@ -115,10 +115,7 @@ fn finite<const N: usize>(x: &SVector<f64, N>) -> bool {
     x.iter().all(|v| v.is_finite() && v.abs() < BLOWUP)
 }
 
-fn record<B: Block<f64, N>, const N: usize>(
-    block: &B,
-    cont: &B::Cont,
-    disc: &B::Disc,
+fn record<const N: usize>(
     t: f64,
     r: f64,
     x: &SVector<f64, N>,
@@ -135,13 +132,11 @@ fn record<B: Block<f64, N>, const N: usize>(
         u_pid: out.u_pid_sat,
         u_mrac: out.u_mrac,
         x: x.iter().copied().collect(),
-        xm: block.reference_state(cont).iter().copied().collect(),
+        xm: out.xm.iter().copied().collect(),
         e: out.e.iter().copied().collect(),
-        params: block
-            .adaptive_params(cont, disc)
-            .map(|(f, k)| (f.iter().copied().collect(), k)),
+        params: out.params.map(|(f, k)| (f.iter().copied().collect(), k)),
         xhat: out.x_hat.map(|v| v.iter().copied().collect()),
-        residual: out.residual,
+        residual: out.criterion,
     }
 }
 
@@ -175,7 +170,7 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             status = RunStatus::OutsidePartition { t };
             break;
         };
-        if let Err(e) = block.sample(&mut cont, &mut disc, t, r_k, &x) {
+        if let Err(e) = block.sample(&mut cont, &mut disc, spec.dt, r_k, &x) {
             status = match e {
                 pwlctl_core::StepError::StateOutsidePartition
                 | pwlctl_core::StepError::ReferenceOutsidePartition => {
@@ -185,19 +180,18 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             };
             break;
         }
-        let out = block.output(&cont, &disc, r_k, &x);
-        trace
-            .samples
-            .push(record(block, &cont, &disc, t, r_k, &x, &out));
+        let ev = block.eval(&cont, &disc, r_k, &x);
+        let out = block.output(&cont, &disc, r_k, &x, &ev);
+        trace.samples.push(record(t, r_k, &x, &out));
         if k == spec.steps {
             break;
         }
         let r = spec.signal.value_after(t);
         let f = |x: &SVector<f64, N>, c: &B::Cont, ip: usize| {
-            let o = block.output(c, &disc, r, x);
+            let ev = block.eval(c, &disc, r, x);
             (
-                spec.plant.derivative(ip, x, o.u),
-                block.derivative(c, &disc, r, x, &o),
+                spec.plant.derivative(ip, x, block.u(&ev)),
+                block.derivative(c, &disc, r, x, &ev),
             )
         };
         match adaptive {
@@ -277,7 +271,11 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             }
         }
         block.constrain(&mut cont);
-        if !finite(&x) || !finite(block.reference_state(&cont)) {
+        // x_m after the step, read through the block's output (the trait has no accessor).
+        let xm = block
+            .output(&cont, &disc, r, &x, &block.eval(&cont, &disc, r, &x))
+            .xm;
+        if !finite(&x) || !finite(&xm) {
             status = RunStatus::Diverged { t };
             break;
         }
@@ -468,8 +466,8 @@ fn run_sampled<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>
             break;
         };
         let mut sample = None;
-        let res = ctl.step_observed(r, &x, spec.dt, |c, d, out| {
-            sample = Some(record(block, c, d, t, r, &x, out));
+        let res = ctl.step_observed(r, &x, spec.dt, |_, _, out| {
+            sample = Some(record(t, r, &x, out));
         });
         let out = match res {
             Ok(o) => o,

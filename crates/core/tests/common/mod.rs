@@ -95,7 +95,7 @@ where
     B::Cont: Debug,
     B::Disc: Debug,
 {
-    format!("{:?} | {:?} | {:?}", ctl.cont(), ctl.disc(), ctl.time())
+    format!("{:?} | {:?} | {:?}", ctl.cont(), ctl.disc(), ctl.samples())
 }
 
 /// Plant `eq43` (PRESETS.md): `A_1 = [[0,1],[-450,-3.654491662654333e-05]]`,
