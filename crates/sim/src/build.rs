@@ -279,6 +279,8 @@ pub struct ControlOutput<T> {
     pub handover: bool,
     /// The value of the hand-over test, where it was evaluated.
     pub criterion: Option<T>,
+    /// The MRAC weight of the blend actually applied (0 in the PID stage, 1 for MRAC).
+    pub blend: T,
 }
 
 /// Why a [`SampledController`] refused a step (its state is then unchanged).
@@ -341,7 +343,8 @@ where
             ref_region: o.ref_region + 1,
             stage: o.stage,
             handover: o.handover,
-            criterion: o.residual,
+            criterion: o.criterion,
+            blend: o.blend,
         })
     }
 
