@@ -14,6 +14,7 @@ Usage:
     python3 actuator_ref.py run NAME OUTDIR      # one reference run of sec. 6 -> OUTDIR/NAME.csv
     python3 actuator_ref.py all OUTDIR           # linearization.json, every run, summary.json
     python3 actuator_ref.py list                 # the run names
+    ... run NAME OUTDIR --rtol 1e-9              # the same with another rtol (atol scaled alike)
 
 Run names: openloop-r1-small, openloop-r1-small-neg, openloop-r2-small, openloop-r2-small-neg,
 openloop-cross-boundary, openloop-failsafe-close, openloop-full-open (1 ms samples, 2 s, the step
@@ -549,48 +550,49 @@ def step_vs_linear(model, du, x1=0.0, t_end=2.0, dt=1e-3):
 
 # Numbers quoted by the specification (sec. 4.3 table and text), with the path into linearization().
 SPEC_LIN = [
-    ("regions/region1/R2/a21", -14972), ("regions/region1/R2/a22", -1905.8),
-    ("regions/region1/R2/b2", 3197.9),
-    ("regions/region2/R2/a21", -14797), ("regions/region2/R2/a22", -1878.9),
-    ("regions/region2/R2/b2", 3198.1), ("regions/region2/R2/c2", 78.4),
-    ("regions/region1/R2/poles/0/0", -7.89), ("regions/region1/R2/poles/1/0", -1898),
-    ("regions/region2/R2/poles/0/0", -7.91), ("regions/region2/R2/poles/1/0", -1871),
-    ("regions/region1/D2/a21", -768.07), ("regions/region1/D2/a22", -98.487),
-    ("regions/region1/D2/b2", 164.05),
-    ("regions/region2/D2/a21", -768.90), ("regions/region2/D2/a22", -98.469),
-    ("regions/region2/D2/b2", 166.19), ("regions/region2/D2/c2", 4.08),
-    ("regions/region1/D2/poles/0/0", -8.54), ("regions/region1/D2/poles/1/0", -89.95),
-    ("regions/region2/D2/poles/0/0", -8.55), ("regions/region2/D2/poles/1/0", -89.92),
-    ("regions/region1/eigenvalues/0/0", -8.54), ("regions/region1/eigenvalues/1/0", -89.9),
-    ("regions/region1/eigenvalues/2/0", -36.2), ("regions/region1/eigenvalues/2/1", 1421.7),
-    ("regions/region1/dc_gain", 0.2136), ("regions/region2/dc_gain", 0.2161),
-    ("regions/region1/R2/a21_times_m", -449.2e3), ("regions/region2/R2/a21_times_m", -443.9e3),
-    ("regions/region1/D2/F0/0", 4.621), ("regions/region1/D2/F0/1", 0.5699),
-    ("regions/region1/D2/K0", 0.01219),
-    ("regions/region2/D2/F0/0", 4.597), ("regions/region2/D2/F0/1", 0.5624),
-    ("regions/region2/D2/K0", 0.01203),
-    ("regions/region1/R2/F0/0", 4.679), ("regions/region1/R2/F0/1", 0.5944),
-    ("regions/region1/R2/K0", 6.25e-4),
-    ("regions/region2/u0", 6.7898), ("u_trim", 5.6577),
-    ("regions/region1/analytic_R2/hydraulic_damping_Ap2_over_Kce", 5.5e4),
-    ("drift/x1=-0.3/D2_b2", 160.6), ("drift/x1=0.5/D2_b2", 167.9),
-    ("drift/x1=-0.3/resonance_abs", 1602), ("drift/x1=0.5/resonance_abs", 1223),
-    ("single_edge_slow_pole/opening", 5.7), ("single_edge_slow_pole/closing", 2.9),
-    ("flow_mode/region1/eigenvalues/0/0", -0.0053), ("flow_mode/region1/eigenvalues/1/0", -100),
-    ("flow_mode/region1/eigenvalues/2/0", -35), ("flow_mode/region1/eigenvalues/2/1", 1385),
-    ("flow_mode/region1/D2/a21", -0.527), ("flow_mode/region1/D2/a22", -100.0),
-    ("flow_mode/region1/D2/b2", 17.28),
-    ("flow_mode/region2/D2/a21", -0.490), ("flow_mode/region2/D2/a22", -100.0),
-    ("flow_mode/region2/D2/b2", 17.52),
-    ("step_vs_linear/du=5mV/D2", 7e-4), ("step_vs_linear/du=5mV/R2", 5.7e-2),
-    ("step_vs_linear/du=5mV/full", 8e-5), ("step_vs_linear/du=0.1V/D2", 0.125),
-    ("derived/p_sw", 15.078e6), ("derived/p_s", 47.298e6), ("derived/p_T", 13.298e6),
-    ("derived/mu", 0.017748), ("derived/R_lam", 2.892e6), ("derived/K_tur", 1.102e11),
-    ("derived/K_v", 1.7817e-7), ("derived/c_c", 1.22e5), ("derived/guide_hole_damping", 104),
-    ("derived/net_force_margin", 258e3), ("derived/full_open_load", 66.5e3),
-    ("derived/static_map/y=0/p0", 17.85e6), ("derived/static_map/y=0/u0", 3.79),
-    ("derived/static_map/y=40mm/p0", 20.09e6), ("derived/static_map/y=40mm/u0", 5.658),
-    ("derived/static_map/y=L_s/p0", 23.39e6), ("derived/static_map/y=L_s/u0", 8.40),
+    ("regions/region1/R2/a21", "-14972"), ("regions/region1/R2/a22", "-1905.8"),
+    ("regions/region1/R2/b2", "3197.9"),
+    ("regions/region2/R2/a21", "-14797"), ("regions/region2/R2/a22", "-1878.9"),
+    ("regions/region2/R2/b2", "3198.1"), ("regions/region2/R2/c2", "78.4"),
+    ("regions/region1/R2/poles/0/0", "-7.89"), ("regions/region1/R2/poles/1/0", "-1898"),
+    ("regions/region2/R2/poles/0/0", "-7.91"), ("regions/region2/R2/poles/1/0", "-1871"),
+    ("regions/region1/D2/a21", "-768.07"), ("regions/region1/D2/a22", "-98.487"),
+    ("regions/region1/D2/b2", "164.05"),
+    ("regions/region2/D2/a21", "-768.90"), ("regions/region2/D2/a22", "-98.469"),
+    ("regions/region2/D2/b2", "166.19"), ("regions/region2/D2/c2", "4.08"),
+    ("regions/region1/D2/poles/0/0", "-8.54"), ("regions/region1/D2/poles/1/0", "-89.95"),
+    ("regions/region2/D2/poles/0/0", "-8.55"), ("regions/region2/D2/poles/1/0", "-89.92"),
+    ("regions/region1/eigenvalues/0/0", "-8.54"), ("regions/region1/eigenvalues/1/0", "-89.9"),
+    ("regions/region1/eigenvalues/2/0", "-36.2"), ("regions/region1/eigenvalues/2/1", "1421.7"),
+    ("regions/region1/dc_gain", "0.2136"), ("regions/region2/dc_gain", "0.2161"),
+    ("regions/region1/R2/a21_times_m", "-449.2e3"), ("regions/region2/R2/a21_times_m", "-443.9e3"),
+    ("regions/region1/D2/F0/0", "4.621"), ("regions/region1/D2/F0/1", "0.5699"),
+    ("regions/region1/D2/K0", "0.01219"),
+    ("regions/region2/D2/F0/0", "4.597"), ("regions/region2/D2/F0/1", "0.5624"),
+    ("regions/region2/D2/K0", "0.01203"),
+    ("regions/region1/R2/F0/0", "4.679"), ("regions/region1/R2/F0/1", "0.5944"),
+    ("regions/region1/R2/K0", "6.25e-4"),
+    ("regions/region2/u0", "6.7898"), ("u_trim", "5.6577"),
+    ("regions/region1/analytic_R2/hydraulic_damping_Ap2_over_Kce", "5.5e4"),
+    ("drift/x1=-0.3/D2_b2", "160.6"), ("drift/x1=0.5/D2_b2", "167.9"),
+    ("drift/x1=-0.3/resonance_abs", "1602"), ("drift/x1=0.5/resonance_abs", "1223"),
+    ("single_edge_slow_pole/opening", "5.7"), ("single_edge_slow_pole/closing", "2.9"),
+    ("flow_mode/region1/eigenvalues/0/0", "-0.0053"), ("flow_mode/region1/eigenvalues/1/0", "-100"),
+    ("flow_mode/region1/eigenvalues/2/0", "-35"), ("flow_mode/region1/eigenvalues/2/1", "1385"),
+    ("flow_mode/region1/D2/a21", "-0.527"), ("flow_mode/region1/D2/a22", "-100.0"),
+    ("flow_mode/region1/D2/b2", "17.28"),
+    ("flow_mode/region2/D2/a21", "-0.490"), ("flow_mode/region2/D2/a22", "-100.0"),
+    ("flow_mode/region2/D2/b2", "17.52"),
+    ("step_vs_linear/du=5mV/D2", "7e-4"), ("step_vs_linear/du=5mV/R2", "5.7e-2"),
+    ("step_vs_linear/du=5mV/full", "8e-5"), ("step_vs_linear/du=0.1V/D2", [0.12, 0.13]), ("step_vs_linear/du=0.1V/R2", [0.12, 0.13]),
+    ("step_vs_linear/du=0.1V/full", [0.12, 0.13]),
+    ("derived/p_sw", "15.078e6"), ("derived/p_s", "47.298e6"), ("derived/p_T", "13.298e6"),
+    ("derived/mu", "0.017748"), ("derived/R_lam", "2.892e6"), ("derived/K_tur", "1.102e11"),
+    ("derived/K_v", "1.7817e-7"), ("derived/c_c", "1.22e5"), ("derived/guide_hole_damping", "104"),
+    ("derived/net_force_margin", "258e3"), ("derived/full_open_load", "66.5e3"),
+    ("derived/static_map/y=0/p0", "17.85e6"), ("derived/static_map/y=0/u0", "3.79"),
+    ("derived/static_map/y=40mm/p0", "20.09e6"), ("derived/static_map/y=40mm/u0", "5.658"),
+    ("derived/static_map/y=L_s/p0", "23.39e6"), ("derived/static_map/y=L_s/u0", "8.40"),
 ]
 # Quoted numbers that belong to the sec. 4.3 table itself (the brief's 0.5 % check); the others
 # are printed with their deviation too but reported, not failed, by `lin`.
@@ -604,21 +606,41 @@ def _get(d, path):
     return d
 
 
+def _half_unit(text):
+    """Half a unit in the last digit of a quoted number ("-449.2e3" -> 50)."""
+    mant, _, exp = text.lower().partition("e")
+    decimals = len(mant.split(".")[1]) if "." in mant else 0
+    return 0.5 * 10.0 ** (-decimals) * 10.0 ** (int(exp) if exp else 0)
+
+
 def check_linearization(lin, out=sys.stdout):
-    """Print every quoted number beside ours; return (number of table entries off by > 0.5 %,
-    list of rows)."""
+    """Print every quoted number beside ours; return (number of sec. 4.3 table entries off by more
+    than 0.5 %, rows). Each row also says whether ours rounds to the quoted digits."""
     bad = 0
     rows = []
-    for path, want in SPEC_LIN:
+    for path, quoted in SPEC_LIN:
         have = _get(lin, path)
-        rel = abs(have - want) / abs(want)
         in_table = path in TABLE_KEYS
-        flag = "ok  " if rel <= LIN_TOL else ("FAIL" if in_table else "diff")
+        if isinstance(quoted, list):
+            ok_round = quoted[0] <= have <= quoted[1]
+            rel = 0.0 if ok_round else min(abs(have - q) / abs(q) for q in quoted)
+            want_txt = "%g-%g" % tuple(quoted)
+            row = {"quantity": path, "spec_range": quoted, "ours": have}
+        else:
+            want = float(quoted)
+            rel = abs(have - want) / abs(want)
+            ok_round = abs(have - want) <= _half_unit(quoted) * (1.0 + 1e-9)
+            want_txt = quoted
+            row = {"quantity": path, "spec": want, "ours": have, "rel": rel}
         if in_table and rel > LIN_TOL:
             bad += 1
-        rows.append({"quantity": path, "spec": want, "ours": have, "rel": rel,
-                     "table_4_3": in_table})
-        out.write("%s %-58s spec %-11.6g ours %-14.7g rel %.2e\n" % (flag, path, want, have, rel))
+            flag = "FAIL"
+        else:
+            flag = "ok  " if rel <= LIN_TOL else "diff"
+        row.update({"within_quoted_rounding": bool(ok_round), "table_4_3": in_table})
+        rows.append(row)
+        out.write("%s %-56s spec %-11s ours %-14.7g rel %.2e%s\n"
+                  % (flag, path, want_txt, have, rel, "" if ok_round else "  (not its rounding)"))
     return bad, rows
 
 
@@ -843,6 +865,39 @@ def _settle_time(ts, ys, y_final, band, t_from):
     return last - t_from
 
 
+def energy_balance(model, rows):
+    """Sec. 5.4 item 1 on a FREE-mode trace: E = m v^2/2 + k (L0 y + y^2/2) + int_0^y gamma(s) s ds
+    against the trapezoidal (1 ms) integral of the power (F_hyd - F_fr + F_stop) v. Returns the
+    residual relative to |E_end - E_0| and to the integral of |power| (the spec does not say
+    which it quotes)."""
+    from scipy.integrate import quad
+
+    def energy(r):
+        y, v = r["y"], r["v"]
+        res, _ = quad(lambda q: model.gamma(q, model.region_of(q)) * q, 0.0, y,
+                      epsabs=0.0, epsrel=1e-13, limit=200,
+                      points=[model.y_b] if 0.0 < model.y_b < y else None)
+        return 0.5 * model.m * v * v + model.k * (model.L0 * y + 0.5 * y * y) + res
+
+    def power(r):
+        y, v = r["y"], r["v"]
+        ffr = model.F_c * math.tanh(v / model.v_c) + model.b_v * v
+        return (model.f_hyd(r["p"], v) - ffr + model.f_stop(y, v, r["contact_mode"])) * v
+
+    ts = np.array([r["t"] for r in rows])
+    pw = np.array([power(r) for r in rows])
+    work = float(np.sum(0.5 * (pw[1:] + pw[:-1]) * np.diff(ts)))
+    abs_work = float(np.sum(0.5 * (np.abs(pw[1:]) + np.abs(pw[:-1])) * np.diff(ts)))
+    de = energy(rows[-1]) - energy(rows[0])
+    return {"dE_J": de, "work_J": work, "residual_rel_dE": abs(de - work) / abs(de),
+            "residual_rel_abs_work": abs(de - work) / abs_work}
+
+
+def _first_time(ts, mask):
+    idx = np.nonzero(mask)[0]
+    return float(ts[idx[0]]) if len(idx) else None
+
+
 def openloop_metrics(model, rows, plant, info):
     ts = np.array([r["t"] for r in rows])
     ys = np.array([r["y"] for r in rows])
@@ -884,6 +939,18 @@ def openloop_metrics(model, rows, plant, info):
     }
     seat = [t for t, kind in plant.events if kind == "seat"]
     top = [t for t, kind in plant.events if kind == "open_stop"]
+    # the dynamic part: time after the step from which |v| stays below 0.5 mm/s (friction creep)
+    fast = np.nonzero(after & (np.abs(vs) >= 0.5e-3))[0]
+    out["t_creep_after_step_s"] = float(ts[fast[-1] + 1] - t_step) if len(fast) else 0.0
+    if all(r["contact_mode"] == 0 for r in rows):
+        out["energy_balance"] = energy_balance(model, rows)
+    # mean speed between 10 % and 90 % of the travel from the start towards the stop (large steps)
+    if seat or top:
+        target = 0.0 if seat else model.L_s
+        t10 = _first_time(ts, np.abs(ys - y0) >= 0.1 * abs(target - y0))
+        t90 = _first_time(ts, np.abs(ys - y0) >= 0.9 * abs(target - y0))
+        out["speed_10_90_mm_s"] = 0.8 * abs(target - y0) * 1e3 / (t90 - t10)
+        out["p_final_minus_p_T_Pa"] = float(ps[-1] - model.p_T)
     if seat:
         out["t_first_seat_s"] = seat[0]
         out["mean_closing_speed_mm_s"] = y0 * 1e3 / (seat[0] - t_step)
@@ -909,8 +976,8 @@ def closed_metrics(model, rows, plant, info):
         return float(ts[idx[0]]) if len(idx) else None
 
     late = ts > 20.0
-    hold1 = (ts >= 10.0) & (ts <= 20.0)
-    hold2 = (ts >= 30.0)
+    hold1 = (ts >= 5.0) & (ts <= 20.0)
+    hold2 = (ts >= 25.0)
     # settled at -0.2: last time after 20 s with |x1 + 0.2| > 0.01
     far = np.nonzero(late & (np.abs(x1 + 0.2) > 0.01))[0]
     return {
@@ -926,8 +993,8 @@ def closed_metrics(model, rows, plant, info):
         "x1_min_after_20s": float(x1[late].min()),
         "t_x1_min_after_20s": float(ts[late][np.argmin(x1[late])]),
         "t_settled_within_0.01_of_-0.2_s": float(ts[far[-1] + 1]) if len(far) else None,
-        "u_hunt_halfrange_10_20s_V": float((us[hold1].max() - us[hold1].min()) / 2),
-        "u_hunt_halfrange_30_40s_V": float((us[hold2].max() - us[hold2].min()) / 2),
+        "u_hunt_halfrange_5_20s_V": float((us[hold1].max() - us[hold1].min()) / 2),
+        "u_hunt_halfrange_25_40s_V": float((us[hold2].max() - us[hold2].min()) / 2),
         "nfev": plant.nfev, "stop": info["stop"],
     }
 
@@ -959,6 +1026,72 @@ def do_run(name, outdir):
     return met
 
 
+# Numbers quoted in sec. 6.1 and 6.3 (and the run invariants of sec. 5.4), beside ours. Each is
+# (run, metric, quoted value or [lo, hi] range, the spec's words). They are reported, not failed:
+# most are rounded loosely ("about").
+SPEC_RUNS = [
+    ("openloop-r1-small", "dy_mm", [1.2, 1.3], "6.1: a +-1.2-1.3 mm change"),
+    ("openloop-r1-small-neg", "dy_mm", [-1.3, -1.2], "6.1: a +-1.2-1.3 mm change"),
+    ("openloop-r2-small", "dy_mm", [1.2, 1.3], "6.1: a +-1.2-1.3 mm change"),
+    ("openloop-r2-small-neg", "dy_mm", [-1.3, -1.2], "6.1: a +-1.2-1.3 mm change"),
+    ("openloop-r1-small", "t_creep_after_step_s", 0.5, "6.1: settles in about 0.5 s"),
+    ("openloop-r1-small", "xv_max_abs", 0.06, "6.1: spool peaks at about 6 %"),
+    ("openloop-r1-small-neg", "xv_max_abs", 0.06, "6.1: spool peaks at about 6 %"),
+    ("openloop-r2-small", "xv_max_abs", 0.06, "6.1: spool peaks at about 6 %"),
+    ("openloop-r2-small-neg", "xv_max_abs", 0.06, "6.1: spool peaks at about 6 %"),
+    ("openloop-r1-small", "p_final_minus_p_ref_Pa", [1e3, 4.4e3], "5.4(3): 1-4.4 kPa"),
+    ("openloop-r1-small-neg", "p_final_minus_p_ref_Pa", [1e3, 4.4e3], "5.4(3): 1-4.4 kPa"),
+    ("openloop-r2-small", "p_final_minus_p_ref_Pa", [1e3, 4.4e3], "5.4(3): 1-4.4 kPa"),
+    ("openloop-r2-small-neg", "p_final_minus_p_ref_Pa", [1e3, 4.4e3], "5.4(3): 1-4.4 kPa"),
+    ("openloop-r1-small", "final_static_force_residual_N", 1375, "5.4(2): 1375-1383 N"),
+    ("openloop-r1-small-neg", "final_static_force_residual_N", -1383, "5.4(2): 1375-1383 N"),
+    ("openloop-r2-small", "final_static_force_residual_N", 1375, "5.4(2): 1375-1383 N"),
+    ("openloop-r2-small-neg", "final_static_force_residual_N", -1383, "5.4(2): 1375-1383 N"),
+    ("openloop-r1-small", "energy_balance/residual_rel_dE", 5.3e-4, "5.4(1): 5.3e-4"),
+    ("openloop-cross-boundary", "energy_balance/residual_rel_dE", 9.2e-5, "5.4(1): 9.2e-5"),
+    ("openloop-cross-boundary", "settle_5pct_s", 0.6, "6.1: settles in about 0.6 s"),
+    ("openloop-cross-boundary", "y_final_mm", 61.9, "6.1: at 61.9 mm"),
+    ("openloop-failsafe-close", "speed_10_90_mm_s", 62, "6.1: closes at about 62 mm/s"),
+    ("openloop-failsafe-close", "v_max_abs_mm_s", 62, "6.1: closes at about 62 mm/s"),
+    ("openloop-failsafe-close", "t_first_seat_s", 0.88, "6.1: seats at t = 0.88 s"),
+    ("openloop-failsafe-close", "y_final_mm", -0.072, "5.4(5): y = -F_net/k_c = -0.072 mm"),
+    ("openloop-failsafe-close", "p_min_Pa", 13.30e6, "5.4(4): range 13.30-28.34 MPa"),
+    ("openloop-full-open", "speed_10_90_mm_s", 110, "6.1: about 110 mm/s"),
+    ("openloop-full-open", "t_first_open_stop_s", 0.66, "6.1: hits the open stop at 0.66 s"),
+    ("openloop-full-open", "p_max_Pa", 28.34e6, "6.1/5.4(4): 28.3 / 28.34 MPa spike"),
+    ("openloop-full-open", "p_final_Pa", 25.30e6, "6.1/5.4(5): p -> 25.30 MPa"),
+    ("case1-pi", "mse_x1", 3.40e-4, "6.3: MSE x1 3.40e-4 (5.4(7): 3.3981e-4)"),
+    ("case1-pi", "mse_x2", 2.30e-3, "6.3: MSE x2 2.30e-3"),
+    ("case1-pi", "u_min_V", 3.13, "6.3: u in [3.13, 7.63] V"),
+    ("case1-pi", "u_max_V", 7.63, "6.3: u in [3.13, 7.63] V"),
+    ("case1-pi", "u_c_min_V", -2.5, "4.4(3): u_c in [-2.5, 2.0] V"),
+    ("case1-pi", "u_c_max_V", 2.0, "4.4(3): u_c in [-2.5, 2.0] V"),
+    ("case1-pi", "p_min_Pa", 18.4e6, "6.3: p in [18.4, 22.5] MPa"),
+    ("case1-pi", "p_max_Pa", 22.5e6, "6.3: p in [18.4, 22.5] MPa"),
+    ("case1-pi", "x1_min_after_20s", -0.27, "6.3: overshoots to x1 = -0.27"),
+    ("case1-pi", "t_settled_within_0.01_of_-0.2_s", 22.5, "6.3: settles at -0.2 by about 22.5 s"),
+    ("case1-pi", "u_hunt_halfrange_5_20s_V", 0.15, "6.3: a slow +-0.15 V hunt in u"),
+    ("case1-pi-sharp", "mse_x1", 3.3991e-4, "6.3: sharp law MSE x1 3.3991e-4"),
+    ("case1-pi-sharp", "mse_x2", 2.2996e-3, "6.3: sharp law MSE x2 2.2996e-3"),
+]
+
+
+def run_comparison(runs):
+    """Rows of SPEC_RUNS with our values (skipping runs that were not made)."""
+    rows = []
+    for run, metric, want, words in SPEC_RUNS:
+        if run not in runs:
+            continue
+        have = _get(runs[run], metric)
+        row = {"run": run, "metric": metric, "spec": want, "ours": have, "spec_says": words}
+        if isinstance(want, list):
+            row["in_range"] = bool(want[0] <= have <= want[1])
+        else:
+            row["rel"] = abs(have - want) / abs(want)
+        rows.append(row)
+    return rows
+
+
 def versions():
     return {"python": sys.version.split()[0], "numpy": np.__version__, "scipy": scipy.__version__}
 
@@ -979,7 +1112,7 @@ def cmd_lin(path=None):
 def cmd_all(outdir):
     os.makedirs(outdir, exist_ok=True)
     rc = cmd_lin(os.path.join(outdir, "linearization.json"))
-    summary = {"tool_versions": versions(), "runs": {}}
+    summary = {"tool_versions": versions(), "runs": {}, "spec_comparison": []}
     for name in RUNS:
         met = do_run(name, outdir)
         summary["runs"][name] = met
@@ -987,13 +1120,32 @@ def cmd_all(outdir):
                                      json.dumps({k: v for k, v in met.items()
                                                  if k not in ("events", "contact_events",
                                                               "region_events")})))
+        summary["spec_comparison"] = run_comparison(summary["runs"])
         with open(os.path.join(outdir, "summary.json"), "w") as f:
             json.dump(summary, f, indent=2)
             f.write("\n")
+    for row in summary["spec_comparison"]:
+        cmp = ("in range" if row["in_range"] else "OUT of range") if "in_range" in row \
+            else "rel %.2e" % row["rel"]
+        print("%-24s %-34s spec %-16s ours %-14.6g %s" % (row["run"], row["metric"],
+                                                          row["spec"], row["ours"], cmp))
     return rc
 
 
 def main(argv):
+    global RTOL, ATOL
+    if len(argv) >= 2 and argv[-2] == "--rtol":
+        # accuracy studies: a tighter (or looser) rtol, atol scaled by the same factor
+        try:
+            rtol = float(argv[-1])
+        except ValueError:
+            rtol = float("nan")
+        if not (math.isfinite(rtol) and 1e-13 <= rtol <= 1e-3):
+            sys.stderr.write("error: --rtol must be a number in [1e-13, 1e-3], got %r\n" % argv[-1])
+            return 2
+        ATOL = ATOL * (rtol / RTOL)
+        RTOL = rtol
+        argv = argv[:-2]
     try:
         if argv[:1] == ["lin"] and len(argv) in (1, 2):
             return cmd_lin(argv[1] if len(argv) == 2 else None)
