@@ -407,7 +407,7 @@ def linearize_at(model, x1):
 def _poles2(a21, a22):
     """Roots of s^2 - a22 s - a21 as [re, im] pairs."""
     r = np.roots([1.0, -a22, -a21])
-    r = sorted(r, key=lambda c: abs(c))
+    r = sorted(r, key=lambda c: (round(abs(c), 9), -c.imag))
     return [[float(c.real), float(c.imag)] for c in r]
 
 
@@ -499,6 +499,19 @@ def linearization(model=None):
         fl[name] = {"eigenvalues": lin["eigenvalues"], "D2": lin["D2"], "u0": lin["u0"],
                     "dc_gain": lin["dc_gain"]}
     out["flow_mode"] = fl
+    # the paper's presets, the last two rows of the sec. 4.3 table, from presets_ref.py (the
+    # project's independent reference of the presets, computed from the paper's Table 2)
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import presets_ref
+    pres = {}
+    for preset in ("eq43", "eq45"):
+        mats, bvec = presets_ref.plant(preset)
+        pres[preset] = {}
+        for idx, mat in enumerate(mats):
+            a21, a22 = mat[1]
+            pres[preset]["region%d" % (idx + 1)] = {"a21": a21, "a22": a22, "b2": bvec[1],
+                                                    "poles": _poles2(a21, a22)}
+    out["paper_presets"] = pres
     # linear models against the nonlinear plant (F_c = 0) for small and larger steps
     out["step_vs_linear"] = {"du=5mV": step_vs_linear(model, 5e-3),
                              "du=0.1V": step_vs_linear(model, 0.1)}
@@ -583,6 +596,12 @@ SPEC_LIN = [
     ("flow_mode/region1/D2/b2", "17.28"),
     ("flow_mode/region2/D2/a21", "-0.490"), ("flow_mode/region2/D2/a22", "-100.0"),
     ("flow_mode/region2/D2/b2", "17.52"),
+    ("paper_presets/eq43/region1/a21", "-450"), ("paper_presets/eq43/region2/a21", "-444"),
+    ("paper_presets/eq43/region1/a22", "-3.65e-5"), ("paper_presets/eq43/region2/a22", "-3.56e-5"),
+    ("paper_presets/eq43/region1/b2", "8"), ("paper_presets/eq43/region1/poles/0/1", "21.2"),
+    ("paper_presets/eq45/region1/a21", "8"), ("paper_presets/eq45/region2/a21", "2"),
+    ("paper_presets/eq45/region1/a22", "3.65e-5"), ("paper_presets/eq45/region2/a22", "3.56e-5"),
+    ("paper_presets/eq45/region1/poles/1/0", "2.83"), ("paper_presets/eq45/region2/poles/1/0", "1.41"),
     ("step_vs_linear/du=5mV/D2", "7e-4"), ("step_vs_linear/du=5mV/R2", "5.7e-2"),
     ("step_vs_linear/du=5mV/full", "8e-5"), ("step_vs_linear/du=0.1V/D2", [0.12, 0.13]), ("step_vs_linear/du=0.1V/R2", [0.12, 0.13]),
     ("step_vs_linear/du=0.1V/full", [0.12, 0.13]),
@@ -596,7 +615,8 @@ SPEC_LIN = [
 ]
 # Quoted numbers that belong to the sec. 4.3 table itself (the brief's 0.5 % check); the others
 # are printed with their deviation too but reported, not failed, by `lin`.
-TABLE_KEYS = set(k for k, _ in SPEC_LIN[:28])
+TABLE_KEYS = set(k for k, _ in SPEC_LIN[:28]) | set(
+    k for k, _ in SPEC_LIN if k.startswith("paper_presets/"))
 LIN_TOL = 5e-3
 
 
