@@ -67,11 +67,9 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value)> {
     // the reason is reported.
     let (changes, run_error) = match runner::run(sc, sc.controller.kind) {
         Ok(run) => (
-            run.trace
-                .samples
-                .windows(2)
-                .filter(|w| w[0].region != w[1].region)
-                .map(|w| w[1].t)
+            pwlctl_sim::compare::region_jumps(&run.trace)
+                .iter()
+                .map(|j| j.t)
                 .collect::<Vec<f64>>(),
             None,
         ),

@@ -116,7 +116,7 @@ fn labels(n: usize) -> Vec<String> {
 /// The plots of `run`: states, errors, control and (for a switch) the region/stage timeline.
 pub fn run(dir: &Path, name: &str, kind: ControllerKind, r: &RunResult) -> Result<()> {
     let tr = &r.trace;
-    if tr.samples.is_empty() {
+    if tr.is_empty() {
         return Ok(());
     }
     let l = labels(tr.n);
@@ -157,7 +157,7 @@ pub fn compare(dir: &Path, name: &str, runs: &[(String, RunResult)]) -> Result<(
     let list: Vec<(&str, &Trace)> = runs
         .iter()
         .filter(|(_, r)| {
-            !r.trace.samples.is_empty() && r.status == pwlctl_sim::solver::RunStatus::Completed
+            !r.trace.is_empty() && r.status == pwlctl_sim::solver::RunStatus::Completed
         })
         .map(|(l, r)| (l.as_str(), &r.trace))
         .collect();

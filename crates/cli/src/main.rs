@@ -236,7 +236,7 @@ fn write_trace(path: &Path, trace: &pwlctl_sim::trace::Trace) -> Result<()> {
     let f =
         std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
     trace
-        .write_csv(std::io::BufWriter::new(f))
+        .write_csv(f, &[])
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
@@ -264,7 +264,7 @@ fn run(
         "name": sc.name,
         "controller": kind.as_str(),
         "status": result.status,
-        "samples": result.trace.samples.len(),
+        "samples": result.trace.len(),
         "handovers": result.trace.handovers().iter()
             .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
         "crossings": result.crossings,

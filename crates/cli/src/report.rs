@@ -110,8 +110,8 @@ pub fn run(sc: &Scenario, kind: ControllerKind, r: &RunResult, windows: &[Metric
         "{} with {}: {} sample{}, {}",
         sc.name,
         kind.as_str(),
-        r.trace.samples.len(),
-        if r.trace.samples.len() == 1 { "" } else { "s" },
+        r.trace.len(),
+        if r.trace.len() == 1 { "" } else { "s" },
         status_text(&r.status)
     );
     let mut head = format!("  {:<12}", "window");

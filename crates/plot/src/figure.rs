@@ -144,11 +144,11 @@ impl Series {
     ) -> Self {
         let mut segments = Vec::new();
         let mut cur: Vec<(f64, f64)> = Vec::new();
-        for s in &tr.samples {
+        for s in tr.iter() {
             if !(s.t >= window.0 && s.t <= window.1) {
                 continue;
             }
-            match value(s) {
+            match value(&s) {
                 Some(v) if v.is_finite() => cur.push((s.t, v)),
                 _ => {
                     if !cur.is_empty() {
@@ -538,8 +538,8 @@ pub(crate) struct TimelineFigure {
 fn steps(tr: &Trace, f: impl Fn(&Sample) -> i32) -> Vec<(f64, i32)> {
     let mut out: Vec<(f64, i32)> = Vec::new();
     let mut last: Option<(f64, i32)> = None;
-    for s in tr.samples.iter().filter(|s| s.t.is_finite()) {
-        let v = f(s);
+    for s in tr.iter().filter(|s| s.t.is_finite()) {
+        let v = f(&s);
         match last {
             None => out.push((s.t, v)),
             Some((_, prev)) if prev != v => {
@@ -578,7 +578,6 @@ impl TimelineFigure {
             (0.0, 1.0)
         };
         let regions = tr
-            .samples
             .iter()
             .map(|s| s.region.max(s.ref_region))
             .max()
@@ -768,7 +767,7 @@ mod tests {
     fn steps_have_two_points_per_change() {
         let mut tr = Trace::new(1);
         for (k, region) in [1, 1, 2, 2, 1].into_iter().enumerate() {
-            tr.samples.push(Sample {
+            tr.push(&Sample {
                 t: k as f64,
                 r: 0.0,
                 region,
@@ -778,12 +777,15 @@ mod tests {
                 u: 0.0,
                 u_pid: 0.0,
                 u_mrac: 0.0,
-                x: vec![0.0],
-                xm: vec![0.0],
-                e: vec![0.0],
+                x: &[0.0],
+                xm: &[0.0],
+                e: &[0.0],
                 params: None,
                 xhat: None,
-                residual: None,
+                blend: 0.0,
+                criterion: None,
+                ident: None,
+                plant: &[],
             });
         }
         let s = steps(&tr, |s| region_value(s.region));

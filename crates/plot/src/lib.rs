@@ -209,7 +209,7 @@ pub fn control(
 /// # Errors
 /// [`PlotError`] when the trace is empty or a file cannot be written.
 pub fn timeline(stem: &Path, title: &str, run: &Trace) -> Result<(), PlotError> {
-    if run.samples.is_empty() {
+    if run.is_empty() {
         return Err(PlotError::EmptyTrace {
             stem: stem.to_path_buf(),
             run: title.to_string(),
@@ -313,7 +313,7 @@ fn check_runs(stem: &Path, runs: &[(&str, &Trace)]) -> Result<usize, PlotError> 
     };
     let n = first.n;
     for (name, tr) in runs {
-        if tr.samples.is_empty() {
+        if tr.is_empty() {
             return Err(PlotError::EmptyTrace {
                 stem: stem.to_path_buf(),
                 run: (*name).to_string(),
@@ -340,7 +340,7 @@ fn time_range(
 ) -> Result<(f64, f64), PlotError> {
     let times = || {
         runs.iter()
-            .flat_map(|(_, tr)| tr.samples.iter().map(|s| s.t))
+            .flat_map(|(_, tr)| tr.t().iter().copied())
             .filter(|t| t.is_finite())
     };
     match window {
@@ -385,14 +385,15 @@ fn time_range(
 /// has none) and the switch controller's hand-overs from PID to MRAC (`<prefix>MRAC in region i`),
 /// in time order. At most [`MAX_STEP_MARKERS`] steps are marked.
 pub fn markers(trace: &Trace, prefix: &str) -> Vec<(String, f64)> {
-    let s = &trace.samples;
-    let flat = |a: usize, b: usize| (s[a].r - s[b].r).abs() <= 1e-12;
-    let mut out: Vec<(String, f64)> = (1..s.len())
+    let s = |k: usize| trace.get(k);
+    let len = trace.len();
+    let flat = |a: usize, b: usize| (s(a).r - s(b).r).abs() <= 1e-12;
+    let mut out: Vec<(String, f64)> = (1..len)
         .filter(|&k| {
-            !flat(k, k - 1) && (k < 2 || flat(k - 1, k - 2)) && (k + 1 >= s.len() || flat(k + 1, k))
+            !flat(k, k - 1) && (k < 2 || flat(k - 1, k - 2)) && (k + 1 >= len || flat(k + 1, k))
         })
         .take(MAX_STEP_MARKERS)
-        .map(|k| (format!("r = {}", s[k].r), s[k].t))
+        .map(|k| (format!("r = {}", s(k).r), s(k).t))
         .collect();
     out.extend(
         trace

@@ -22,7 +22,7 @@ fn synthetic(a: f64, diverge_at: Option<f64>) -> Trace {
             x = vec![f64::NAN, f64::INFINITY];
         }
         let e = vec![xm[0] - x[0], xm[1] - x[1]];
-        tr.samples.push(Sample {
+        tr.push(&Sample {
             t,
             r: 1.0,
             region: if x[0] > 0.1 { 2 } else { 1 },
@@ -32,12 +32,15 @@ fn synthetic(a: f64, diverge_at: Option<f64>) -> Trace {
             u: 2.0 - x[0] - 0.5 * x[1],
             u_pid: 0.0,
             u_mrac: 0.0,
-            x,
-            xm,
-            e,
+            blend: 0.0,
+            criterion: None,
+            x: &x,
+            xm: &xm,
+            e: &e,
             params: None,
             xhat: None,
-            residual: None,
+            ident: None,
+            plant: &[],
         });
     }
     tr
@@ -162,11 +165,13 @@ fn a_long_trace_is_decimated() {
     let base = synthetic(2.0, None);
     let mut tr = Trace::new(2);
     for k in 0..=400_000_u32 {
-        let mut s = base.samples[0].clone();
+        let mut s = base.get(0);
         s.t = f64::from(k) * 1e-4;
-        s.x = vec![s.t.sin(), s.t.cos()];
-        s.xm = vec![(s.t + 0.1).sin(), (s.t + 0.1).cos()];
-        tr.samples.push(s);
+        let x = [s.t.sin(), s.t.cos()];
+        let xm = [(s.t + 0.1).sin(), (s.t + 0.1).cos()];
+        s.x = &x;
+        s.xm = &xm;
+        tr.push(&s);
     }
     let dir = tempfile::tempdir().unwrap();
     let stem = dir.path().join("long");

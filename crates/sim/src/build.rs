@@ -260,9 +260,12 @@ pub fn validate(sc: &Scenario, kind: ControllerKind) -> Result<(), ScenarioError
 }
 
 /// What one step of a [`SampledController`] returns: the control and what the controller
-/// decided.
+/// knows (its diagnostics), in fixed-size arrays so that nothing is allocated per step; the
+/// first [`Self::n`] entries of each vector are used.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlOutput<T> {
+    /// Number of states.
+    pub n: usize,
     /// The control to apply (plant input units).
     pub u: T,
     /// The PID output after its limits.
@@ -281,6 +284,50 @@ pub struct ControlOutput<T> {
     pub criterion: Option<T>,
     /// The MRAC weight of the blend actually applied (0 in the PID stage, 1 for MRAC).
     pub blend: T,
+    /// Reference-model state at the sample.
+    pub xm: [T; MAX_STATES],
+    /// Tracking error `x_m - x`.
+    pub e: [T; MAX_STATES],
+    /// `(F, K)` of the plant region's parameter set, if the controller has them.
+    pub params: Option<([T; MAX_STATES], T)>,
+    /// The paper test's estimated state, where evaluated.
+    pub x_hat: Option<[T; MAX_STATES]>,
+    /// The identifier's `(a_hat, b_hat, xn_hat)` for the plant's region, where it runs.
+    pub ident: Option<([T; MAX_STATES], T, T)>,
+}
+
+fn arr<T: Real>(v: &[T]) -> [T; MAX_STATES] {
+    let mut a = [T::zero(); MAX_STATES];
+    for (d, s) in a.iter_mut().zip(v) {
+        *d = *s;
+    }
+    a
+}
+
+impl<T: Real> ControlOutput<T> {
+    /// The output of the core's controller.
+    pub fn from_core<const N: usize>(o: &pwlctl_core::Output<T, N>) -> Self {
+        Self {
+            n: N,
+            u: o.u,
+            u_pid: o.u_pid_sat,
+            u_mrac: o.u_mrac,
+            region: o.region + 1,
+            ref_region: o.ref_region + 1,
+            stage: o.stage,
+            handover: o.handover,
+            criterion: o.criterion,
+            blend: o.blend,
+            xm: arr(o.xm.as_slice()),
+            e: arr(o.e.as_slice()),
+            params: o.params.as_ref().map(|(f, k)| (arr(f.as_slice()), *k)),
+            x_hat: o.x_hat.as_ref().map(|v| arr(v.as_slice())),
+            ident: o
+                .ident
+                .as_ref()
+                .map(|i| (arr(i.a.as_slice()), i.b, i.xn_hat)),
+        }
+    }
 }
 
 /// Why a [`SampledController`] refused a step (its state is then unchanged).
@@ -335,17 +382,7 @@ where
         }
         let xs = SVector::<T, N>::from_fn(|i, _| x[i]);
         let o = self.0.step(r, &xs, dt)?;
-        Ok(ControlOutput {
-            u: o.u,
-            u_pid: o.u_pid_sat,
-            u_mrac: o.u_mrac,
-            region: o.region + 1,
-            ref_region: o.ref_region + 1,
-            stage: o.stage,
-            handover: o.handover,
-            criterion: o.criterion,
-            blend: o.blend,
-        })
+        Ok(ControlOutput::from_core(&o))
     }
 
     fn reset(&mut self) {

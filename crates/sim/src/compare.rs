@@ -184,30 +184,22 @@ pub struct Row {
 }
 
 /// The jump of `u` that each hand-over introduces: the part of a one-sample change of `u` due
-/// to the change of the blend weight, `max_k (l_k - l_(k-1)) |u_MRAC(t_k) - u_PID(t_k)|` over the
-/// blend (`l_k = min(1, (t_k - t_sw) / t_blend)`, `l = 0` before the hand-over), in the same region
-/// visit. Without a blend it is `|u_MRAC - u_PID|` at the hand-over; with one it is spread over
-/// `t_blend / dt` samples. (The evolution of `u_PID` and `u_MRAC` themselves is not a jump.)
-pub fn handover_jumps(trace: &Trace, t_blend: f64) -> Vec<Jump> {
-    let s = &trace.samples;
-    let weight = |t: f64, t_sw: f64| {
-        if t_blend > 0.0 {
-            ((t - t_sw) / t_blend).clamp(0.0, 1.0)
-        } else {
-            1.0
-        }
-    };
+/// to the change of the recorded blend weight `l`, `max_k (l_k - l_(k-1)) |u_MRAC(t_k) -
+/// u_PID(t_k)|` from the hand-over until the blend reaches 1, in the same region visit (`l = 0`
+/// before the hand-over). Without a blend it is `|u_MRAC - u_PID|` at the hand-over; with one it
+/// is spread over `t_blend / dt` samples. (The evolution of `u_PID` and `u_MRAC` themselves is
+/// not a jump.)
+pub fn handover_jumps(trace: &Trace) -> Vec<Jump> {
     let mut out = Vec::new();
-    for (k, h) in s.iter().enumerate().filter(|(_, h)| h.handover) {
+    for (k, h) in trace.iter().enumerate().filter(|(_, h)| h.handover) {
         let mut prev = 0.0;
         let mut worst: f64 = 0.0;
-        for x in s[k..]
-            .iter()
-            .take_while(|x| x.region == h.region && x.t <= h.t + t_blend + 1e-9)
-        {
-            let l = weight(x.t, h.t);
-            worst = worst.max((l - prev) * (x.u_mrac - x.u_pid).abs());
-            prev = l;
+        for x in trace.iter().skip(k).take_while(|x| x.region == h.region) {
+            worst = worst.max((x.blend - prev) * (x.u_mrac - x.u_pid).abs());
+            prev = x.blend;
+            if x.blend >= 1.0 {
+                break;
+            }
         }
         out.push(Jump {
             t: h.t,
@@ -220,16 +212,21 @@ pub fn handover_jumps(trace: &Trace, t_blend: f64) -> Vec<Jump> {
 
 /// The jumps `|u(t_k) - u(t_(k-1))|` at the samples where the plant's region changed.
 pub fn region_jumps(trace: &Trace) -> Vec<Jump> {
-    trace
-        .samples
-        .windows(2)
-        .filter(|w| w[0].region != w[1].region)
-        .map(|w| Jump {
-            t: w[1].t,
-            region: w[1].region,
-            jump: (w[1].u - w[0].u).abs(),
-        })
-        .collect()
+    let mut out = Vec::new();
+    let mut prev: Option<crate::trace::Sample<'_>> = None;
+    for s in trace.iter() {
+        if let Some(p) = prev
+            && p.region != s.region
+        {
+            out.push(Jump {
+                t: s.t,
+                region: s.region,
+                jump: (s.u - p.u).abs(),
+            });
+        }
+        prev = Some(s);
+    }
+    out
 }
 
 /// Runs a variant.
@@ -243,11 +240,6 @@ pub fn run_variant(v: &Variant) -> Result<RunResult, ScenarioError> {
 /// The comparison row of a variant's run.
 pub fn row(v: &Variant, r: &RunResult) -> Row {
     let all = metrics(&r.trace, &Window::all());
-    let t_blend = if v.kind == ControllerKind::Switch {
-        v.scenario.controller.switch.t_blend
-    } else {
-        0.0
-    };
     Row {
         variant: v.label.clone(),
         status: r.status.clone(),
@@ -262,7 +254,7 @@ pub fn row(v: &Variant, r: &RunResult) -> Row {
         iae: all.as_ref().map(|m| m.iae.clone()).unwrap_or_default(),
         settling_time: all.as_ref().and_then(|m| m.settling_time),
         max_abs_u: all.as_ref().map_or(f64::NAN, |m| m.max_abs_u),
-        handovers: handover_jumps(&r.trace, t_blend),
+        handovers: handover_jumps(&r.trace),
         region_jumps: region_jumps(&r.trace),
     }
 }

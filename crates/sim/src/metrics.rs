@@ -111,19 +111,19 @@ fn trapz(t: &[f64], y: &[f64]) -> f64 {
 
 /// The metrics of `trace` over `w`, or `None` when no sample falls in it.
 pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
-    let idx: Vec<usize> = (0..trace.samples.len())
-        .filter(|&k| w.contains(trace.samples[k].t))
+    let idx: Vec<usize> = (0..trace.len())
+        .filter(|&k| w.contains(trace.t()[k]))
         .collect();
     let (&first, &last) = (idx.first()?, idx.last()?);
-    let s = &trace.samples;
+    let s = |k: usize| trace.get(k);
     let n = trace.n;
-    let t: Vec<f64> = idx.iter().map(|&k| s[k].t).collect();
+    let t: Vec<f64> = idx.iter().map(|&k| s(k).t).collect();
     let t0 = t[0];
     let col = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { idx.iter().map(|&k| f(k)).collect() };
     let mut mse = Vec::with_capacity(n);
     let (mut iae, mut ise, mut itae) = (Vec::new(), Vec::new(), Vec::new());
     for j in 0..n {
-        let e = col(&|k| s[k].e[j]);
+        let e = col(&|k| s(k).e[j]);
         mse.push(e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64);
         iae.push(trapz(&t, &e.iter().map(|v| v.abs()).collect::<Vec<_>>()));
         ise.push(trapz(&t, &e.iter().map(|v| v * v).collect::<Vec<_>>()));
@@ -137,9 +137,9 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
     }
     let (mut rise_time, mut settling_time, mut overshoot) = (None, None, 0.0);
     if n > 0 {
-        let x1 = col(&|k| s[k].x[0]);
-        let target = s[last].xm[0];
-        let start = s[first].x[0];
+        let x1 = col(&|k| s(k).x[0]);
+        let target = s(last).xm[0];
+        let start = s(first).x[0];
         let delta = target - start;
         if delta.abs() > 1e-12 {
             let frac: Vec<f64> = x1.iter().map(|v| (v - start) / delta).collect();
@@ -156,11 +156,11 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
             overshoot = frac.iter().fold(0.0f64, |m, f| m.max((f - 1.0) * 100.0));
         }
     }
-    let u = col(&|k| s[k].u);
+    let u = col(&|k| s(k).u);
     let changes = |same: &dyn Fn(usize) -> bool| -> Vec<f64> {
         idx.iter()
             .filter(|&&k| k > 0 && !same(k))
-            .map(|&k| s[k].t)
+            .map(|&k| s(k).t)
             .collect()
     };
     Some(Metrics {
@@ -173,11 +173,11 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
         rise_time,
         settling_time,
         overshoot,
-        steady_state_error: s[last].e.first().map_or(0.0, |v| v.abs()),
+        steady_state_error: s(last).e.first().map_or(0.0, |v| v.abs()),
         control_effort: trapz(&t, &u.iter().map(|v| v * v).collect::<Vec<_>>()),
         max_abs_u: u.iter().fold(0.0f64, |m, v| m.max(v.abs())),
-        region_changes: changes(&|k| s[k].region == s[k - 1].region),
-        stage_changes: changes(&|k| s[k].stage == s[k - 1].stage),
+        region_changes: changes(&|k| s(k).region == s(k - 1).region),
+        stage_changes: changes(&|k| s(k).stage == s(k - 1).stage),
     })
 }
 
@@ -188,8 +188,9 @@ mod tests {
     use approx::assert_abs_diff_eq;
     use pwlctl_core::Stage;
 
-    fn sample(t: f64, x1: f64, xm1: f64, u: f64, region: usize) -> Sample {
-        Sample {
+    fn push(tr: &mut Trace, t: f64, x1: f64, xm1: f64, u: f64, region: usize) {
+        let (x, xm, e) = ([x1], [xm1], [xm1 - x1]);
+        tr.push(&Sample {
             t,
             r: 1.0,
             region,
@@ -199,28 +200,27 @@ mod tests {
             u,
             u_pid: u,
             u_mrac: 0.0,
-            x: vec![x1],
-            xm: vec![xm1],
-            e: vec![xm1 - x1],
+            blend: 0.0,
+            criterion: None,
+            x: &x,
+            xm: &xm,
+            e: &e,
             params: None,
             xhat: None,
-            residual: None,
-        }
+            ident: None,
+            plant: &[],
+        });
     }
 
     #[test]
     fn hand_computed_metrics() {
         // Samples at t = 0, 1, 2, 3 with x1 = 0, 0.5, 1.1, 1.0, target x_m1 = 1 throughout:
         // e = 1, 0.5, -0.1, 0.
-        let tr = Trace {
-            n: 1,
-            samples: vec![
-                sample(0.0, 0.0, 1.0, 2.0, 1),
-                sample(1.0, 0.5, 1.0, 1.0, 1),
-                sample(2.0, 1.1, 1.0, -1.0, 2),
-                sample(3.0, 1.0, 1.0, 0.0, 2),
-            ],
-        };
+        let mut tr = Trace::new(1);
+        push(&mut tr, 0.0, 0.0, 1.0, 2.0, 1);
+        push(&mut tr, 1.0, 0.5, 1.0, 1.0, 1);
+        push(&mut tr, 2.0, 1.1, 1.0, -1.0, 2);
+        push(&mut tr, 3.0, 1.0, 1.0, 0.0, 2);
         let m = metrics(&tr, &Window::all()).unwrap();
         // MSE = (1 + 0.25 + 0.01 + 0) / 4 = 0.315.
         assert_abs_diff_eq!(m.mse[0], 0.315, epsilon = 1e-15);

@@ -209,3 +209,104 @@ mod tests {
         assert_relative_eq!(p.a[0][(1, 0)], -220_771.0);
     }
 }
+
+/// Why a plant's integration over a sample interval stopped the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlantStop {
+    /// A state became non-finite or absurdly large (the closed loop diverged).
+    Diverged,
+    /// The measured state lies in no region of the partition.
+    OutsidePartition,
+    /// Too many events (end-stop contacts, region changes) in one interval.
+    Chattering {
+        /// Events located in the interval.
+        events: usize,
+    },
+    /// The plant's own solver could not take a step (too stiff for its settings).
+    StepSizeUnderflow,
+    /// The plant's own solver exceeded its step budget.
+    Budget,
+}
+
+/// A plant as the sampled-data loop sees it (zero-order hold on the controller's command).
+///
+/// It owns its physical state and discrete modes (regions, contact modes), maps its state to
+/// the controller's scaled measurement `x` ([`Self::measure`], N15 for the subsea actuator) and
+/// the controller's command to its input (saturation, trim: done inside [`Self::advance`]), and
+/// may record signals of its own ([`Self::signal_names`]: physical states, contact mode, the
+/// applied input) beside the controller's columns of the trace. Implemented by [`PwlSampled`]
+/// (the PWL and hydraulic readings) and by the nonlinear subsea actuator.
+pub trait SampledPlant {
+    /// Number of measured states (the controller's `n`).
+    fn states(&self) -> usize;
+    /// The measurement the controller sees now (length [`Self::states`]).
+    fn measure(&self) -> &[f64];
+    /// Names of the plant's own signals (empty for a PWL plant).
+    fn signal_names(&self) -> &'static [&'static str] {
+        &[]
+    }
+    /// The plant's own signals now (as many as [`Self::signal_names`]).
+    fn signals(&self) -> &[f64] {
+        &[]
+    }
+    /// Advances the plant over `dt` seconds with the controller's command `u` held.
+    ///
+    /// # Errors
+    /// [`PlantStop`] when the run cannot go on.
+    fn advance(&mut self, u: f64, dt: f64) -> Result<(), PlantStop>;
+    /// Events located during the last [`Self::advance`] (time, text), for the run's report.
+    fn events(&self) -> &[(f64, &'static str)] {
+        &[]
+    }
+}
+
+/// A [`FixedPlant`] in the sampled loop: its region chosen at each sample and held over the
+/// interval, integrated by `substeps` RK4 steps (the `sampled` solver's semantics).
+#[derive(Debug, Clone)]
+pub struct PwlSampled<const N: usize, const L: usize, const H: usize> {
+    /// The plant.
+    pub plant: FixedPlant<N, L>,
+    /// Its regions.
+    pub partition: pwlctl_core::region::Partition<f64, N, L, H>,
+    /// Its state.
+    pub x: SVector<f64, N>,
+    /// RK4 steps per sample (`>= 1`).
+    pub substeps: usize,
+}
+
+/// States beyond this magnitude count as diverged.
+pub const BLOWUP: f64 = 1e150;
+
+impl<const N: usize, const L: usize, const H: usize> SampledPlant for PwlSampled<N, L, H> {
+    fn states(&self) -> usize {
+        N
+    }
+
+    fn measure(&self) -> &[f64] {
+        self.x.as_slice()
+    }
+
+    fn advance(&mut self, u: f64, dt: f64) -> Result<(), PlantStop> {
+        let ip = self
+            .partition
+            .classify(&self.x)
+            .ok_or(PlantStop::OutsidePartition)?;
+        let m = self.substeps.max(1);
+        let h = dt / m as f64;
+        let g = |x: &SVector<f64, N>| self.plant.derivative(ip, x, u);
+        let mut x = self.x;
+        for _ in 0..m {
+            let k1 = g(&x);
+            let k2 = g(&(x + k1 * (h / 2.0)));
+            let k3 = g(&(x + k2 * (h / 2.0)));
+            let k4 = g(&(x + k3 * h));
+            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        }
+        self.x = x;
+        if x.iter().all(|v| v.is_finite() && v.abs() < BLOWUP) {
+            Ok(())
+        } else {
+            Err(PlantStop::Diverged)
+        }
+    }
+}

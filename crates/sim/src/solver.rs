@@ -20,9 +20,10 @@ use nalgebra::SVector;
 use pwlctl_core::block::{Block, Continuous, Method, Sampled};
 use pwlctl_core::region::Partition;
 
-use crate::plant::FixedPlant;
+use crate::build::{ControlError, ControlOutput, SampledController};
+use crate::plant::{BLOWUP, FixedPlant, PlantStop, PwlSampled, SampledPlant};
 use crate::signal::Signal;
-use crate::trace::{Sample, Trace};
+use crate::trace::{Ident, Recorder, Sample, Trace};
 
 /// How plant and controller are integrated.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,8 +80,17 @@ pub struct Crossing {
     pub to: usize,
 }
 
-/// The result of a run.
+/// How a run ended, without its samples (they went to a [`Recorder`]).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct RunEnd {
+    /// Why it ended.
+    pub status: RunStatus,
+    /// Plant region crossings located between samples (adaptive solver only).
+    pub crossings: Vec<Crossing>,
+}
+
+/// The result of a run recorded in memory.
+#[derive(Debug, Clone, PartialEq)]
 pub struct RunResult {
     /// The samples.
     pub trace: Trace,
@@ -88,6 +98,17 @@ pub struct RunResult {
     pub status: RunStatus,
     /// Plant region crossings located between samples (adaptive solver only).
     pub crossings: Vec<Crossing>,
+}
+
+impl RunResult {
+    /// A result from the run's end and its recorded trace.
+    pub fn new(trace: Trace, end: RunEnd) -> Self {
+        Self {
+            trace,
+            status: end.status,
+            crossings: end.crossings,
+        }
+    }
 }
 
 /// What a run needs besides the controller.
@@ -109,18 +130,17 @@ pub struct RunSpec<'a, const N: usize, const L: usize, const H: usize> {
     pub solver: Solver,
 }
 
-const BLOWUP: f64 = 1e150;
-
 fn finite<const N: usize>(x: &SVector<f64, N>) -> bool {
     x.iter().all(|v| v.is_finite() && v.abs() < BLOWUP)
 }
 
-fn record<const N: usize>(
+/// The sample the recorders see, borrowed from the output of the core's controller.
+fn sample<'a, const N: usize>(
     t: f64,
     r: f64,
-    x: &SVector<f64, N>,
-    out: &pwlctl_core::Output<f64, N>,
-) -> Sample {
+    x: &'a SVector<f64, N>,
+    out: &'a pwlctl_core::Output<f64, N>,
+) -> Sample<'a> {
     Sample {
         t,
         r,
@@ -131,24 +151,51 @@ fn record<const N: usize>(
         u: out.u,
         u_pid: out.u_pid_sat,
         u_mrac: out.u_mrac,
-        x: x.iter().copied().collect(),
-        xm: out.xm.iter().copied().collect(),
-        e: out.e.iter().copied().collect(),
-        params: out.params.map(|(f, k)| (f.iter().copied().collect(), k)),
-        xhat: out.x_hat.map(|v| v.iter().copied().collect()),
-        residual: out.criterion,
+        blend: out.blend,
+        criterion: out.criterion,
+        x: x.as_slice(),
+        xm: out.xm.as_slice(),
+        e: out.e.as_slice(),
+        params: out.params.as_ref().map(|(f, k)| (f.as_slice(), *k)),
+        xhat: out.x_hat.as_ref().map(|v| v.as_slice()),
+        ident: out.ident.as_ref().map(|i| Ident {
+            a: i.a.as_slice(),
+            b: i.b,
+            xn_hat: i.xn_hat,
+        }),
+        plant: &[],
     }
 }
 
-/// Runs `block` on the plant of `spec`.
+/// Runs `block` on the plant of `spec`, recording every sample in a [`Trace`].
 pub fn run<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
     block: &B,
     spec: &RunSpec<'_, N, L, H>,
 ) -> RunResult {
+    let mut trace = Trace::with_capacity(N, spec.steps + 1, &[]);
+    let end = run_with(block, spec, &mut trace);
+    RunResult::new(trace, end)
+}
+
+/// Runs `block` on the plant of `spec`, handing every sample to `rec`.
+pub fn run_with<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
+    block: &B,
+    spec: &RunSpec<'_, N, L, H>,
+    rec: &mut impl Recorder,
+) -> RunEnd {
     match spec.solver {
-        Solver::JointRk4 => run_joint(block, spec, None),
-        Solver::Adaptive { rtol, atol } => run_joint(block, spec, Some((rtol, atol))),
-        Solver::Sampled { method, substeps } => run_sampled(block, spec, method, substeps),
+        Solver::JointRk4 => run_joint(block, spec, None, rec),
+        Solver::Adaptive { rtol, atol } => run_joint(block, spec, Some((rtol, atol)), rec),
+        Solver::Sampled { method, substeps } => {
+            let mut plant = PwlSampled {
+                plant: spec.plant,
+                partition: spec.partition,
+                x: spec.x0,
+                substeps,
+            };
+            let mut ctl = Sampled::new(block, method);
+            run_sampled_with(&mut ctl, &mut plant, spec.signal, spec.dt, spec.steps, rec)
+        }
     }
 }
 
@@ -156,10 +203,10 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
     block: &B,
     spec: &RunSpec<'_, N, L, H>,
     adaptive: Option<(f64, f64)>,
-) -> RunResult {
+    rec: &mut impl Recorder,
+) -> RunEnd {
     let (mut cont, mut disc) = block.initial();
     let mut x = spec.x0;
-    let mut trace = Trace::new(N);
     let mut crossings = Vec::new();
     let mut status = RunStatus::Completed;
     let mut h_next = spec.dt;
@@ -182,7 +229,15 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         }
         let ev = block.eval(&cont, &disc, r_k, &x);
         let out = block.output(&cont, &disc, r_k, &x, &ev);
-        trace.samples.push(record(t, r_k, &x, &out));
+        // A reference model that diverged in the last step is caught here, before it is
+        // recorded (the plant state is checked right after the step).
+        if k > 0 && !finite(&out.xm) {
+            status = RunStatus::Diverged {
+                t: (k - 1) as f64 * spec.dt,
+            };
+            break;
+        }
+        rec.record(&sample(t, r_k, &x, &out));
         if k == spec.steps {
             break;
         }
@@ -271,20 +326,12 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             }
         }
         block.constrain(&mut cont);
-        // x_m after the step, read through the block's output (the trait has no accessor).
-        let xm = block
-            .output(&cont, &disc, r, &x, &block.eval(&cont, &disc, r, &x))
-            .xm;
-        if !finite(&x) || !finite(&xm) {
+        if !finite(&x) {
             status = RunStatus::Diverged { t };
             break;
         }
     }
-    RunResult {
-        trace,
-        status,
-        crossings,
-    }
+    RunEnd { status, crossings }
 }
 
 fn axpy_joint<C: Continuous<f64>, const N: usize>(
@@ -446,64 +493,136 @@ fn locate<C: Continuous<f64>, const N: usize>(
     }
 }
 
-fn run_sampled<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
-    block: &B,
-    spec: &RunSpec<'_, N, L, H>,
-    method: Method,
-    substeps: usize,
-) -> RunResult {
-    let mut ctl = Sampled::new(block, method);
-    let mut x = spec.x0;
-    let mut trace = Trace::new(N);
+/// The sampled-data loop: at each `t_k` the controller reads `r(t_k)` and the plant's
+/// measurement and returns `u`, which the plant holds over `[t_k, t_k + dt)`. Generic over the
+/// controller's form: the core's [`Sampled`] block, or any [`SampledController`] (a controller on
+/// a target under emulation, an FMU, Python) through [`LoopController`].
+pub fn run_sampled_with(
+    ctl: &mut impl LoopController,
+    plant: &mut dyn SampledPlant,
+    signal: &Signal,
+    dt: f64,
+    steps: usize,
+    rec: &mut impl Recorder,
+) -> RunEnd {
     let mut status = RunStatus::Completed;
-    let m = substeps.max(1);
-    for k in 0..=spec.steps {
-        let t = k as f64 * spec.dt;
+    for k in 0..=steps {
+        let t = k as f64 * dt;
         // The sampled controller reads r at the sample instant, like everything else it reads.
-        let r = spec.signal.value(t);
-        let Some(ip) = spec.partition.classify(&x) else {
-            status = RunStatus::OutsidePartition { t };
-            break;
-        };
-        let mut sample = None;
-        let res = ctl.step_observed(r, &x, spec.dt, |_, _, out| {
-            sample = Some(record(t, r, &x, out));
-        });
-        let out = match res {
-            Ok(o) => o,
-            Err(
-                pwlctl_core::StepError::StateOutsidePartition
-                | pwlctl_core::StepError::ReferenceOutsidePartition,
-            ) => {
-                status = RunStatus::OutsidePartition { t };
-                break;
-            }
-            Err(_) => {
-                status = RunStatus::Diverged { t };
+        let r = signal.value(t);
+        let u = match ctl.step_recorded(t, r, plant, dt, rec) {
+            Ok(u) => u,
+            Err(e) => {
+                status = match e {
+                    ControlError::Step(
+                        pwlctl_core::StepError::StateOutsidePartition
+                        | pwlctl_core::StepError::ReferenceOutsidePartition,
+                    ) => RunStatus::OutsidePartition { t },
+                    _ => RunStatus::Diverged { t },
+                };
                 break;
             }
         };
-        trace.samples.extend(sample);
-        if k == spec.steps {
+        if k == steps {
             break;
         }
-        let h = spec.dt / m as f64;
-        for _ in 0..m {
-            let g = |x: &SVector<f64, N>| spec.plant.derivative(ip, x, out.u);
-            let k1 = g(&x);
-            let k2 = g(&(x + k1 * (h / 2.0)));
-            let k3 = g(&(x + k2 * (h / 2.0)));
-            let k4 = g(&(x + k3 * h));
-            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-        }
-        if !finite(&x) {
-            status = RunStatus::Diverged { t };
+        if let Err(stop) = plant.advance(u, dt) {
+            status = match stop {
+                PlantStop::Diverged => RunStatus::Diverged { t },
+                PlantStop::OutsidePartition => RunStatus::OutsidePartition { t },
+                PlantStop::StepSizeUnderflow | PlantStop::Budget => {
+                    RunStatus::StepSizeUnderflow { t }
+                }
+                PlantStop::Chattering { .. } => RunStatus::StepSizeUnderflow { t },
+            };
             break;
         }
     }
-    RunResult {
-        trace,
+    RunEnd {
         status,
         crossings: Vec::new(),
+    }
+}
+
+/// A controller the sampled loop can step: it reads the plant's measurement, records the sample
+/// (with the plant's own signals) and returns the command.
+pub trait LoopController {
+    /// One sample at `t`: `u` for `(r, plant.measure())`, the sample handed to `rec`, the
+    /// controller advanced over `dt`.
+    ///
+    /// # Errors
+    /// The controller's refusal (state unchanged).
+    fn step_recorded(
+        &mut self,
+        t: f64,
+        r: f64,
+        plant: &dyn SampledPlant,
+        dt: f64,
+        rec: &mut impl Recorder,
+    ) -> Result<f64, ControlError>;
+}
+
+impl<const N: usize, B: Block<f64, N>> LoopController for Sampled<f64, N, B> {
+    fn step_recorded(
+        &mut self,
+        t: f64,
+        r: f64,
+        plant: &dyn SampledPlant,
+        dt: f64,
+        rec: &mut impl Recorder,
+    ) -> Result<f64, ControlError> {
+        let m = plant.measure();
+        if m.len() != N {
+            return Err(ControlError::Dimension {
+                expected: N,
+                found: m.len(),
+            });
+        }
+        let x = SVector::<f64, N>::from_column_slice(m);
+        let out = self.step(r, &x, dt)?;
+        let mut s = sample(t, r, &x, &out);
+        s.plant = plant.signals();
+        rec.record(&s);
+        Ok(out.u)
+    }
+}
+
+impl LoopController for dyn SampledController<f64> + '_ {
+    fn step_recorded(
+        &mut self,
+        t: f64,
+        r: f64,
+        plant: &dyn SampledPlant,
+        dt: f64,
+        rec: &mut impl Recorder,
+    ) -> Result<f64, ControlError> {
+        let x = plant.measure();
+        let o: ControlOutput<f64> = self.step(r, x, dt)?;
+        let n = o.n;
+        rec.record(&Sample {
+            t,
+            r,
+            region: o.region,
+            ref_region: o.ref_region,
+            stage: o.stage,
+            handover: o.handover,
+            u: o.u,
+            u_pid: o.u_pid,
+            u_mrac: o.u_mrac,
+            blend: o.blend,
+            criterion: o.criterion,
+            x,
+            xm: &o.xm[..n],
+            e: &o.e[..n],
+            params: o.params.as_ref().map(|(f, k)| (&f[..n], *k)),
+            xhat: o.x_hat.as_ref().map(|v| &v[..n]),
+            ident: o.ident.as_ref().map(|(a, b, xn)| Ident {
+                a: &a[..n],
+                b: *b,
+                xn_hat: *xn,
+            }),
+            plant: plant.signals(),
+        });
+        Ok(o.u)
     }
 }

@@ -45,12 +45,7 @@ fn si_reading_is_degenerate() {
     for kind in [ControllerKind::Pid, ControllerKind::Mrac] {
         let r = run(&sc, kind).unwrap();
         assert_eq!(r.status, RunStatus::Completed, "{kind:?}");
-        let biggest = r
-            .trace
-            .samples
-            .iter()
-            .map(|s| s.x[0].abs())
-            .fold(0.0, f64::max);
+        let biggest = r.trace.iter().map(|s| s.x[0].abs()).fold(0.0, f64::max);
         assert!(biggest < 1e-6, "{kind:?}: |x1| reached {biggest}");
     }
 }

@@ -36,7 +36,7 @@ fn traces_match_reference_implementation() {
             let ours_path = tmp.join(format!("{name}.csv"));
             run.result
                 .trace
-                .write_csv(std::fs::File::create(&ours_path).unwrap())
+                .write_csv(std::fs::File::create(&ours_path).unwrap(), &[])
                 .unwrap();
             let (h_ref, ref_rows) = read(&dir.join(format!("{name}.csv")));
             let (h_our, our_rows) = read(&ours_path);

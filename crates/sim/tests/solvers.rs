@@ -71,7 +71,7 @@ fn adaptive_solver_locates_the_analytic_crossing() {
     assert_eq!((c.from, c.to), (1, 2));
     let err = (c.t - std::f64::consts::LN_2).abs();
     assert!(err < 1e-9, "crossing at {} (error {err:e})", c.t);
-    for s in &res.trace.samples {
+    for s in res.trace.iter() {
         assert!(
             (s.x[0] - exact(s.t)).abs() < 1e-9,
             "t = {}: {} vs {}",
@@ -93,7 +93,7 @@ fn joint_rk4_switches_at_samples_and_converges_to_the_exact_solution() {
             &zero_pid1(),
             &crossing_spec(Solver::JointRk4, dt, steps, &sig),
         );
-        (res.trace.samples.last().unwrap().x[0] - exact(2.0)).abs()
+        (res.trace.last().unwrap().x[0] - exact(2.0)).abs()
     };
     let (e1, e2, e3) = (err(0.01), err(0.005), err(0.0025));
     assert!(e1 > e2 && e2 > e3, "{e1:e} {e2:e} {e3:e}");
@@ -125,7 +125,7 @@ fn oscillator(solver: Solver, dt: f64, t_end: f64, sig: &Signal) -> f64 {
         solver,
     };
     let res = run(&pid, &spec);
-    let s = res.trace.samples.last().unwrap();
+    let s = res.trace.last().unwrap();
     // Exact: x(t) = e^(-0.1 t) (cos(w t) + 0.1/w sin(w t)), w = sqrt(0.99).
     let w = 0.99f64.sqrt();
     let t = s.t;

@@ -32,8 +32,8 @@ fn switching_traces_match_reference_implementation() {
         let h: Vec<String> = rdr.headers().unwrap().iter().map(String::from).collect();
         let col = |k: &str| h.iter().position(|x| x == k).unwrap();
         let rows: Vec<csv::StringRecord> = rdr.records().map(Result::unwrap).collect();
-        assert_eq!(rows.len(), res.trace.samples.len(), "{name}: row count");
-        for (k, (row, s)) in rows.iter().zip(&res.trace.samples).enumerate() {
+        assert_eq!(rows.len(), res.trace.len(), "{name}: row count");
+        for (k, (row, s)) in rows.iter().zip(res.trace.iter()).enumerate() {
             let num = |c: &str| -> Option<f64> {
                 let v = &row[col(c)];
                 (!v.is_empty()).then(|| v.parse().unwrap())
@@ -46,7 +46,7 @@ fn switching_traces_match_reference_implementation() {
                 .iter()
                 .any(|c| num(c).is_some_and(|v| v.abs() > 1000.0));
             if over {
-                let (f, kk) = s.params.clone().unwrap();
+                let (f, kk) = s.params.unwrap();
                 assert!(
                     f.iter().chain([&kk]).all(|v| v.abs() <= 1000.0),
                     "{name} row {k}: bound violated"
@@ -76,7 +76,7 @@ fn switching_traces_match_reference_implementation() {
                 cmp(&format!("xm{}", j + 1), s.xm[j]);
                 cmp(&format!("e{}", j + 1), s.e[j]);
             }
-            let (f, kk) = s.params.clone().unwrap();
+            let (f, kk) = s.params.unwrap();
             cmp("F1", f[0]);
             cmp("F2", f[1]);
             cmp("K", kk);
@@ -96,7 +96,7 @@ fn switching_traces_match_reference_implementation() {
                 s.handover,
                 "{name} row {k} handover"
             );
-            match (num("nu_or_rho"), s.residual) {
+            match (num("nu_or_rho"), s.criterion) {
                 (Some(_), Some(b)) => cmp("nu_or_rho", b),
                 (None, None) => {}
                 (a, b) => panic!("{name} row {k}: criterion value {a:?} vs ours {b:?}"),
