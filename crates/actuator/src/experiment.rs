@@ -27,7 +27,8 @@ pub struct Sample {
     pub xv: f64,
     /// Contact mode (-1, 0, +1).
     pub contact: i8,
-    /// Command applied over the interval that ends here [V] (before saturation).
+    /// Command held over the interval that starts here, `[t, t + dt]` [V] (before saturation;
+    /// for the last sample, the command a further interval would get).
     pub u: f64,
 }
 
@@ -124,7 +125,8 @@ pub fn run_sampled(
             status = out.status;
             break;
         }
-        samples.push(sample(model, (k + 1) as f64 * dt, &z, d, u));
+        let t1 = (k + 1) as f64 * dt;
+        samples.push(sample(model, t1, &z, d, u_of_t(t1)));
     }
     Ok(Run {
         samples,

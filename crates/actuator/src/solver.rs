@@ -134,7 +134,7 @@ pub enum Status {
 }
 
 /// A located event.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Event {
     /// Time of the event [s] (the far side of the surface, within the tolerances).
     pub t: f64,
@@ -142,6 +142,8 @@ pub struct Event {
     pub kind: EventKind,
     /// The discrete state after the event.
     pub mode: Discrete,
+    /// The state at the event (on the far side of the surface).
+    pub state: State,
 }
 
 /// Work counters of a call.
@@ -536,6 +538,7 @@ impl Run<'_> {
                     t: te,
                     kind,
                     mode: self.mode,
+                    state: ze,
                 });
                 if self.events.len() > opts.max_events {
                     return Status::Chattering;
