@@ -48,9 +48,9 @@ pub enum LinearError {
     /// The requested position is not finite or not inside the stroke `[0, L_s]`.
     #[error("equilibrium position y0 = {y0} m is outside the stroke [0, {l_s}] m")]
     PositionOutOfStroke {
-        /// The requested position [m].
+        /// The requested position \[m\].
         y0: f64,
-        /// The stroke [m].
+        /// The stroke \[m\].
         l_s: f64,
     },
     /// The holding pressure p0 (L1) is not strictly between the return and supply pressures,
@@ -59,31 +59,31 @@ pub enum LinearError {
         "holding pressure p0 = {p0} Pa at y0 = {y0} m is not inside (p_T, p_s) = ({p_t}, {p_s}) Pa"
     )]
     PressureUnreachable {
-        /// Position [m].
+        /// Position \[m\].
         y0: f64,
-        /// Holding pressure [Pa].
+        /// Holding pressure \[Pa\].
         p0: f64,
-        /// Return pressure [Pa].
+        /// Return pressure \[Pa\].
         p_t: f64,
-        /// Supply pressure [Pa].
+        /// Supply pressure \[Pa\].
         p_s: f64,
     },
-    /// The flow balance L2 has no root for `xv` in [-1, 1].
+    /// The flow balance L2 has no root for `xv` in \[-1, 1\].
     #[error("no spool position in [-1, 1] balances the leakage at y0 = {y0} m (L2)")]
     NoSpoolRoot {
-        /// Position [m].
+        /// Position \[m\].
         y0: f64,
     },
     /// The equilibrium command u0 (L3) lies outside `[u_min, u_max]`.
     #[error("equilibrium command u0 = {u0} V at y0 = {y0} m is outside [{u_min}, {u_max}] V")]
     CommandOutOfRange {
-        /// Position [m].
+        /// Position \[m\].
         y0: f64,
-        /// Command [V].
+        /// Command \[V\].
         u0: f64,
-        /// Lower limit [V].
+        /// Lower limit \[V\].
         u_min: f64,
-        /// Upper limit [V].
+        /// Upper limit \[V\].
         u_max: f64,
     },
     /// A matrix that must be inverted is singular (the reduction or DC gain does not exist).
@@ -124,9 +124,9 @@ pub enum SolveError {
     /// The interval is not positive and finite, or the start time is not finite.
     #[error("interval dt = {dt} s must be positive and finite (t = {t} s)")]
     BadInterval {
-        /// Start time [s].
+        /// Start time \[s\].
         t: f64,
-        /// Length [s].
+        /// Length \[s\].
         dt: f64,
     },
     /// A solver option is out of range.
@@ -137,8 +137,4 @@ pub enum SolveError {
         /// Its value.
         value: f64,
     },
-    /// The discrete state contradicts the continuous one by more than a contact penetration
-    /// would allow (e.g. FREE mode far below the closed stop).
-    #[error("discrete state: {0}")]
-    BadMode(&'static str),
 }

@@ -11,23 +11,23 @@ use crate::solver::{Event, Integrator, SolverOptions, Status};
 /// One logged sample of an open-loop run (the columns of §6's traces).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
-    /// Scaled position `x1` (N15) [-].
+    /// Scaled position `x1` (N15) \[-\].
     pub x1: f64,
-    /// Scaled velocity `x2` (N15) [1/s].
+    /// Scaled velocity `x2` (N15) \[1/s\].
     pub x2: f64,
-    /// Position [m].
+    /// Position \[m\].
     pub y: f64,
-    /// Velocity [m/s].
+    /// Velocity \[m/s\].
     pub v: f64,
-    /// Chamber pressure [Pa].
+    /// Chamber pressure \[Pa\].
     pub p: f64,
-    /// Spool opening [-].
+    /// Spool opening \[-\].
     pub xv: f64,
     /// Contact mode (-1, 0, +1).
     pub contact: i8,
-    /// Command held over the interval that starts here, `[t, t + dt]` [V] (before saturation;
+    /// Command held over the interval that starts here, `[t, t + dt]` \[V\] (before saturation;
     /// for the last sample, the command a further interval would get).
     pub u: f64,
 }
@@ -37,13 +37,13 @@ pub struct Sample {
 pub struct StepExperiment {
     /// Start at rest at the equilibrium of this scaled position `x1`.
     pub x1_start: f64,
-    /// Command after the step [V].
+    /// Command after the step \[V\].
     pub u_after: f64,
-    /// Step time [s] (0.1 in §6.1).
+    /// Step time \[s\] (0.1 in §6.1).
     pub t_step: f64,
-    /// End time [s] (2 in §6.1).
+    /// End time \[s\] (2 in §6.1).
     pub t_end: f64,
-    /// Log (and sample) interval [s] (1 ms in §6.1).
+    /// Log (and sample) interval \[s\] (1 ms in §6.1).
     pub dt: f64,
 }
 
@@ -54,7 +54,7 @@ pub struct Run {
     pub samples: Vec<Sample>,
     /// Every event, in order.
     pub events: Vec<Event>,
-    /// The command before the step (the equilibrium command) [V].
+    /// The command before the step (the equilibrium command) \[V\].
     pub u_before: f64,
     /// How the run ended ([`Status::Ok`] if it reached `t_end`).
     pub status: Status,

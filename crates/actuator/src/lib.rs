@@ -9,7 +9,7 @@
 //! ## The model in brief (SI units)
 //!
 //! * **State** `z = (y [m], v [m/s], p [Pa gauge], xv [-])`: piston position from the seated
-//!   (closed) position, velocity, opening-chamber pressure, spool opening. **Input** `u` [V],
+//!   (closed) position, velocity, opening-chamber pressure, spool opening. **Input** `u` \[V\],
 //!   saturated to `[u_min, u_max]` (0–10 V in pressure mode, ±10 V in flow mode).
 //! * **Discrete state** ([`Discrete`]): contact mode `c ∈ {-1, 0, +1}` (closed stop, free, open
 //!   stop) and, only for the sharp resistance law `w = 0`, the region `ρ ∈ {1, 2}` (§2.6).
@@ -26,7 +26,7 @@
 //! * **Parameters** ([`Parameters`]): Table P (§3.1), every field documented with unit and
 //!   source; the derived constants N1–N3 in [`Derived`].
 //! * **Scaled interface** (N15–N16): `x1 = (y - y_off)/L_s`, `x2 = v/L_s`, `u = u_trim + u_c`
-//!   with `u_trim = u0(y_off) = 5.6577 V` ([`Model::scaled`], [`linear::u_trim`]).
+//!   with `u_trim = u0(y_off) = 5.6577 V` ([`Adapter`]).
 //!
 //! ## What is here
 //!
@@ -99,7 +99,7 @@ mod quad;
 pub mod solver;
 
 pub use error::{LinearError, ParamError, SolveError};
-pub use linear::{Equilibrium, Linearisation, Reduced, Reduction};
+pub use linear::{Adapter, Equilibrium, Linearisation, Reduced, Reduction};
 pub use model::{Contact, Discrete, EventKind, Forces, Guard, Model, Region, State};
 pub use params::{Derived, Parameters, ValveMode};
 pub use solver::{Event, Integrator, LogPoint, Outcome, SolverOptions, Stats, Status};

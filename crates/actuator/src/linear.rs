@@ -12,13 +12,13 @@ use crate::params::ValveMode;
 /// An equilibrium at rest (`v = 0`) at position `y0` (§4.1 step 1).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Equilibrium {
-    /// Position [m].
+    /// Position \[m\].
     pub y0: f64,
-    /// Holding pressure p0 [Pa] (L1).
+    /// Holding pressure p0 \[Pa\] (L1).
     pub p0: f64,
-    /// Spool opening xv0 [-] that balances the seal leakage (L2).
+    /// Spool opening xv0 \[-\] that balances the seal leakage (L2).
     pub xv0: f64,
-    /// Equilibrium command u0 [V] (L3).
+    /// Equilibrium command u0 \[V\] (L3).
     pub u0: f64,
     /// The discrete state at the equilibrium (FREE inside the stroke; region by `y0 <= y_b`).
     pub mode: Discrete,
@@ -153,6 +153,51 @@ pub fn u_trim(model: &Model) -> Result<f64, LinearError> {
     Ok(equilibrium(model, model.parameters().y_off)?.u0)
 }
 
+/// The scaled plant adapter of §2.7 (N15–N16): physical state to the controllers' `(x1, x2)`
+/// and controller output `u_c` to volts, `u = u_trim + u_c` with `u_trim = u0(y_off)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Adapter {
+    /// Origin of `x1` \[m\].
+    pub y_off: f64,
+    /// Stroke, the unit of `x1` \[m\].
+    pub l_s: f64,
+    /// Trim command `u0(y_off)` \[V\].
+    pub u_trim: f64,
+}
+
+impl Adapter {
+    /// The adapter of a model, with `u_trim` from its equilibrium at `y_off`.
+    ///
+    /// # Errors
+    /// As [`equilibrium`] at `y_off`.
+    pub fn new(model: &Model) -> Result<Self, LinearError> {
+        let par = model.parameters();
+        Ok(Self {
+            y_off: par.y_off,
+            l_s: par.l_s,
+            u_trim: u_trim(model)?,
+        })
+    }
+
+    /// N15: `(x1, x2) = ((y - y_off)/L_s, v/L_s)`.
+    #[must_use]
+    pub fn scaled(&self, z: &State) -> [f64; 2] {
+        [(z[0] - self.y_off) / self.l_s, z[1] / self.l_s]
+    }
+
+    /// N16: `u = u_trim + u_c` \[V\] (saturation is applied by the model).
+    #[must_use]
+    pub fn volts(&self, u_c: f64) -> f64 {
+        self.u_trim + u_c
+    }
+
+    /// Inverse of N16: `u_c = u - u_trim`.
+    #[must_use]
+    pub fn u_c(&self, u: f64) -> f64 {
+        u - self.u_trim
+    }
+}
+
 /// The scaling `T = diag(1/L_s, 1/L_s, 1e-6, 1)` of §4.1 step 3: `z̃ = (x1, x2, p/1 MPa, xv)`.
 #[must_use]
 pub fn scaling(model: &Model) -> Matrix4<f64> {
@@ -220,13 +265,13 @@ pub enum Reduction {
 /// `x' = [[0, 1], [a21, a22]] x + [0, b2] u_c + [0, c2]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reduced {
-    /// `a21` [1/s²].
+    /// `a21` \[1/s²\].
     pub a21: f64,
-    /// `a22` [1/s].
+    /// `a22` \[1/s\].
     pub a22: f64,
-    /// `b2` [1/(V s²)].
+    /// `b2` \[1/(V s²)\].
     pub b2: f64,
-    /// PWA offset `c2 = -(A x_op)_2 - b2 (u0 - u_trim)` [1/s²]; 0 at the trim by construction.
+    /// PWA offset `c2 = -(A x_op)_2 - b2 (u0 - u_trim)` \[1/s²\]; 0 at the trim by construction.
     pub c2: f64,
     /// Poles of `[[0, 1], [a21, a22]]`.
     pub poles: [Complex<f64>; 2],
@@ -308,7 +353,7 @@ impl Linearisation {
         v
     }
 
-    /// The eigenvalue of largest modulus [1/s]: the time scale that rules out explicit
+    /// The eigenvalue of largest modulus \[1/s\]: the time scale that rules out explicit
     /// fixed-step integration (the paper's joint RK4) for this plant (§5.1–5.2).
     #[must_use]
     pub fn fastest_eigenvalue(&self) -> Complex<f64> {

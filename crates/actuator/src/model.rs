@@ -7,8 +7,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::ParamError;
 use crate::params::{Derived, Parameters, ValveMode};
 
-/// Continuous state `z = (y, v, p, xv)`: position [m], velocity [m/s], opening-chamber gauge
-/// pressure [Pa], spool opening [-].
+/// Continuous state `z = (y, v, p, xv)`: position \[m\], velocity \[m/s\], opening-chamber gauge
+/// pressure \[Pa\], spool opening \[-\].
 pub type State = Vector4<f64>;
 
 /// Index of `y` in [`State`].
@@ -145,26 +145,25 @@ pub struct Model {
 /// Breakdown of the forces and flows at one state (for diagnostics, energy checks and tests).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Forces {
-    /// Hydraulic force N5 [N] (includes the guide-hole loss).
+    /// Hydraulic force N5 \[N\] (includes the guide-hole loss).
     pub f_hyd: f64,
-    /// Spring force `k (L0 + y)` [N].
+    /// Spring force `k (L0 + y)` \[N\].
     pub f_spring: f64,
-    /// Resistance `f(y)` N8 [N].
+    /// Resistance `f(y)` N8 \[N\].
     pub f_res: f64,
-    /// Seal friction N7 [N].
+    /// Seal friction N7 \[N\].
     pub f_fr: f64,
-    /// End-stop force N9 [N].
+    /// End-stop force N9 \[N\].
     pub f_stop: f64,
-    /// Guide-hole flow `Q_g = A_2 v` [m³/s] (N6).
+    /// Guide-hole flow `Q_g = A_2 v` \[m³/s\] (N6).
     pub q_g: f64,
-    /// Guide-hole pressure drop `Δp_g` [Pa] (N6).
+    /// Guide-hole pressure drop `Δp_g` \[Pa\] (N6).
     pub dp_g: f64,
-    /// Valve flow into the chamber `Q_v` [m³/s] (N12).
+    /// Valve flow into the chamber `Q_v` \[m³/s\] (N12).
     pub q_v: f64,
-    /// Commanded spool position `x_c` [-] (N10/N11).
+    /// Commanded spool position `x_c` \[-\] (N10/N11).
     pub x_c: f64,
-    /// Pressure reference `p_ref` [Pa] (N10; `p_T` plus the flow-mode equivalent is not defined,
-    /// so in flow mode this is NaN).
+    /// Pressure reference `p_ref` \[Pa\] (N10). The flow-mode valve has none: NaN there.
     pub p_ref: f64,
 }
 
@@ -333,7 +332,7 @@ impl Model {
         }
     }
 
-    /// Right-hand side `dz/dt` of N4–N14 in the discrete state `d` with command `u` [V].
+    /// Right-hand side `dz/dt` of N4–N14 in the discrete state `d` with command `u` \[V\].
     #[must_use]
     pub fn rhs(&self, z: &State, u: f64, d: Discrete) -> State {
         self.eval(z, u, d, false).0
@@ -431,7 +430,7 @@ impl Model {
         g
     }
 
-    /// Value of the event function of `kind` at state `z` (§2.6): `y`, `y - L_s` or `y - y_b` [m].
+    /// Value of the event function of `kind` at state `z` (§2.6): `y`, `y - L_s` or `y - y_b` \[m\].
     #[must_use]
     pub fn event_value(&self, kind: EventKind, z: &State) -> f64 {
         match kind {
@@ -447,20 +446,13 @@ impl Model {
         [(z[Y] - self.par.y_off) / self.par.l_s, z[V] / self.par.l_s]
     }
 
-    /// Physical position of a scaled `x1` (inverse of N15): `y = y_off + L_s x1` [m].
+    /// Physical position of a scaled `x1` (inverse of N15): `y = y_off + L_s x1` \[m\].
     #[must_use]
     pub fn position_of(&self, x1: f64) -> f64 {
         self.par.y_off + self.par.l_s * x1
     }
 
-    /// N16: the command in volts for a controller output `u_c`, `u = u_trim + u_c`
-    /// (before saturation, which the right-hand side applies).
-    #[must_use]
-    pub fn command(&self, u_trim: f64, u_c: f64) -> f64 {
-        u_trim + u_c
-    }
-
-    /// Mechanical energy of §5.4 (1): `½ m v² + k (L0 y + y²/2) + ∫₀^y γ(s) s ds` [J].
+    /// Mechanical energy of §5.4 (1): `½ m v² + k (L0 y + y²/2) + ∫₀^y γ(s) s ds` \[J\].
     /// The resistance integral is composite Simpson on 1024 sub-intervals for the blend and
     /// closed-form for the sharp law (`w = 0`, where the region follows `y`).
     #[must_use]

@@ -27,100 +27,100 @@ pub enum ValveMode {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Parameters {
-    /// Gravity `g` [m/s²]. Standard gravity, 9.80665.
+    /// Gravity `g` \[m/s²\]. Standard gravity, 9.80665.
     pub g: f64,
-    /// Sea-water density `ρ_sw` [kg/m³]. 1025, source [11].
+    /// Sea-water density `ρ_sw` \[kg/m³\]. 1025, source \[11\].
     pub rho_sw: f64,
-    /// Water depth `H` [m]. 1500 (A, deepwater; gate-valve actuators are used to 2400 m [2]).
+    /// Water depth `H` \[m\]. 1500 (A, deepwater; gate-valve actuators are used to 2400 m \[2\]).
     pub depth: f64,
-    /// Kinematic viscosity of the control fluid `ν` [m²/s]. 20.4e-6 (T2, read as kinematic).
+    /// Kinematic viscosity of the control fluid `ν` \[m²/s\]. 20.4e-6 (T2, read as kinematic).
     pub nu: f64,
-    /// Control-fluid density `ρ_f` [kg/m³]. 870 (A, ISO VG 22 class oil).
+    /// Control-fluid density `ρ_f` \[kg/m³\]. 870 (A, ISO VG 22 class oil).
     pub rho_f: f64,
-    /// Effective bulk modulus `β` [Pa]. 1.0e9 (A, lowered from the oil's 1.5–1.8 GPa by hoses
-    /// and entrained air [6]–[8]).
+    /// Effective bulk modulus `β` \[Pa\]. 1.0e9 (A, lowered from the oil's 1.5–1.8 GPa by hoses
+    /// and entrained air \[6\]–\[8\]).
     pub beta: f64,
-    /// HPU supply pressure at the surface `p_HPU` [Pa] (gauge). 34.5e6, 5000 psi [2].
+    /// HPU supply pressure at the surface `p_HPU` \[Pa\] (gauge). 34.5e6, 5000 psi \[2\].
     pub p_hpu: f64,
-    /// Supply-line loss `Δp_sup` [Pa]. 0 (A, local subsea accumulator).
+    /// Supply-line loss `Δp_sup` \[Pa\]. 0 (A, local subsea accumulator).
     pub dp_sup: f64,
-    /// Return-line back-pressure `Δp_ret` [Pa]. 0.5e6 (A; closed-loop hydraulics [3]).
+    /// Return-line back-pressure `Δp_ret` \[Pa\]. 0.5e6 (A; closed-loop hydraulics \[3\]).
     pub dp_ret: f64,
-    /// Piston area `S` [m²]. 1.0e-2 (T2 ratio, areas ×1000, §3.2).
+    /// Piston area `S` \[m²\]. 1.0e-2 (T2 ratio, areas ×1000, §3.2).
     pub s: f64,
-    /// Rod area `S1` [m²]. 2.0e-3 (T2 ratio, ×1000).
+    /// Rod area `S1` \[m²\]. 2.0e-3 (T2 ratio, ×1000).
     pub s1: f64,
-    /// Stem area `S2` [m²]. 4.0e-3 (T2 ratio, ×1000).
+    /// Stem area `S2` \[m²\]. 4.0e-3 (T2 ratio, ×1000).
     pub s2: f64,
-    /// Full stroke `L_s` [m]. 0.10 (A, 3-1/16"–4-1/16" gate valve).
+    /// Full stroke `L_s` \[m\]. 0.10 (A, 3-1/16"–4-1/16" gate valve).
     pub l_s: f64,
-    /// Opening-chamber dead volume `V0` [m³]. 0.8e-3 (A, chamber plus about 5 m of ½" hose).
+    /// Opening-chamber dead volume `V0` \[m³\]. 0.8e-3 (A, chamber plus about 5 m of ½" hose).
     pub v0: f64,
-    /// Guide-hole length `l_p` [m]. 0.040 (T2, read in mm).
+    /// Guide-hole length `l_p` \[m\]. 0.040 (T2, read in mm).
     pub l_p: f64,
-    /// Guide-hole diameter `d_p` [m]. 0.010 (T2).
+    /// Guide-hole diameter `d_p` \[m\]. 0.010 (T2).
     pub d_p: f64,
-    /// Discharge coefficient of the guide hole `c_dg` [-]. 0.8 (A).
+    /// Discharge coefficient of the guide hole `c_dg` \[-\]. 0.8 (A).
     pub c_dg: f64,
-    /// Moving mass `m` [kg]. 30 (A, piston, rod, stem, gate and a third of the spring).
+    /// Moving mass `m` \[kg\]. 30 (A, piston, rod, stem, gate and a third of the spring).
     pub m: f64,
-    /// Spring stiffness `k` [N/m]. 221e3 (T2).
+    /// Spring stiffness `k` \[N/m\]. 221e3 (T2).
     pub k: f64,
-    /// Spring preload length `L0` [m]. 0.10 (A, preload k·L0 = 22.1 kN).
+    /// Spring preload length `L0` \[m\]. 0.10 (A, preload k·L0 = 22.1 kN).
     pub l0: f64,
-    /// Bonnet/bore pressure on the stem end relative to sea water `p_bore_rel` [Pa]. 0 (A).
+    /// Bonnet/bore pressure on the stem end relative to sea water `p_bore_rel` \[Pa\]. 0 (A).
     pub p_bore_rel: f64,
-    /// Region-1 resistance stiffness `γ1` [N/m]. 229e3 (T2 magnitude, restoring sign, §3.2).
+    /// Region-1 resistance stiffness `γ1` \[N/m\]. 229e3 (T2 magnitude, restoring sign, §3.2).
     pub gamma1: f64,
-    /// Region-2 resistance stiffness `γ2` [N/m]. 223e3 (T2 magnitude, restoring sign).
+    /// Region-2 resistance stiffness `γ2` \[N/m\]. 223e3 (T2 magnitude, restoring sign).
     pub gamma2: f64,
-    /// Position of the scaled origin `y_off` [m]. 0.040 (A, §2.7).
+    /// Position of the scaled origin `y_off` \[m\]. 0.040 (A, §2.7).
     pub y_off: f64,
-    /// Region boundary in strokes above `y_off`, `x_b` [-]. 0.1 (the paper's threshold).
+    /// Region boundary in strokes above `y_off`, `x_b` \[-\]. 0.1 (the paper's threshold).
     pub x_b: f64,
-    /// Blend width of the resistance law `w` [m]. 2.0e-3 (A); 0 selects the sharp law with a
+    /// Blend width of the resistance law `w` \[m\]. 2.0e-3 (A); 0 selects the sharp law with a
     /// region event (§2.6).
     pub w: f64,
-    /// Coulomb friction `F_c` [N]. 1.5e3 (A, type after [10]).
+    /// Coulomb friction `F_c` \[N\]. 1.5e3 (A, type after \[10\]).
     pub f_c: f64,
-    /// Regularisation velocity of the Coulomb term `v_c` [m/s]. 1.0e-4 (A).
+    /// Regularisation velocity of the Coulomb term `v_c` \[m/s\]. 1.0e-4 (A).
     pub v_c: f64,
-    /// Viscous seal friction `b_v` [N s/m]. 2.0e3 (A).
+    /// Viscous seal friction `b_v` \[N s/m\]. 2.0e3 (A).
     pub b_v: f64,
-    /// Piston-seal leakage coefficient `C_L` [m³/(s Pa)]. 2e-13 (A, 0.1 L/min at 10 MPa).
+    /// Piston-seal leakage coefficient `C_L` \[m³/(s Pa)\]. 2e-13 (A, 0.1 L/min at 10 MPa).
     pub c_l: f64,
-    /// End-stop contact stiffness `k_c` [N/m]. 5e8 (A, steel stop).
+    /// End-stop contact stiffness `k_c` \[N/m\]. 5e8 (A, steel stop).
     pub k_c: f64,
-    /// End-stop damping ratio `ζ_c` [-]. 0.5 (A).
+    /// End-stop damping ratio `ζ_c` \[-\]. 0.5 (A).
     pub zeta_c: f64,
-    /// Lower command saturation `u_min` [V]. 0 (A, pressure mode; flow mode uses -10).
+    /// Lower command saturation `u_min` \[V\]. 0 (A, pressure mode; flow mode uses -10).
     pub u_min: f64,
-    /// Upper command saturation `u_max` [V]. 10 (A).
+    /// Upper command saturation `u_max` \[V\]. 10 (A).
     pub u_max: f64,
-    /// Reduced-pressure span `p_nom` [Pa]. 12e6 (A; the paper's p_in, k_pv = 1/u_max).
+    /// Reduced-pressure span `p_nom` \[Pa\]. 12e6 (A; the paper's p_in, k_pv = 1/u_max).
     pub p_nom: f64,
-    /// Pressure-error gain of the spool `G_p` [-]. 10 (A; full opening at p_nom/G_p).
+    /// Pressure-error gain of the spool `G_p` \[-\]. 10 (A; full opening at p_nom/G_p).
     pub g_p: f64,
-    /// Rated flow per edge `Q_N` [m³/s]. 3.333e-4 = 20 L/min (A).
+    /// Rated flow per edge `Q_N` \[m³/s\]. 3.333e-4 = 20 L/min (A).
     pub q_n: f64,
-    /// Rated pressure drop per edge `Δp_N` [Pa]. 3.5e6 (A).
+    /// Rated pressure drop per edge `Δp_N` \[Pa\]. 3.5e6 (A).
     pub dp_n: f64,
-    /// Spool underlap `x_u` [-]. 0.01 (A).
+    /// Spool underlap `x_u` \[-\]. 0.01 (A).
     pub x_u: f64,
-    /// Smoothing of the opening ramp `ε_r` [-]. 1e-4 (A; a tiny leak area as in [12]).
+    /// Smoothing of the opening ramp `ε_r` \[-\]. 1e-4 (A; a tiny leak area as in \[12\]).
     pub eps_r: f64,
-    /// Laminar transition pressure of the orifice law `p_cr` [Pa]. 5e4 (A, after [9]).
+    /// Laminar transition pressure of the orifice law `p_cr` \[Pa\]. 5e4 (A, after \[9\]).
     pub p_cr: f64,
-    /// Spool time constant `τ_v` [s]. 0.010 (A, about 16 Hz).
+    /// Spool time constant `τ_v` \[s\]. 0.010 (A, about 16 Hz).
     pub tau_v: f64,
-    /// Spool rate limit `r_v` [1/s]. 50 (A; a full stroke takes at least 20 ms).
+    /// Spool rate limit `r_v` \[1/s\]. 50 (A; a full stroke takes at least 20 ms).
     pub r_v: f64,
     /// Valve type, `"pressure"` (default) or `"flow"` (§2.4).
     pub valve_mode: ValveMode,
     /// Open-loop hydraulics (§2.2): the return vents to sea, `p_T = p_sw + Δp_check`.
     /// Default false (closed loop, `p_T = ρ_f g H + Δp_ret`).
     pub open_loop_hydraulics: bool,
-    /// Check-valve cracking pressure of the open-loop vent `Δp_check` [Pa] (§2.2). Not in
+    /// Check-valve cracking pressure of the open-loop vent `Δp_check` \[Pa\] (§2.2). Not in
     /// Table P (the specification names it only in the open-loop formula); default 0. Used only
     /// with `open_loop_hydraulics = true`.
     pub dp_check: f64,
@@ -182,27 +182,27 @@ impl Default for Parameters {
 /// Derived constants N1–N3 (§2.2) and the two chamber areas (§2.1).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Derived {
-    /// Sea-water pressure `p_sw = ρ_sw g H` [Pa] (N1).
+    /// Sea-water pressure `p_sw = ρ_sw g H` \[Pa\] (N1).
     pub p_sw: f64,
-    /// Supply pressure at the subsea valve `p_s = p_HPU + ρ_f g H - Δp_sup` [Pa] (N1).
+    /// Supply pressure at the subsea valve `p_s = p_HPU + ρ_f g H - Δp_sup` \[Pa\] (N1).
     pub p_s: f64,
-    /// Return pressure at the subsea valve `p_T` [Pa] (N1; open-loop variant of §2.2).
+    /// Return pressure at the subsea valve `p_T` \[Pa\] (N1; open-loop variant of §2.2).
     pub p_t: f64,
-    /// Dynamic viscosity `μ = ρ_f ν` [Pa s] (N2).
+    /// Dynamic viscosity `μ = ρ_f ν` \[Pa s\] (N2).
     pub mu: f64,
-    /// Hagen–Poiseuille resistance of the guide hole `R_lam` [Pa s/m³] (N2).
+    /// Hagen–Poiseuille resistance of the guide hole `R_lam` \[Pa s/m³\] (N2).
     pub r_lam: f64,
-    /// Minor loss of the guide hole `K_tur` [Pa s²/m⁶] (N2).
+    /// Minor loss of the guide hole `K_tur` \[Pa s²/m⁶\] (N2).
     pub k_tur: f64,
-    /// Orifice coefficient per unit opening `K_v = Q_N/sqrt(Δp_N)` [m³/(s Pa^½)] (N3).
+    /// Orifice coefficient per unit opening `K_v = Q_N/sqrt(Δp_N)` \[m³/(s Pa^½)\] (N3).
     pub k_v: f64,
-    /// Contact damping `c_c = 2 ζ_c sqrt(k_c m)` [N s/m] (N3).
+    /// Contact damping `c_c = 2 ζ_c sqrt(k_c m)` \[N s/m\] (N3).
     pub c_c: f64,
-    /// Physical region boundary `y_b = y_off + x_b L_s` [m] (N3).
+    /// Physical region boundary `y_b = y_off + x_b L_s` \[m\] (N3).
     pub y_b: f64,
-    /// Opening-chamber annulus `A_p = S - S1` [m²] (§2.1).
+    /// Opening-chamber annulus `A_p = S - S1` \[m²\] (§2.1).
     pub a_p: f64,
-    /// Spring-chamber annulus `A_2 = S - S2` [m²] (§2.1).
+    /// Spring-chamber annulus `A_2 = S - S2` \[m²\] (§2.1).
     pub a_2: f64,
 }
 

@@ -58,17 +58,17 @@ pub struct SolverOptions {
     pub rtol: f64,
     /// Absolute tolerances per state `(y [m], v [m/s], p [Pa], xv [-])`.
     pub atol: [f64; 4],
-    /// First step after every restart (sample instants and events) [s].
+    /// First step after every restart (sample instants and events) \[s\].
     pub h0: f64,
-    /// Smallest step before [`Status::StepSizeUnderflow`] [s].
+    /// Smallest step before [`Status::StepSizeUnderflow`] \[s\].
     pub h_min: f64,
     /// Largest number of step attempts in one call before [`Status::BudgetExhausted`].
     pub max_steps: usize,
     /// More events than this in one interval is [`Status::Chattering`] (§2.6).
     pub max_events: usize,
-    /// Event location tolerance in time [s].
+    /// Event location tolerance in time \[s\].
     pub event_t_tol: f64,
-    /// Event location tolerance in the event function [m].
+    /// Event location tolerance in the event function \[m\].
     pub event_g_tol: f64,
 }
 
@@ -136,7 +136,7 @@ pub enum Status {
 /// A located event.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Event {
-    /// Time of the event [s] (the far side of the surface, within the tolerances).
+    /// Time of the event \[s\] (the far side of the surface, within the tolerances).
     pub t: f64,
     /// What fired.
     pub kind: EventKind,
@@ -164,7 +164,7 @@ pub struct Stats {
 /// The result of integrating one interval.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outcome {
-    /// Time reached [s] (`t + dt` when `status` is [`Status::Ok`]).
+    /// Time reached \[s\] (`t + dt` when `status` is [`Status::Ok`]).
     pub t: f64,
     /// State at `t`.
     pub state: State,
@@ -181,7 +181,7 @@ pub struct Outcome {
 /// One logged point of [`Integrator::integrate_logged`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LogPoint {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
     /// State.
     pub state: State,

@@ -315,3 +315,52 @@ fn analytic_jacobian_matches_central_differences() {
         }
     }
 }
+
+#[test]
+fn linearisation_matches_python_reference() {
+    // tests/data/reference/linearization.json (independent Python implementation; its Jacobian
+    // is by central differences with h = (1e-7 m, 1e-7 m/s, 1 Pa, 1e-7), so agreement is to the
+    // differences' truncation error, about 1e-6 of each row's scale).
+    let path = format!(
+        "{}/tests/data/reference/linearization.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let m = model();
+    let adapter = pwlctl_actuator::Adapter::new(&m).unwrap();
+    assert_relative_eq!(
+        adapter.u_trim,
+        j["u_trim"].as_f64().unwrap(),
+        max_relative = 1e-12
+    );
+    for (key, x1) in [("region1", 0.0), ("region2", 0.25)] {
+        let r = &j["regions"][key];
+        let lin = linearise_at_x1(&m, x1).unwrap();
+        assert_relative_eq!(lin.eq.p0, r["p0"].as_f64().unwrap(), max_relative = 1e-12);
+        assert_relative_eq!(lin.eq.xv0, r["xv0"].as_f64().unwrap(), max_relative = 1e-9);
+        assert_relative_eq!(lin.eq.u0, r["u0"].as_f64().unwrap(), max_relative = 1e-12);
+        for row in 0..4 {
+            let want: Vec<f64> = r["A_scaled"][row]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
+            let scale = want.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            for (col, w) in want.iter().enumerate() {
+                assert!(
+                    (lin.a_scaled[(row, col)] - w).abs() <= 1e-6 * scale,
+                    "{key} A[{row},{col}] {} vs {w}",
+                    lin.a_scaled[(row, col)]
+                );
+            }
+        }
+        for (kind, name) in [(Reduction::Residualised, "R2"), (Reduction::Dominant, "D2")] {
+            let red = lin.reduce(kind, adapter.u_trim).unwrap();
+            for (got, field) in [(red.a21, "a21"), (red.a22, "a22"), (red.b2, "b2")] {
+                assert_relative_eq!(got, r[name][field].as_f64().unwrap(), max_relative = 1e-5);
+            }
+        }
+    }
+}
