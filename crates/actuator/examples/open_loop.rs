@@ -40,9 +40,11 @@ fn main() {
         let vmax = s.iter().map(|k| k.v).fold(f64::MIN, f64::max);
         let vmin = s.iter().map(|k| k.v).fold(f64::MAX, f64::min);
         println!(
-            "{name}: status {:?}, {} steps, {:.2?}; y {:.4} -> {:.4} mm, p {:.4} -> {:.4} MPa [{:.3}, {:.3}], |xv|max {:.4}, v [{:.4}, {:.4}] m/s, p_ref-p end {:.1} kPa",
+            "{name}: status {:?}, {} steps ({} rejected, {} RHS), {:.2?}; y {:.4} -> {:.4} mm, p {:.4} -> {:.4} MPa [{:.3}, {:.3}], |xv|max {:.4}, v [{:.4}, {:.4}] m/s, p_ref-p end {:.1} kPa",
             run.status,
-            run.accepted_steps,
+            run.stats.accepted,
+            run.stats.rejected,
+            run.stats.rhs_evals,
             el,
             first.y * 1e3,
             last.y * 1e3,

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{LinearError, SolveError};
 use crate::linear::equilibrium;
 use crate::model::{Discrete, Model, State};
-use crate::solver::{Event, Integrator, SolverOptions, Status};
+use crate::solver::{Event, Integrator, SolverOptions, Stats, Status};
 
 /// One logged sample of an open-loop run (the columns of §6's traces).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -58,8 +58,8 @@ pub struct Run {
     pub u_before: f64,
     /// How the run ended ([`Status::Ok`] if it reached `t_end`).
     pub status: Status,
-    /// Total accepted steps.
-    pub accepted_steps: usize,
+    /// Work counters summed over the run.
+    pub stats: Stats,
 }
 
 /// Errors of a run.
@@ -112,12 +112,16 @@ pub fn run_sampled(
     let (mut z, mut d) = (z0, d0);
     let mut events = Vec::new();
     let mut status = Status::Ok;
-    let mut accepted = 0;
+    let mut stats = Stats::default();
     for k in 0..n {
         let t = k as f64 * dt;
         let u = u_of_t(t);
         let out = integrator.integrate(&z, d, u, t, dt)?;
-        accepted += out.stats.accepted;
+        stats.accepted += out.stats.accepted;
+        stats.rejected += out.stats.rejected;
+        stats.rhs_evals += out.stats.rhs_evals;
+        stats.jac_evals += out.stats.jac_evals;
+        stats.event_trials += out.stats.event_trials;
         events.extend_from_slice(&out.events);
         z = out.state;
         d = out.mode;
@@ -133,7 +137,7 @@ pub fn run_sampled(
         events,
         u_before: u0,
         status,
-        accepted_steps: accepted,
+        stats,
     })
 }
 

@@ -244,6 +244,16 @@ pub fn linearise(model: &Model, y0: f64) -> Result<Linearisation, LinearError> {
     })
 }
 
+/// The fastest eigenvalue of the §4 linearisation at the trim position `y_off`
+/// (−36.2 ± 1421.7j s⁻¹ for Table P): what a simulator names when it refuses the paper's
+/// joint fixed-step RK4 semantics for this plant (§5.2; RK4 needs `h |λ| < 2.78`).
+///
+/// # Errors
+/// As [`equilibrium`].
+pub fn fastest_eigenvalue(model: &Model) -> Result<Complex<f64>, LinearError> {
+    Ok(linearise(model, model.parameters().y_off)?.fastest_eigenvalue())
+}
+
 /// Linearises at the scaled position `x1` (N15), e.g. 0 for region 1 and 0.25 for region 2.
 ///
 /// # Errors

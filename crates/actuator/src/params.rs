@@ -347,6 +347,12 @@ impl Parameters {
                 reason: "u_min must be below u_max",
             });
         }
+        if self.valve_mode == ValveMode::Flow && self.u_min >= 0.0 {
+            return Err(ParamError::Inconsistent {
+                name: "u_min",
+                reason: "the flow-control valve needs u_min < 0 to vent the chamber (Table P: -10 V)",
+            });
+        }
         if self.x_u >= 1.0 {
             return Err(ParamError::Inconsistent {
                 name: "x_u",

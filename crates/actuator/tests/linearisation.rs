@@ -102,7 +102,8 @@ fn full_linearisation_eigenvalues_match_spec() {
     assert_relative_eq!(ev[2].re, -36.2, max_relative = SPEC_REL);
     assert_relative_eq!(ev[2].im.abs(), 1421.7, max_relative = SPEC_REL);
     assert_relative_eq!(ev[3].im, -ev[2].im, max_relative = 1e-9);
-    let fast = lin.fastest_eigenvalue();
+    let fast = pwlctl_actuator::linear::fastest_eigenvalue(&model()).unwrap();
+    assert_relative_eq!(fast.re, lin.fastest_eigenvalue().re, max_relative = 1e-12);
     assert_relative_eq!(
         fast.norm(),
         (36.2f64.powi(2) + 1421.7f64.powi(2)).sqrt(),

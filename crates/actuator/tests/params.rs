@@ -148,3 +148,13 @@ fn equilibrium_errors_are_values() {
         Err(LinearError::PressureUnreachable { .. })
     ));
 }
+
+#[test]
+fn flow_mode_needs_a_negative_lower_limit() {
+    let p: Parameters = toml::from_str("valve_mode = \"flow\"").unwrap();
+    let e = p.validate().unwrap_err();
+    assert!(
+        matches!(e, ParamError::Inconsistent { name: "u_min", .. }),
+        "{e}"
+    );
+}
