@@ -80,6 +80,26 @@
 //! `h = 1e-6 s`, stable here because `h |λ|max` is far below 2.78 outside stick) and against
 //! the closed-form solution of the linearised model.
 //!
+//! ## Verification (measured; the tests say where each reference comes from)
+//!
+//! * **Linearisation** (`tests/linearisation.rs`): the §4.3 numbers (eigenvalues −8.54,
+//!   −89.9, −36.2 ± 1421.7j; R2 and D2 `a21/a22/b2/c2` per region; DC gains 0.2136/0.2161;
+//!   `F0`, `K0`; the flow-mode variant) within 0.5 %, and the Python reference's
+//!   `linearization.json` to 1e-6 of each Jacobian row and 1e-5 in `a21/a22/b2`.
+//! * **Open-loop runs of §6.1** (`tests/openloop.rs`) against the independent Python
+//!   reference traces (SciPy Radau, `tests/data/reference/`): worst difference over all seven
+//!   2 s runs 8.5e-10 m in `y` and 3.9 Pa in `p` (acceptance: 0.02 mm, 20 kPa); stop impacts at
+//!   0.883491 s and 0.661823 s, within 1e-6 s of the reference.
+//! * **Integrator** (`tests/solver.rs`) against classical RK4 at `h = 1e-6 s` with state-based
+//!   contact: 1.8e-11 m / 0.09 Pa (small step), 5.7e-9 m / 26 Pa (full open with impact)
+//!   over 0.8 s.
+//! * **Invariants of §5.4** (`tests/invariants.rs`): energy balance to 4.5e-6–3.1e-5
+//!   (tolerance 2e-3), the F_c = 0 5 mV step against the exact ZOH response of the 4-state
+//!   linearisation to 7.7e-5 of the peak (tolerance 1e-4), and the others listed there.
+//! * **Cost**: a 2 s run restarted every 1 ms (2000 restarts) takes about 8400 accepted steps
+//!   and 5–6e4 right-hand-side evaluations, 20–50 ms in release on the shared build machine
+//!   (`cargo run --release -p pwlctl-actuator --example open_loop` prints these per run).
+//!
 //! ## What this crate does not do
 //!
 //! * It is not wired into `pwlctl-sim`'s plant interface or the scenario format (the

@@ -293,3 +293,43 @@ fn initial_mode_rule() {
         assert_eq!((d.contact, d.region), (c, r), "y0 = {y}");
     }
 }
+
+#[test]
+fn sharp_law_region_events_both_ways() {
+    // w = 0: trim(0.25) -> trim(0) crosses y_b = 50 mm downwards once (RegionDown, ρ := 1),
+    // the way back upwards once (RegionUp); the located states sit within 1e-10 m of y_b on
+    // the far side, and a restart there does not re-trigger.
+    let m = Model::new(Parameters {
+        w: 0.0,
+        ..Parameters::default()
+    })
+    .unwrap();
+    let it = Integrator::new(m.clone(), SolverOptions::default()).unwrap();
+    let yb = m.derived().y_b;
+    let e25 = equilibrium(&m, 0.065).unwrap();
+    assert_eq!(e25.mode.region, Region::Two);
+    let u0 = equilibrium(&m, 0.04).unwrap().u0;
+    let down = it.integrate(&e25.state(), e25.mode, u0, 0.0, 2.0).unwrap();
+    assert_eq!(down.events.len(), 1, "{:?}", down.events);
+    let e = down.events[0];
+    assert_eq!(
+        (e.kind, e.mode.region),
+        (EventKind::RegionDown, Region::One)
+    );
+    assert!(e.state[0] < yb && yb - e.state[0] <= 1e-10);
+    assert!(
+        it.integrate(&e.state, e.mode, u0, e.t, 1e-3)
+            .unwrap()
+            .events
+            .is_empty()
+    );
+    let up = it
+        .integrate(&down.state, down.mode, e25.u0, 2.0, 2.0)
+        .unwrap();
+    assert_eq!(up.events.len(), 1, "{:?}", up.events);
+    assert_eq!(
+        (up.events[0].kind, up.mode.region),
+        (EventKind::RegionUp, Region::Two)
+    );
+    assert!(up.events[0].state[0] > yb && up.events[0].state[0] - yb <= 1e-10);
+}
