@@ -90,6 +90,10 @@
 //!   reference traces (SciPy Radau, `tests/data/reference/`): worst difference over all seven
 //!   2 s runs 8.5e-10 m in `y` and 3.9 Pa in `p` (acceptance: 0.02 mm, 20 kPa); stop impacts at
 //!   0.883491 s and 0.661823 s, within 1e-6 s of the reference.
+//! * **Closed loop** (`tests/closed_loop.rs`): the §6.3 sampled PI over Case 1, 40 s at 10 ms
+//!   (4000 restarts), against the reference traces: 2.1e-10 m and 1.1 Pa at worst, for the
+//!   blend and for the sharp law with its two region events; MSE x1 3.3981e-4 / 3.3990e-4
+//!   (§5.4 (7) quotes 3.3981e-4 / 3.3991e-4).
 //! * **Integrator** (`tests/solver.rs`) against classical RK4 at `h = 1e-6 s` with state-based
 //!   contact: 1.8e-11 m / 0.09 Pa (small step), 5.7e-9 m / 26 Pa (full open with impact)
 //!   over 0.8 s.
@@ -108,7 +112,8 @@
 //! * No fixed-step Rosenbrock/TR-BDF2 option for firmware-like benchmarks (§5.2, last item).
 //! * No pressure-dependent bulk modulus, Stribeck friction, line dynamics or flow-driven regime
 //!   detector (§7 of the specification).
-//! * No closed-loop runs (§6.3 uses the core's controllers; that is the simulator's side).
+//! * No controllers: the closed-loop test writes the §6.3 PI by hand; running the core's
+//!   controllers on this plant is the simulator's side.
 
 pub mod error;
 pub mod experiment;

@@ -333,3 +333,33 @@ fn sharp_law_region_events_both_ways() {
     );
     assert!(up.events[0].state[0] > yb && up.events[0].state[0] - yb <= 1e-10);
 }
+
+#[test]
+fn separation_from_both_stops() {
+    // From rest on each stop, a command back to the mid-stroke trim lifts the piston off:
+    // one separation event (rising through 0 from CLOSED, falling through L_s from OPEN),
+    // FREE afterwards, and no impact.
+    let m = model();
+    let it = Integrator::new(m.clone(), SolverOptions::default()).unwrap();
+    let eq = equilibrium(&m, 0.04).unwrap();
+    for (u_stop, kind, edge) in [
+        (0.0, EventKind::CloseSeparation, 0.0),
+        (10.0, EventKind::OpenSeparation, 0.1),
+    ] {
+        let rest = it
+            .integrate(&eq.state(), eq.mode, u_stop, 0.0, 2.0)
+            .unwrap();
+        assert_eq!(rest.events.len(), 1);
+        let back = it
+            .integrate(&rest.state, rest.mode, eq.u0, 2.0, 2.0)
+            .unwrap();
+        assert_eq!(back.status, Status::Ok);
+        assert_eq!(back.events.len(), 1, "{:?}", back.events);
+        let e = back.events[0];
+        assert_eq!(e.kind, kind);
+        assert_eq!(back.mode.contact, Contact::Free);
+        assert!((e.state[0] - edge).abs() <= 1e-10);
+        // far side: inside the stroke
+        assert!(e.state[0] > 0.0 && e.state[0] < 0.1);
+    }
+}
