@@ -138,3 +138,14 @@ pub enum SolveError {
         value: f64,
     },
 }
+
+/// Failure to set up a [`crate::plant::Plant`].
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PlantError {
+    /// No equilibrium at the requested position.
+    #[error(transparent)]
+    Linear(#[from] LinearError),
+    /// Bad solver options or state.
+    #[error(transparent)]
+    Solve(#[from] SolveError),
+}

@@ -46,6 +46,8 @@
 //!   located in the interval and a [`Status`] (`Ok`, `Chattering` after more than 200 events,
 //!   `StepSizeUnderflow`, `BudgetExhausted`), never a panic; [`Integrator::integrate_logged`]
 //!   samples a finer grid (e.g. 1 ms inside a 10 ms interval) by stepping onto it.
+//! * [`Plant`]: the state, mode and time of a sampled plant, stepped one interval at a time
+//!   (the shape a simulator's plant interface needs).
 //! * [`experiment`]: the open-loop step runners of §6.1.
 //!
 //! ## Solver choice: a hand-written Radau IIA(5), not diffsol
@@ -120,11 +122,13 @@ pub mod experiment;
 pub mod linear;
 pub mod model;
 pub mod params;
+pub mod plant;
 mod quad;
 pub mod solver;
 
-pub use error::{LinearError, ParamError, SolveError};
+pub use error::{LinearError, ParamError, PlantError, SolveError};
 pub use linear::{Adapter, Equilibrium, Linearisation, Reduced, Reduction};
 pub use model::{Contact, Discrete, EventKind, Forces, Guard, Model, Region, State};
 pub use params::{Derived, Parameters, ValveMode};
+pub use plant::Plant;
 pub use solver::{Event, Integrator, LogPoint, Outcome, SolverOptions, Stats, Status};

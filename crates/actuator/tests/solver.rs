@@ -363,3 +363,32 @@ fn separation_from_both_stops() {
         assert!(e.state[0] > 0.0 && e.state[0] < 0.1);
     }
 }
+
+#[test]
+fn plant_wrapper_steps_like_the_integrator() {
+    use pwlctl_actuator::Plant;
+    let m = model();
+    let (mut plant, u0) = Plant::at_rest(m.clone(), SolverOptions::default(), 0.0).unwrap();
+    assert!((u0 - trim(&m, 0.0)).abs() < 1e-12);
+    let it = Integrator::new(m.clone(), SolverOptions::default()).unwrap();
+    let eq = equilibrium(&m, 0.04).unwrap();
+    let (mut z, mut d) = (eq.state(), eq.mode);
+    for _ in 0..50 {
+        let t = plant.time();
+        let out = plant.step(u0 + 0.5, 0.01).unwrap();
+        // the same computation: bit-identical
+        let o2 = it.integrate(&z, d, u0 + 0.5, t, 0.01).unwrap();
+        z = o2.state;
+        d = o2.mode;
+        assert_eq!(out.state, o2.state);
+        assert_eq!(plant.mode(), d);
+    }
+    assert!((plant.time() - 0.5).abs() < 1e-12);
+    let [x1, _] = plant.scaled();
+    assert!(x1 > 0.0);
+    // bad input leaves it unchanged
+    let before = *plant.state();
+    assert!(plant.step(f64::NAN, 0.01).is_err());
+    assert_eq!(*plant.state(), before);
+    assert!(Plant::at_rest(m, SolverOptions::default(), 2.0).is_err());
+}
