@@ -75,7 +75,7 @@ impl Plant {
         self.mode
     }
 
-    /// The time [s].
+    /// The time \[s\].
     #[must_use]
     pub fn time(&self) -> f64 {
         self.t
