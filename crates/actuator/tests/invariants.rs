@@ -315,3 +315,44 @@ fn scaling_invariance() {
     assert_relative_eq!(s[0], 0.1, max_relative = 1e-12);
     assert_relative_eq!(s[1], 0.1, max_relative = 1e-12);
 }
+
+#[test]
+fn flow_mode_small_step_matches_its_linearisation_and_large_step_reaches_the_stop() {
+    // Flow-control valve (§2.4, N11): near-integrating plant (pole -0.0053 1/s, §4.3). With
+    // F_c = 0 a 1 mV step from the trim follows the 4-state linearisation; the comparison is
+    // over 0.5 s, while the displacement is still small (a 5e-5 m ramp).
+    let m = Model::new(Parameters {
+        f_c: 0.0,
+        ..Parameters::flow_default()
+    })
+    .unwrap();
+    let lin = linearise_at_x1(&m, 0.0).unwrap();
+    let du = 1e-3;
+    let exp = StepExperiment {
+        x1_start: 0.0,
+        u_after: lin.eq.u0 + du,
+        t_step: 0.1,
+        t_end: 0.6,
+        dt: 1e-3,
+    };
+    let r = exp.run(&m, SolverOptions::default()).unwrap();
+    let lr = linear_response(&lin.a, &lin.b, du, 600, 100);
+    let peak = lr.iter().map(|x| x[0].abs()).fold(0.0, f64::max);
+    let worst = r
+        .samples
+        .iter()
+        .zip(&lr)
+        .map(|(s, x)| (s.y - lin.eq.y0 - x[0]).abs())
+        .fold(0.0, f64::max);
+    println!("flow mode, 1 mV: worst {worst:.3e} m of peak {peak:.3e} m");
+    assert!(worst / peak < 1e-4, "{}", worst / peak);
+    // +10 V opens fully, at about K_v φ(p_s - p)/A_p = 0.11 m/s, until the open stop
+    let m = Model::new(Parameters::flow_default()).unwrap();
+    let r = StepExperiment::spec(0.0, 10.0)
+        .run(&m, SolverOptions::default())
+        .unwrap();
+    assert_eq!(r.status, pwlctl_actuator::Status::Ok);
+    assert_eq!(r.events.len(), 1, "{:?}", r.events);
+    assert_eq!(r.events[0].kind, pwlctl_actuator::EventKind::OpenImpact);
+    assert_eq!(r.samples.last().unwrap().contact, 1);
+}
