@@ -4,10 +4,10 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use pwlctl_sim::reproduce::PresetRun;
 use pwlctl_sim::scenario::ControllerKind;
 use pwlctl_sim::solver::RunResult;
 use pwlctl_sim::trace::Trace;
+use pwlctl_studies::reproduce::PresetRun;
 
 const HYDRAULIC: [&str; 2] = ["x1 (piston position)", "x2 (piston velocity)"];
 

@@ -37,10 +37,10 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use pwlctl_sim::metrics::metrics;
-use pwlctl_sim::reproduce::{PRESETS, paper_tables, run_preset, tables};
 use pwlctl_sim::runner;
 use pwlctl_sim::scenario::{ControllerKind, Scenario};
 use pwlctl_sim::solver::RunStatus;
+use pwlctl_studies::reproduce::{PRESETS, paper_tables, run_preset, tables};
 
 /// Adaptive switched control of piecewise-linear systems: the PID / MRAC switch controller of
 /// Zuo et al. (2017) and a workbench around it.
@@ -296,7 +296,7 @@ fn run(
 }
 
 fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> Result<()> {
-    use pwlctl_sim::compare::{Variant, row, run_variant};
+    use pwlctl_studies::compare::{Variant, row, run_variant};
     let sc = Scenario::load(path)?;
     sc.check()?;
     let variants = labels
@@ -351,7 +351,7 @@ fn robustness(
     seed: u64,
     json: bool,
 ) -> Result<()> {
-    use pwlctl_sim::compare::Variant;
+    use pwlctl_studies::compare::Variant;
     if !(0.0..1.0).contains(&spread) {
         bail!("--spread must be in [0, 1), found {spread}");
     }
@@ -377,7 +377,7 @@ fn robustness(
         .iter()
         .map(|l| Variant::parse(&sc, l))
         .collect::<Result<Vec<_>, _>>()?;
-    let st = pwlctl_sim::robustness::study(&variants, plants, spread, seed)?;
+    let st = pwlctl_studies::robustness::study(&variants, plants, spread, seed)?;
     if json {
         outln!("{}", serde_json::to_string_pretty(&st)?);
         return Ok(());

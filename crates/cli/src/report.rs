@@ -3,9 +3,9 @@
 use std::fmt::Write;
 
 use pwlctl_sim::metrics::Metrics;
-use pwlctl_sim::reproduce::{Pair, PresetRun, Tables};
 use pwlctl_sim::scenario::{ControllerKind, Scenario};
 use pwlctl_sim::solver::{RunResult, RunStatus};
+use pwlctl_studies::reproduce::{Pair, PresetRun, Tables};
 
 /// A time in seconds without the rounding noise of `k dt` (`0.7000000000000001` prints `0.7`).
 pub fn secs(t: f64) -> String {
@@ -188,7 +188,7 @@ pub fn divergence_hint(sc: &Scenario, st: &RunStatus) -> String {
 }
 
 /// The table of `pwlctl compare`.
-pub fn compare(sc: &Scenario, rows: &[pwlctl_sim::compare::Row]) -> String {
+pub fn compare(sc: &Scenario, rows: &[pwlctl_studies::compare::Row]) -> String {
     let mut s = String::new();
     let n = sc.n;
     let windows: Vec<String> = sc.windows.iter().skip(1).map(|w| w.name.clone()).collect();

@@ -7,11 +7,8 @@
 //! ([`runner`]).
 
 pub mod build;
-pub mod compare;
 pub mod metrics;
 pub mod plant;
-pub mod reproduce;
-pub mod robustness;
 pub mod runner;
 pub mod scenario;
 pub mod signal;

@@ -3,9 +3,9 @@
 //! "Expected numbers") to a relative error of 1e-5.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use pwlctl_sim::reproduce::{PRESETS, run_preset, tables};
+use pwlctl_studies::reproduce::{PRESETS, run_preset, tables};
 
-include!("data/presets_expected.rs");
+include!("../../sim/tests/data/presets_expected.rs");
 
 #[test]
 fn presets_match_expected_tables() {

@@ -11,10 +11,10 @@
 use serde::Serialize;
 
 use crate::compare::Variant;
-use crate::plant::PwlPlant;
-use crate::runner;
-use crate::scenario::ScenarioError;
-use crate::solver::RunStatus;
+use pwlctl_sim::plant::PwlPlant;
+use pwlctl_sim::runner;
+use pwlctl_sim::scenario::ScenarioError;
+use pwlctl_sim::solver::RunStatus;
 
 /// SplitMix64: a small, well-studied 64-bit generator (enough for drawing perturbations).
 #[derive(Debug, Clone)]
@@ -135,7 +135,7 @@ pub fn study(
                 sc.plant = plant.clone();
                 let r = runner::run(&sc, v.kind)?;
                 let ok = r.status == RunStatus::Completed;
-                let m = crate::metrics::metrics(&r.trace, &crate::metrics::Window::all())
+                let m = pwlctl_sim::metrics::metrics(&r.trace, &pwlctl_sim::metrics::Window::all())
                     .map(|m| m.mse)
                     .unwrap_or_default();
                 mse.push(if ok { m } else { vec![f64::NAN; sc.n] });

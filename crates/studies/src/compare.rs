@@ -15,12 +15,14 @@
 use serde::Serialize;
 use toml::Value;
 
-use crate::metrics::{Window, metrics};
-use crate::runner;
-use crate::scenario::keys::{MRAC_KEYS, MRAC_REGION_KEYS, PID_KEYS, named};
-use crate::scenario::{ControllerKind, CriterionKind, Edit, Scenario, ScenarioError, SwitchKey};
-use crate::solver::RunResult;
-use crate::trace::Trace;
+use pwlctl_sim::metrics::{Window, metrics};
+use pwlctl_sim::runner;
+use pwlctl_sim::scenario::keys::{MRAC_KEYS, MRAC_REGION_KEYS, PID_KEYS, named};
+use pwlctl_sim::scenario::{
+    ControllerKind, CriterionKind, Edit, Scenario, ScenarioError, SwitchKey,
+};
+use pwlctl_sim::solver::RunResult;
+use pwlctl_sim::trace::Trace;
 
 /// A controller variant: a kind and the scenario with its overrides applied.
 #[derive(Debug, Clone)]
@@ -166,7 +168,7 @@ pub struct Row {
     /// The variant.
     pub variant: String,
     /// Why the run ended.
-    pub status: crate::solver::RunStatus,
+    pub status: pwlctl_sim::solver::RunStatus,
     /// Whole-run MSE per state.
     pub mse: Vec<f64>,
     /// MSE per state over each of the scenario's windows, by name.
@@ -213,7 +215,7 @@ pub fn handover_jumps(trace: &Trace) -> Vec<Jump> {
 /// The jumps `|u(t_k) - u(t_(k-1))|` at the samples where the plant's region changed.
 pub fn region_jumps(trace: &Trace) -> Vec<Jump> {
     let mut out = Vec::new();
-    let mut prev: Option<crate::trace::Sample<'_>> = None;
+    let mut prev: Option<pwlctl_sim::trace::Sample<'_>> = None;
     for s in trace.iter() {
         if let Some(p) = prev
             && p.region != s.region

@@ -9,10 +9,10 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::metrics::{Window, metrics};
-use crate::runner;
-use crate::scenario::{ControllerKind, Scenario, ScenarioError};
-use crate::solver::RunResult;
+use pwlctl_sim::metrics::{Window, metrics};
+use pwlctl_sim::runner;
+use pwlctl_sim::scenario::{ControllerKind, Scenario, ScenarioError};
+use pwlctl_sim::solver::RunResult;
 
 /// A preset: its name and its two scenario files' text.
 #[derive(Debug, Clone, Copy)]

@@ -1,13 +1,13 @@
 //! The traces of the presets agree sample by sample with the independent Python implementation
 //! of PRESETS.md (`tools/reference/presets_ref.py`, written from the specification alone, sharing
-//! no code with the crates). Its 12 traces are committed under `tests/data/reference/`;
+//! no code with the crates). Its 12 traces are committed under `crates/sim/tests/data/reference/`;
 //! regenerate them with `python3 tools/reference/presets_ref.py trace PRESET CASE CTL OUT.csv`.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::collections::HashMap;
 use std::path::PathBuf;
 
-use pwlctl_sim::reproduce::{PRESETS, run_preset};
+use pwlctl_studies::reproduce::{PRESETS, run_preset};
 
 /// Both implementations evaluate the same formulas in a different order; over 4000 RK4 steps the
 /// rounding differences stay far below this (measured worst: see the test's output).
@@ -25,7 +25,7 @@ fn read(path: &PathBuf) -> (Vec<String>, Vec<Vec<String>>) {
 
 #[test]
 fn traces_match_reference_implementation() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/reference");
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../sim/tests/data/reference");
     let tmp = std::env::temp_dir().join(format!("pwlctl-ref-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).unwrap();
     let mut worst = 0.0f64;

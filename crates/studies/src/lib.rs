@@ -1,0 +1,11 @@
+//! # pwlctl-studies
+//!
+//! What the CLI and the Python package share on top of the simulator: side-by-side comparisons
+//! of controller variants ([`compare`]), robustness studies over perturbed plants
+//! ([`robustness`]), the paper's experiments ([`reproduce`]) and the stability and design
+//! analysis of a scenario ([`analyze`]). The simulator (`pwlctl-sim`) knows nothing of these.
+
+pub mod analyze;
+pub mod compare;
+pub mod reproduce;
+pub mod robustness;
