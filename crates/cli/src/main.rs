@@ -29,17 +29,16 @@ macro_rules! outln {
 
 mod analyze;
 mod figures;
+mod output;
 mod report;
+mod run;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
-use pwlctl_sim::metrics::metrics;
-use pwlctl_sim::runner;
 use pwlctl_sim::scenario::{ControllerKind, Scenario};
-use pwlctl_sim::solver::RunStatus;
 use pwlctl_studies::reproduce::{PRESETS, paper_tables, run_preset, tables};
 
 /// Adaptive switched control of piecewise-linear systems: the PID / MRAC switch controller of
@@ -102,6 +101,18 @@ enum Command {
         /// Print summary.json on stdout instead of the table (the files are written as well).
         #[arg(long)]
         json: bool,
+        /// Write no trace.csv (metrics, summary.json and plots only): memory and disk stay
+        /// constant at any horizon.
+        #[arg(long)]
+        no_trace: bool,
+        /// Keep every K-th sample for the plots and the step-response metrics (default: every
+        /// sample up to 20 001 samples, fewer beyond; the integral metrics use every sample).
+        #[arg(long, value_name = "K")]
+        decimate: Option<usize>,
+        /// Extra trace.csv columns, comma-separated: u_pid, u_mrac, blend, criterion,
+        /// handover, ident.
+        #[arg(long, value_name = "LIST")]
+        signals: Vec<String>,
     },
     /// Run a scenario with several controller variants and compare them side by side.
     Compare {
@@ -165,7 +176,18 @@ fn main() -> ExitCode {
             controller,
             out,
             json,
-        } => run(&scenario, controller.map(Into::into), out, json),
+            no_trace,
+            decimate,
+            signals,
+        } => run::run(run::RunArgs {
+            scenario,
+            controller: controller.map(Into::into),
+            out,
+            json,
+            no_trace,
+            decimate,
+            signals,
+        }),
         Command::Compare {
             scenario,
             variants,
@@ -232,68 +254,7 @@ fn reproduce(preset: PresetArg, out: &Path, json: bool) -> Result<()> {
     Ok(())
 }
 
-fn write_trace(path: &Path, trace: &pwlctl_sim::trace::Trace) -> Result<()> {
-    let f =
-        std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
-    trace
-        .write_csv(f, &[])
-        .with_context(|| format!("cannot write {}", path.display()))
-}
-
-fn run(
-    path: &Path,
-    controller: Option<ControllerKind>,
-    out: Option<PathBuf>,
-    json: bool,
-) -> Result<()> {
-    let sc = Scenario::load(path)?;
-    sc.check()?;
-    let kind = controller.unwrap_or(sc.controller.kind);
-    let result = runner::run(&sc, kind)?;
-    let out =
-        out.unwrap_or_else(|| PathBuf::from(format!("out/run/{}-{}", sc.name, kind.as_str())));
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    write_trace(&out.join("trace.csv"), &result.trace)?;
-    let windows: Vec<_> = sc
-        .windows
-        .iter()
-        .filter_map(|w| metrics(&result.trace, w))
-        .collect();
-    let summary = serde_json::json!({
-        "scenario": sc.file,
-        "name": sc.name,
-        "controller": kind.as_str(),
-        "status": result.status,
-        "samples": result.trace.len(),
-        "handovers": result.trace.handovers().iter()
-            .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
-        "crossings": result.crossings,
-        "metrics": windows,
-    });
-    std::fs::write(
-        out.join("summary.json"),
-        serde_json::to_string_pretty(&summary)? + "\n",
-    )
-    .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
-    figures::run(&out, &sc.name, kind, &result)?;
-    if json {
-        outln!("{}", serde_json::to_string_pretty(&summary)?);
-    } else {
-        out!("{}", report::run(&sc, kind, &result, &windows));
-        outln!(
-            "Wrote trace.csv, summary.json and plots to {}",
-            out.display()
-        );
-    }
-    if result.status != RunStatus::Completed {
-        eprintln!(
-            "warning: the run {}; the trace stops there. {}",
-            report::status_text(&result.status),
-            report::divergence_hint(&sc, &result.status)
-        );
-    }
-    Ok(())
-}
+use run::write_trace;
 
 fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> Result<()> {
     use pwlctl_studies::compare::{Variant, row, run_variant};

@@ -181,6 +181,138 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
     })
 }
 
+/// The metrics of every window computed as the run goes, in memory independent of the
+/// horizon: what a run without a kept trace reports. The sums, integrals (trapezoidal rule on
+/// the samples, in the same order as [`metrics`], so the values are identical), `max |u|`, the
+/// steady-state error and the change times are exact; the step-response figures (rise,
+/// settling, overshoot) need the whole window against its final value and are left `None` /
+/// 0 here: fill them with [`OnlineMetrics::finish_with`] from a kept (possibly decimated)
+/// trace.
+#[derive(Debug, Clone)]
+pub struct OnlineMetrics {
+    n: usize,
+    windows: Vec<(Window, Acc)>,
+    prev: Option<(usize, pwlctl_core::Stage)>,
+}
+
+#[derive(Debug, Clone)]
+struct Acc {
+    count: usize,
+    t0: f64,
+    sq: Vec<f64>,
+    iae: Vec<f64>,
+    ise: Vec<f64>,
+    itae: Vec<f64>,
+    effort: f64,
+    max_u: f64,
+    last: Option<(f64, f64, Vec<f64>)>,
+    e1_last: f64,
+    region_changes: Vec<f64>,
+    stage_changes: Vec<f64>,
+}
+
+impl OnlineMetrics {
+    /// Accumulators for `windows` of a run of `n` states.
+    pub fn new(n: usize, windows: &[Window]) -> Self {
+        let acc = Acc {
+            count: 0,
+            t0: 0.0,
+            sq: vec![0.0; n],
+            iae: vec![0.0; n],
+            ise: vec![0.0; n],
+            itae: vec![0.0; n],
+            effort: 0.0,
+            max_u: 0.0,
+            last: None,
+            e1_last: 0.0,
+            region_changes: Vec::new(),
+            stage_changes: Vec::new(),
+        };
+        Self {
+            n,
+            windows: windows.iter().map(|w| (w.clone(), acc.clone())).collect(),
+            prev: None,
+        }
+    }
+
+    /// The metrics of every window that holds a sample, in the windows' order, with the
+    /// step-response figures taken from `trace` (the run's kept trace) where given.
+    pub fn finish_with(self, trace: Option<&Trace>) -> Vec<Metrics> {
+        let n = self.n;
+        self.windows
+            .into_iter()
+            .filter(|(_, a)| a.count > 0)
+            .map(|(w, a)| {
+                let step = trace.and_then(|tr| metrics(tr, &w));
+                Metrics {
+                    window: w.name.clone(),
+                    samples: a.count,
+                    mse: a.sq.iter().map(|v| v / a.count as f64).collect(),
+                    iae: a.iae,
+                    ise: a.ise,
+                    itae: a.itae,
+                    rise_time: step.as_ref().and_then(|m| m.rise_time),
+                    settling_time: step.as_ref().and_then(|m| m.settling_time),
+                    overshoot: step.as_ref().map_or(0.0, |m| m.overshoot),
+                    steady_state_error: if n > 0 { a.e1_last.abs() } else { 0.0 },
+                    control_effort: a.effort,
+                    max_abs_u: a.max_u,
+                    region_changes: a.region_changes,
+                    stage_changes: a.stage_changes,
+                }
+            })
+            .collect()
+    }
+}
+
+impl crate::trace::Recorder for OnlineMetrics {
+    fn record(&mut self, s: &crate::trace::Sample<'_>) {
+        let changed_region = self.prev.is_some_and(|(r, _)| r != s.region);
+        let changed_stage = self.prev.is_some_and(|(_, st)| st != s.stage);
+        self.prev = Some((s.region, s.stage));
+        for (w, a) in &mut self.windows {
+            if !w.contains(s.t) {
+                continue;
+            }
+            if a.count == 0 {
+                a.t0 = s.t;
+            }
+            a.count += 1;
+            let u2 = s.u * s.u;
+            a.max_u = a.max_u.max(s.u.abs());
+            for (j, e) in s.e.iter().enumerate().take(self.n) {
+                a.sq[j] += e * e;
+            }
+            if let Some((tp, up2, ep)) = &a.last {
+                let h = 0.5 * (s.t - tp);
+                a.effort += h * (up2 + u2);
+                for (j, e) in s.e.iter().enumerate().take(self.n) {
+                    let p = ep[j];
+                    a.iae[j] += h * (p.abs() + e.abs());
+                    a.ise[j] += h * (p * p + e * e);
+                    a.itae[j] += h * ((tp - a.t0) * p.abs() + (s.t - a.t0) * e.abs());
+                }
+            }
+            match &mut a.last {
+                Some((tp, up2, ep)) => {
+                    *tp = s.t;
+                    *up2 = u2;
+                    ep.clear();
+                    ep.extend_from_slice(s.e);
+                }
+                None => a.last = Some((s.t, u2, s.e.to_vec())),
+            }
+            a.e1_last = s.e.first().copied().unwrap_or(0.0);
+            if changed_region {
+                a.region_changes.push(s.t);
+            }
+            if changed_stage {
+                a.stage_changes.push(s.t);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -249,6 +381,14 @@ mod tests {
         };
         let m = metrics(&tr, &w).unwrap();
         assert_eq!(m.samples, 2);
+        // The online accumulators give the same numbers, bit for bit.
+        let mut on = OnlineMetrics::new(1, &[Window::all(), w.clone()]);
+        for s in tr.iter() {
+            crate::trace::Recorder::record(&mut on, &s);
+        }
+        let got = on.finish_with(Some(&tr));
+        assert_eq!(got[0], metrics(&tr, &Window::all()).unwrap());
+        assert_eq!(got[1], m);
         assert_abs_diff_eq!(m.mse[0], 0.005, epsilon = 1e-15);
     }
 }

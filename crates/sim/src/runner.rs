@@ -5,7 +5,8 @@ use nalgebra::SVector;
 
 use crate::build::{self, Controller, dispatch_n};
 use crate::scenario::{ControllerKind, Scenario, ScenarioError, SolverSettings};
-use crate::solver::{RunResult, RunSpec, Solver, run as run_solver};
+use crate::solver::{RunEnd, RunResult, RunSpec, Solver, run_with};
+use crate::trace::{Recorder, Trace};
 
 /// Runs controller `kind` on the scenario.
 ///
@@ -13,8 +14,23 @@ use crate::solver::{RunResult, RunSpec, Solver, run as run_solver};
 /// A [`ScenarioError`] when the scenario lacks the sections `kind` needs or its settings are
 /// invalid. A run that diverges is not an error: see [`RunResult::status`].
 pub fn run(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioError> {
+    let mut trace = Trace::with_capacity(sc.n, sc.simulation.steps + 1, &[]);
+    let end = run_recorded(sc, kind, &mut trace)?;
+    Ok(RunResult::new(trace, end))
+}
+
+/// Runs controller `kind` on the scenario, handing every sample to `rec` (a [`Trace`], a
+/// streaming CSV writer, online metrics, or several at once).
+///
+/// # Errors
+/// As [`run`].
+pub fn run_recorded(
+    sc: &Scenario,
+    kind: ControllerKind,
+    rec: &mut dyn Recorder,
+) -> Result<RunEnd, ScenarioError> {
     sc.require(kind)?;
-    dispatch_n!(sc.n, run_n(sc, kind))
+    dispatch_n!(sc.n, run_n(sc, kind, rec))
 }
 
 /// The solver of the scenario's settings.
@@ -26,7 +42,11 @@ pub fn solver(s: &SolverSettings) -> Solver {
     }
 }
 
-fn run_n<const N: usize>(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioError> {
+fn run_n<const N: usize>(
+    sc: &Scenario,
+    kind: ControllerKind,
+    rec: &mut dyn Recorder,
+) -> Result<RunEnd, ScenarioError> {
     let ctl = build::controller::<f64, N>(sc, kind)?;
     let sim = &sc.simulation;
     let spec = RunSpec {
@@ -39,8 +59,8 @@ fn run_n<const N: usize>(sc: &Scenario, kind: ControllerKind) -> Result<RunResul
         solver: solver(&sim.solver),
     };
     Ok(match &ctl {
-        Controller::Pid(c) => run_solver(c, &spec),
-        Controller::Mrac(c) => run_solver(c, &spec),
-        Controller::Switch(c) => run_solver(c, &spec),
+        Controller::Pid(c) => run_with(c, &spec, &mut &mut *rec),
+        Controller::Mrac(c) => run_with(c, &spec, &mut &mut *rec),
+        Controller::Switch(c) => run_with(c, &spec, &mut &mut *rec),
     })
 }

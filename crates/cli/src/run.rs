@@ -1,0 +1,156 @@
+//! `pwlctl run`: one scenario, its trace streamed to `trace.csv` as the run goes, its metrics
+//! computed online, a decimated copy of the trace kept for the plots and the step-response
+//! figures, so that memory does not grow with the horizon.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use pwlctl_sim::metrics::OnlineMetrics;
+use pwlctl_sim::runner;
+use pwlctl_sim::scenario::{ControllerKind, Scenario};
+use pwlctl_sim::solver::{RunResult, RunStatus};
+use pwlctl_sim::trace::{CsvWriter, Decimated, Signal};
+
+use crate::output::{AtomicFile, Progress, ensure_writable, write_atomic};
+use crate::{figures, report};
+
+/// Samples kept in memory for plots when no `--decimate` is given: runs up to this long keep
+/// every sample (and so compute every metric from every sample).
+pub const KEEP: usize = 20_001;
+
+/// The options of `pwlctl run`.
+pub struct RunArgs {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// The controller, if not the file's.
+    pub controller: Option<ControllerKind>,
+    /// The output folder.
+    pub out: Option<PathBuf>,
+    /// Print summary.json instead of the table.
+    pub json: bool,
+    /// Write no trace.csv.
+    pub no_trace: bool,
+    /// Keep every k-th sample for the plots.
+    pub decimate: Option<usize>,
+    /// Extra trace columns.
+    pub signals: Vec<String>,
+}
+
+/// The extra columns named on the command line.
+///
+/// # Errors
+/// An unknown name, with the names there are.
+pub fn signals(names: &[String]) -> Result<Vec<Signal>> {
+    names
+        .iter()
+        .flat_map(|s| s.split(','))
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| {
+            Signal::from_name(s.trim()).with_context(|| {
+                let all: Vec<&str> = Signal::ALL.iter().map(|s| s.name()).collect();
+                format!("--signals: unknown signal `{s}` ({})", all.join(", "))
+            })
+        })
+        .collect()
+}
+
+/// Runs `pwlctl run`.
+///
+/// # Errors
+/// A bad scenario, an output folder that cannot be written, a write error.
+pub fn run(a: RunArgs) -> Result<()> {
+    let sc = Scenario::load(&a.scenario)?;
+    sc.check()?;
+    let kind = a.controller.unwrap_or(sc.controller.kind);
+    sc.require(kind)?;
+    let extra = signals(&a.signals)?;
+    if a.decimate == Some(0) {
+        bail!("--decimate must be at least 1");
+    }
+    let out = a
+        .out
+        .unwrap_or_else(|| PathBuf::from(format!("out/run/{}-{}", sc.name, kind.as_str())));
+    ensure_writable(&out)?;
+    let samples = sc.simulation.steps + 1;
+    let every = a.decimate.unwrap_or_else(|| samples.div_ceil(KEEP).max(1));
+    let mut dec = Decimated::new(sc.n, every, samples, &[]);
+    let mut online = OnlineMetrics::new(sc.n, &sc.windows);
+    let mut progress = Progress::new(samples);
+    let trace_path = out.join("trace.csv");
+    let file = if a.no_trace {
+        None
+    } else {
+        Some(AtomicFile::create(&trace_path)?)
+    };
+    let mut csv = file
+        .as_ref()
+        .map(|f| CsvWriter::new(f.file(), sc.n, &extra, &[]));
+    let end = runner::run_recorded(
+        &sc,
+        kind,
+        &mut ((&mut dec, &mut online), (&mut csv, &mut progress)),
+    )?;
+    progress.finish();
+    if let Some(done) = csv.map(CsvWriter::finish) {
+        done.with_context(|| format!("cannot write {}", trace_path.display()))?;
+    }
+    if let Some(f) = file {
+        f.commit()?;
+    } else {
+        // A trace of an earlier run would no longer match this summary.
+        let _ = std::fs::remove_file(&trace_path);
+    }
+    let kept = dec.finish();
+    let windows = online.finish_with(Some(&kept));
+    let result = RunResult::new(kept, end);
+    let summary = serde_json::json!({
+        "scenario": sc.file,
+        "name": sc.name,
+        "controller": kind.as_str(),
+        "status": result.status,
+        "samples": windows.first().map_or(0, |m| m.samples),
+        "handovers": result.trace.handovers().iter()
+            .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
+        "crossings": result.crossings,
+        "step_metrics_from": if every == 1 {
+            "every sample".to_string()
+        } else {
+            format!("every {every}th sample")
+        },
+        "metrics": windows,
+    });
+    let text = serde_json::to_string_pretty(&summary)? + "\n";
+    write_atomic(&out.join("summary.json"), text.as_bytes())?;
+    figures::run(&out, &sc.name, kind, &result)?;
+    let what = if a.no_trace {
+        "summary.json and plots"
+    } else {
+        "trace.csv, summary.json and plots"
+    };
+    if a.json {
+        outln!("{text}");
+    } else {
+        out!("{}", report::run(&sc, kind, &result, &windows));
+        outln!("Wrote {what} to {}", out.display());
+    }
+    if result.status != RunStatus::Completed {
+        eprintln!(
+            "warning: the run {}; the trace stops there. {}",
+            report::status_text(&result.status),
+            report::divergence_hint(&sc, &result.status)
+        );
+    }
+    Ok(())
+}
+
+/// `trace.csv` of an in-memory trace, written atomically.
+///
+/// # Errors
+/// Any write error, naming the file.
+pub fn write_trace(path: &Path, trace: &pwlctl_sim::trace::Trace) -> Result<()> {
+    let f = AtomicFile::create(path)?;
+    trace
+        .write_csv(f.file(), &[])
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    f.commit()
+}
