@@ -58,6 +58,7 @@ pub mod pid;
 pub mod projection;
 pub mod refmodel;
 pub mod region;
+pub mod shared;
 pub mod switch;
 
 #[cfg(feature = "serde")]

@@ -25,9 +25,9 @@
 use nalgebra::{RowSVector, SMatrix, SVector};
 
 use crate::block::{Block, Continuous};
-use crate::pid::RegionState;
 use crate::projection::{clamp, project};
 use crate::refmodel::ReferenceModel;
+use crate::shared::RegionState;
 use crate::{ConfigError, Output, Param, Real, Stage, StepError, inf, linalg};
 
 /// Whether each region has its own `(F, K)` or one set serves all.

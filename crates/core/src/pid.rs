@@ -25,9 +25,11 @@
 
 use nalgebra::{RowSVector, SVector};
 
-use crate::block::{Block, Continuous, check_inputs};
+use crate::block::{Block, Continuous};
 use crate::refmodel::ReferenceModel;
-use crate::{ConfigError, Output, Param, Real, Stage, StepError, inf};
+use crate::shared::RegionState;
+use crate::shared::{pid_output, sample_regions};
+use crate::{ConfigError, Output, Param, Real, StepError, inf};
 
 /// Row gains of one region: `u = k_p e + k_i z + k_d (filtered e')`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -409,17 +411,6 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for PidState<T, N, L
     }
 }
 
-/// Discrete state shared by the controllers: the regions decided at the last sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct RegionState {
-    /// Plant region at the last sample (0-based).
-    pub region: usize,
-    /// Reference-model region at the last sample (0-based).
-    pub ref_region: usize,
-    /// Whether a sample has been taken.
-    pub started: bool,
-}
-
 impl<T: Real, const N: usize, const L: usize, const H: usize> Pid<T, N, L, H> {
     /// Validates `spec` against the reference model.
     ///
@@ -481,66 +472,6 @@ pub struct PidEval<T: Real, const N: usize> {
     pub e: SVector<T, N>,
     /// The PID output parts with their saturation.
     pub parts: PidParts<T>,
-}
-
-/// Fills the fields every controller's output shares.
-#[inline]
-pub(crate) fn pid_output<T: Real, const N: usize>(
-    parts: &PidParts<T>,
-    disc: &RegionState,
-    e: SVector<T, N>,
-    xm: SVector<T, N>,
-) -> Output<T, N> {
-    Output {
-        u: parts.sat,
-        u_p: parts.p,
-        u_i: parts.i,
-        u_d: parts.d,
-        u_pid_unsat: parts.unsat,
-        u_pid_sat: parts.sat,
-        saturated: parts.saturated,
-        u_mrac: T::zero(),
-        region: disc.region,
-        ref_region: disc.ref_region,
-        stage: Stage::Pid,
-        handover: false,
-        e,
-        x_hat: None,
-        criterion: None,
-        blend: T::zero(),
-        xm,
-        params: None,
-        ident: None,
-    }
-}
-
-/// Decides the regions at a sample and applies the region-entry and first-sample rules of the
-/// PID law. Returns whether the plant entered a new region. State is untouched on error.
-#[inline]
-pub(crate) fn sample_regions<T: Real, const N: usize, const L: usize, const H: usize>(
-    rm: &ReferenceModel<T, N, L, H>,
-    spec: &PidSpec<T, N, L>,
-    xm: &SVector<T, N>,
-    pid: &mut PidCont<T, N, L>,
-    disc: &mut RegionState,
-    r: T,
-    x: &SVector<T, N>,
-) -> Result<bool, StepError> {
-    check_inputs(r, x)?;
-    let (i, j) = rm.classify(x, xm)?;
-    let entered = !disc.started || i != disc.region;
-    if !disc.started {
-        // Start the derivative filter at the current error: no derivative kick at t = 0.
-        pid.w = xm - x;
-    } else if entered {
-        spec.on_region_entry(pid, i);
-    }
-    *disc = RegionState {
-        region: i,
-        ref_region: j,
-        started: true,
-    };
-    Ok(entered)
 }
 
 impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Pid<T, N, L, H> {

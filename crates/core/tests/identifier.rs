@@ -20,8 +20,8 @@ use nalgebra::{Matrix2, RowVector2, Vector2, matrix};
 use proptest::prelude::*;
 use pwlctl_core::block::{Block, Continuous};
 use pwlctl_core::pid::PidParts;
-use pwlctl_core::pid::RegionState;
 use pwlctl_core::prelude::*;
+use pwlctl_core::shared::RegionState;
 use pwlctl_core::switch::{Criterion, Rls, SwitchCont, SwitchDisc, SwitchEval};
 
 /// Tolerance for `f64` values computed with a handful of operations (the hand values below

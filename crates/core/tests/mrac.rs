@@ -12,8 +12,8 @@ use approx::assert_abs_diff_eq;
 use common::{col, mrac_spec, p_m, ref_model, row};
 use pwlctl_core::block::Block;
 use pwlctl_core::mrac::{MracCont, MracState};
-use pwlctl_core::pid::RegionState;
 use pwlctl_core::prelude::*;
+use pwlctl_core::shared::RegionState;
 
 /// Tolerance for values computed with a handful of `f64` operations.
 const TOL: f64 = 1e-12;

@@ -11,8 +11,9 @@ use approx::assert_abs_diff_eq;
 use common::{col, pi_gains, pid, ref_model, row};
 use nalgebra::{Matrix1, Vector1};
 use pwlctl_core::block::Block;
-use pwlctl_core::pid::{PidCont, PidState, RegionState};
+use pwlctl_core::pid::{PidCont, PidState};
 use pwlctl_core::prelude::*;
+use pwlctl_core::shared::RegionState;
 
 /// Tolerance for values computed with a handful of `f64` operations.
 const TOL: f64 = 1e-12;

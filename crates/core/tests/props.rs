@@ -11,8 +11,8 @@ use nalgebra::{Matrix1, Matrix2, RowVector2, SVector, Vector1, Vector2};
 use proptest::prelude::*;
 use pwlctl_core::block::Block;
 use pwlctl_core::mrac::{MracCont, MracState};
-use pwlctl_core::pid::RegionState;
 use pwlctl_core::prelude::*;
+use pwlctl_core::shared::RegionState;
 
 /// Inputs `(r, x1, x2)` of reasonable magnitude: `|r|, |x_i| <= 1e3`.
 fn inputs(len: std::ops::Range<usize>) -> impl Strategy<Value = Vec<(f64, f64, f64)>> {

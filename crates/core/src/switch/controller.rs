@@ -1,0 +1,475 @@
+//! The switch controller itself: its settings, its continuous state, and its [`Block`] impl,
+//! which ties the PID and MRAC laws, the criteria, the hand-over rules and the identifier
+//! together.
+
+use nalgebra::{RowSVector, SVector};
+
+use super::criteria::Criterion;
+use super::handover::{Latch, MracInit, SwitchDisc};
+use super::identifier::IdentCont;
+use crate::block::{Block, Continuous};
+use crate::mrac::{MracCont, MracLaw, MracSpec};
+use crate::output::IdentEstimate;
+use crate::pid::{PidCont, PidParts, PidSpec};
+use crate::refmodel::ReferenceModel;
+use crate::shared::{pid_output, sample_regions};
+use crate::{ConfigError, Output, Param, Real, Stage, StepError, c, inf};
+
+/// Settings of the switch controller; validated by [`Switch::try_new`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de>"
+    ))
+)]
+pub struct SwitchSpec<T: Real> {
+    /// The hand-over test.
+    pub criterion: Criterion<T>,
+    /// Stage latching.
+    pub latch: Latch,
+    /// MRAC parameters at the hand-over.
+    pub mrac_init: MracInit,
+    /// Whether the laws (11) run during a region's PID stage (the paper: yes).
+    pub adapt_in_pid: bool,
+    /// Minimum time in the region before a sample can pass (s, `>= 0`).
+    pub t_min: T,
+    /// Time the criterion must keep passing before the hand-over (s, `>= 0`).
+    pub t_hold: T,
+    /// Blend time from PID to MRAC after the hand-over (s, `>= 0`; 0 = at once).
+    pub t_blend: T,
+    /// Time-out: hand over after this long in the region whatever the criterion (s, > 0;
+    /// `+inf` = off).
+    pub t_max: T,
+}
+
+impl<T: Real> SwitchSpec<T> {
+    /// The paper's switch (eq. (16)) with the presets' conventions: `T_min = T_hold = T_blend =
+    /// 0`, no time-out, latched stages, parameters continue, adaptation in the PID stage.
+    pub fn paper() -> Self {
+        Self {
+            criterion: Criterion::paper(),
+            latch: Latch::Latched,
+            mrac_init: MracInit::Continue,
+            adapt_in_pid: true,
+            t_min: T::zero(),
+            t_hold: T::zero(),
+            t_blend: T::zero(),
+            t_max: inf(),
+        }
+    }
+
+    /// The residual criterion with its defaults (relative form, `T_min = 0.05 s`).
+    pub fn residual() -> Self {
+        Self {
+            criterion: Criterion::residual(),
+            t_min: c(0.05),
+            ..Self::paper()
+        }
+    }
+
+    /// The identifier criterion with its defaults: `T_min = 0.05 s`, `T_hold = 0.5 s`,
+    /// `T_blend = 0.5 s`, no adaptation in the PID stage, certainty-equivalence gains at the
+    /// hand-over.
+    pub fn identifier() -> Self {
+        Self {
+            criterion: Criterion::identifier(),
+            mrac_init: MracInit::CertaintyEquivalence,
+            adapt_in_pid: false,
+            t_min: c(0.05),
+            t_hold: c(0.5),
+            t_blend: c(0.5),
+            ..Self::paper()
+        }
+    }
+
+    /// Validates everything and builds the controller:
+    /// `Switch::try_new(rm, pid, mrac, self)`.
+    ///
+    /// # Errors
+    /// See [`Switch::try_new`].
+    pub fn try_build<const N: usize, const L: usize, const H: usize>(
+        self,
+        rm: ReferenceModel<T, N, L, H>,
+        pid: PidSpec<T, N, L>,
+        mrac: MracSpec<T, N, L>,
+    ) -> Result<Switch<T, N, L, H>, ConfigError> {
+        Switch::try_new(rm, pid, mrac, self)
+    }
+
+    /// Validates the settings on their own (what [`Switch::try_new`] checks of them).
+    ///
+    /// # Errors
+    /// [`ConfigError::NotPositive`], [`ConfigError::Negative`], [`ConfigError::OutOfRange`],
+    /// [`ConfigError::NonFinite`], [`ConfigError::Incompatible`] naming the setting.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let pos = |v: T, param| {
+            if v > T::zero() && v.is_finite() {
+                Ok(())
+            } else {
+                Err(ConfigError::NotPositive { param })
+            }
+        };
+        let nonneg = |v: T, param| {
+            if v >= T::zero() && v.is_finite() {
+                Ok(())
+            } else {
+                Err(ConfigError::Negative { param })
+            }
+        };
+        match self.criterion {
+            Criterion::Paper {
+                eps,
+                singular_guard,
+                ..
+            } => {
+                pos(eps, Param::Eps)?;
+                nonneg(singular_guard, Param::SingularGuard)?;
+            }
+            Criterion::Residual {
+                eps_u,
+                eps_rel,
+                u_floor,
+            } => {
+                if let Some(e) = eps_u {
+                    pos(e, Param::EpsU)?;
+                }
+                pos(eps_rel, Param::EpsRel)?;
+                pos(u_floor, Param::UFloor)?;
+            }
+            Criterion::Identifier {
+                eps_id,
+                lambda,
+                gamma,
+                b_min,
+                a0,
+                b0,
+                rls,
+            } => {
+                if let Some(r) = rls {
+                    nonneg(r.forgetting, Param::Forgetting)?;
+                    pos(r.p0, Param::P0)?;
+                    if r.p_max < r.p0 || !r.p_max.is_finite() {
+                        return Err(ConfigError::OutOfRange { param: Param::PMax });
+                    }
+                }
+                pos(eps_id, Param::EpsId)?;
+                pos(lambda, Param::Lambda)?;
+                if rls.is_none() {
+                    pos(gamma, Param::Gamma)?;
+                }
+                pos(b_min, Param::BMin)?;
+                if !a0.is_finite() {
+                    return Err(ConfigError::NonFinite {
+                        param: Param::A0,
+                        region: None,
+                    });
+                }
+                if b0 <= b_min || !b0.is_finite() {
+                    return Err(ConfigError::OutOfRange { param: Param::B0 });
+                }
+            }
+        }
+        if self.mrac_init == MracInit::CertaintyEquivalence
+            && !matches!(self.criterion, Criterion::Identifier { .. })
+        {
+            return Err(ConfigError::Incompatible {
+                param: Param::MracInit,
+            });
+        }
+        nonneg(self.t_min, Param::TMin)?;
+        nonneg(self.t_hold, Param::THold)?;
+        nonneg(self.t_blend, Param::TBlend)?;
+        if !crate::positive(self.t_max) {
+            return Err(ConfigError::NotPositive { param: Param::TMax });
+        }
+        Ok(())
+    }
+}
+
+/// The PID/MRAC switch controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Switch<T: Real, const N: usize, const L: usize, const H: usize> {
+    rm: ReferenceModel<T, N, L, H>,
+    pid: PidSpec<T, N, L>,
+    mrac: MracLaw<T, N, L>,
+    spec: SwitchSpec<T>,
+    /// Where the time in region stops counting: past `T_min` and (if finite) `T_max`.
+    region_cap: T,
+}
+
+/// Continuous state of a [`Switch`] controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwitchCont<T: Real, const N: usize, const L: usize> {
+    /// Reference-model state `x_m`.
+    pub xm: SVector<T, N>,
+    /// PID law state.
+    pub pid: PidCont<T, N, L>,
+    /// Adaptive parameters.
+    pub mrac: MracCont<T, N, L>,
+    /// Identifier state (integrated only with [`Criterion::Identifier`]).
+    pub ident: IdentCont<T, N, L>,
+}
+
+impl<T: Real, const N: usize, const L: usize> Continuous<T> for SwitchCont<T, N, L> {
+    fn axpy(&mut self, a: T, d: &Self) {
+        self.xm.axpy(a, &d.xm, T::one());
+        self.pid.axpy(a, &d.pid);
+        self.mrac.axpy(a, &d.mrac);
+        self.ident.axpy(a, &d.ident);
+    }
+}
+
+/// One evaluation of a [`Switch`] (its [`Block::Eval`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwitchEval<T: Real, const N: usize> {
+    /// Tracking error `e = x_m - x`.
+    pub e: SVector<T, N>,
+    /// The PID parts with their saturation.
+    pub parts: PidParts<T>,
+    /// `u_MRAC = F_i x + K_i r` in the MRAC stage (0 in the PID stage, where it is not applied).
+    pub u_mrac: T,
+    /// The applied control `(1 - l) u_PID + l u_MRAC`.
+    pub u: T,
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H> {
+    /// Validates the PID, MRAC and switch settings against the reference model.
+    ///
+    /// # Errors
+    /// The [`ConfigError`]s of [`PidSpec`], [`MracLaw::try_new`] and the switch settings
+    /// (`eps`, thresholds and `T_max` > 0; guard, `T_min`, `T_hold`, `T_blend` >= 0).
+    pub fn try_new(
+        rm: ReferenceModel<T, N, L, H>,
+        pid: PidSpec<T, N, L>,
+        mrac: MracSpec<T, N, L>,
+        spec: SwitchSpec<T>,
+    ) -> Result<Self, ConfigError> {
+        pid.validate(rm.regions())?;
+        let mrac = MracLaw::try_new(mrac, &rm)?;
+        spec.validate()?;
+        let region_cap = if spec.t_max.is_finite() {
+            spec.t_min.max(spec.t_max)
+        } else {
+            spec.t_min
+        };
+        Ok(Self {
+            rm,
+            pid,
+            mrac,
+            spec,
+            region_cap,
+        })
+    }
+
+    /// The reference model.
+    pub fn reference_model(&self) -> &ReferenceModel<T, N, L, H> {
+        &self.rm
+    }
+
+    /// The switch settings.
+    pub fn spec(&self) -> &SwitchSpec<T> {
+        &self.spec
+    }
+
+    /// The MRAC law.
+    pub fn mrac(&self) -> &MracLaw<T, N, L> {
+        &self.mrac
+    }
+
+    /// The PID law.
+    pub fn pid(&self) -> &PidSpec<T, N, L> {
+        &self.pid
+    }
+
+    /// The certainty-equivalence gains of region `i` from the identifier's estimate: the
+    /// least-squares solution of (8) with the known shift rows, `F_i = (a_m,n - a_hat) / b_hat`,
+    /// `K_i = b_m,n / b_hat` (`a_m,n`, `b_m,n`: the last rows of `A_mi`, `b_mi`).
+    pub fn certainty_equivalence(
+        &self,
+        ident: &IdentCont<T, N, L>,
+        i: usize,
+    ) -> (RowSVector<T, N>, T) {
+        ident.certainty_equivalence(self.rm.a(i), self.rm.b(i), i)
+    }
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Switch<T, N, L, H> {
+    type Cont = SwitchCont<T, N, L>;
+    type Disc = SwitchDisc<T, N, L>;
+    type Eval = SwitchEval<T, N>;
+
+    fn initial(&self) -> (Self::Cont, Self::Disc) {
+        (
+            SwitchCont {
+                xm: SVector::zeros(),
+                pid: PidCont::zero(),
+                mrac: self.mrac.initial(),
+                ident: IdentCont::initial(&self.spec.criterion),
+            },
+            SwitchDisc::initial(),
+        )
+    }
+
+    fn sample(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        dt: T,
+        r: T,
+        x: &SVector<T, N>,
+    ) -> Result<(), StepError> {
+        let first = !disc.regions.started;
+        if !first && !crate::positive_finite(dt) {
+            return Err(StepError::BadTimeStep);
+        }
+        let entered = sample_regions(
+            &self.rm,
+            &self.pid,
+            &cont.xm,
+            &mut cont.pid,
+            &mut disc.regions,
+            r,
+            x,
+        )?;
+        if !first {
+            disc.advance(dt, &self.spec, self.region_cap);
+        }
+        let i = disc.regions.region;
+        if entered {
+            disc.enter(i, self.spec.latch);
+        }
+        disc.x_hat = None;
+        disc.criterion = None;
+        disc.handover = false;
+        if disc.stage[i] == Stage::Pid {
+            let e = cont.xm - x;
+            let u_pid = self.pid.parts(&cont.pid, i, &e).sat;
+            let s = self.mrac.set(i);
+            let (ok, xh, val) = self.spec.criterion.evaluate(
+                &cont.mrac.f[s],
+                cont.mrac.k[s],
+                cont.ident.xn_hat,
+                cont.ident.b[i],
+                r,
+                x,
+                u_pid,
+            );
+            disc.x_hat = xh;
+            disc.criterion = val;
+            if disc.decide(i, ok, &self.spec) {
+                match self.spec.mrac_init {
+                    MracInit::Continue => {}
+                    MracInit::Zero => {
+                        cont.mrac.f[s] = RowSVector::zeros();
+                        cont.mrac.k[s] = T::zero();
+                    }
+                    MracInit::CertaintyEquivalence => {
+                        let (f, k) = self.certainty_equivalence(&cont.ident, i);
+                        cont.mrac.f[s] = f;
+                        cont.mrac.k[s] = k;
+                    }
+                }
+                self.mrac.constrain(&mut cont.mrac);
+            }
+        }
+        disc.update_blend(i, self.spec.t_blend);
+        Ok(())
+    }
+
+    #[inline]
+    fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>) -> Self::Eval {
+        let i = disc.regions.region;
+        let e = cont.xm - x;
+        let parts = self.pid.parts(&cont.pid, i, &e);
+        if disc.stage[i] == Stage::Mrac {
+            let u_mrac = self.mrac.output(&cont.mrac, i, r, x);
+            let l = disc.blend;
+            SwitchEval {
+                e,
+                parts,
+                u_mrac,
+                u: (T::one() - l) * parts.sat + l * u_mrac,
+            }
+        } else {
+            SwitchEval {
+                e,
+                parts,
+                u_mrac: T::zero(),
+                u: parts.sat,
+            }
+        }
+    }
+
+    #[inline]
+    fn u(&self, eval: &Self::Eval) -> T {
+        eval.u
+    }
+
+    fn output(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        eval: &Self::Eval,
+    ) -> Output<T, N> {
+        let i = disc.regions.region;
+        let mut out = pid_output(&eval.parts, &disc.regions, eval.e, cont.xm);
+        out.stage = disc.stage[i];
+        out.u = eval.u;
+        out.u_mrac = if out.stage == Stage::Mrac {
+            eval.u_mrac
+        } else {
+            self.mrac.output(&cont.mrac, i, r, x)
+        };
+        out.blend = disc.blend;
+        out.x_hat = disc.x_hat;
+        out.criterion = disc.criterion;
+        out.handover = disc.handover;
+        let s = self.mrac.set(i);
+        out.params = Some((cont.mrac.f[s], cont.mrac.k[s]));
+        if let Criterion::Identifier { .. } = self.spec.criterion {
+            out.ident = Some(IdentEstimate {
+                a: cont.ident.a[i],
+                b: cont.ident.b[i],
+                xn_hat: cont.ident.xn_hat,
+            });
+        }
+        out
+    }
+
+    #[inline]
+    fn derivative(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        eval: &Self::Eval,
+    ) -> Self::Cont {
+        let i = disc.regions.region;
+        // The error of this state (in sampled semantics `eval` is held from the sample while
+        // the reference model moves); the PID parts and the applied `u` come from `eval`.
+        let e = &(cont.xm - x);
+        let adapt = disc.stage[i] == Stage::Mrac || self.spec.adapt_in_pid;
+        let ident = cont.ident.derivative(&self.spec.criterion, i, x, eval.u);
+        SwitchCont {
+            ident,
+            xm: self.rm.derivative(disc.regions.ref_region, &cont.xm, r),
+            pid: self.pid.derivative(&cont.pid, i, e, &eval.parts),
+            mrac: if adapt {
+                self.mrac.derivative(&cont.mrac, i, e, x, r)
+            } else {
+                MracCont::zero()
+            },
+        }
+    }
+
+    fn constrain(&self, cont: &mut Self::Cont) {
+        self.mrac.constrain(&mut cont.mrac);
+        cont.ident.constrain(&self.spec.criterion);
+    }
+}
