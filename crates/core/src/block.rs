@@ -23,7 +23,9 @@
 
 use nalgebra::SVector;
 
-use crate::{Output, Real, StepError, c};
+use crate::pid::{Pid, PidGains, PidSpec};
+use crate::switch::Switch;
+use crate::{ConfigError, Output, Real, StepError, c};
 
 /// A continuous state that an integrator can combine linearly: `self += a * d`.
 pub trait Continuous<T>: Clone {
@@ -193,6 +195,8 @@ pub struct Sampled<T: Real, const N: usize, B: Block<T, N>> {
     prev_dt: T,
     /// Samples taken since the start or the last reset.
     samples: u64,
+    /// The measurement of the last sample (what a bumpless retune matches the output at).
+    last_x: SVector<T, N>,
     method: Method,
 }
 
@@ -206,6 +210,7 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
             disc,
             prev_dt: T::zero(),
             samples: 0,
+            last_x: SVector::zeros(),
             method,
         }
     }
@@ -269,6 +274,7 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
         self.block.constrain(&mut self.cont);
         self.prev_dt = dt;
         self.samples = self.samples.saturating_add(1);
+        self.last_x = *x;
         Ok(out)
     }
 
@@ -279,6 +285,7 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
         self.disc = disc;
         self.prev_dt = T::zero();
         self.samples = 0;
+        self.last_x = SVector::zeros();
     }
 
     /// The controller configuration.
@@ -301,5 +308,50 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
     /// `samples() * dt` for a fixed period.
     pub fn samples(&self) -> u64 {
         self.samples
+    }
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> Sampled<T, N, Pid<T, N, L, H>> {
+    /// Bumpless retuning between samples (firmware's form of [`Pid::bumpless_transfer`]): new
+    /// gains, with the active region's integrator moved so that, at the state reached and the
+    /// last measurement, the new gains give the output the old ones would have. Before the first
+    /// sample there is nothing to keep continuous and the gains are only swapped.
+    ///
+    /// # Errors
+    /// The new gains' validation errors; [`ConfigError::BumplessImpossible`] when the active
+    /// region's new integral gain is zero. Nothing changes on error.
+    pub fn retune(&mut self, gains: [PidGains<T, N>; L]) -> Result<(), ConfigError> {
+        self.block = if self.samples == 0 {
+            Pid::try_new(
+                *self.block.reference_model(),
+                PidSpec {
+                    gains,
+                    ..*self.block.spec()
+                },
+            )?
+        } else {
+            self.block
+                .bumpless_transfer(gains, &mut self.cont, &self.disc, &self.last_x)?
+        };
+        Ok(())
+    }
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> Sampled<T, N, Switch<T, N, L, H>> {
+    /// Bumpless retuning of the switch's PID gains between samples (see
+    /// [`Switch::bumpless_transfer`]): `u_PID`, hence `u` in either stage, does not jump at the
+    /// state reached and the last measurement. Before the first sample the gains are only
+    /// swapped.
+    ///
+    /// # Errors
+    /// As the PID controller's `retune`. Nothing changes on error.
+    pub fn retune(&mut self, gains: [PidGains<T, N>; L]) -> Result<(), ConfigError> {
+        self.block = if self.samples == 0 {
+            self.block.with_pid_gains(gains)?
+        } else {
+            self.block
+                .bumpless_transfer(gains, &mut self.cont, &self.disc, &self.last_x)?
+        };
+        Ok(())
     }
 }

@@ -379,6 +379,32 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
         d
     }
 
+    /// Bumpless transfer onto `new` (the same spec with other gains): moves the integrator of
+    /// plant region `region` so that the new unsaturated output at `(st, e)` equals this one's,
+    /// `z += k_i_new^T (u_old - u_new) / |k_i_new|^2` (Astrom & Hagglund 3.6). `st` is unchanged
+    /// on error.
+    ///
+    /// # Errors
+    /// [`ConfigError::BumplessImpossible`] when the new integral gain of `region` is zero.
+    pub fn transfer_to(
+        &self,
+        new: &Self,
+        st: &mut PidCont<T, N, L>,
+        region: usize,
+        e: &SVector<T, N>,
+    ) -> Result<(), ConfigError> {
+        let old_u = self.parts(st, region, e).unsat;
+        let new_u = new.parts(st, region, e).unsat;
+        let ki = new.gains[region].ki;
+        let n2 = ki.norm_squared();
+        if !crate::positive(n2) {
+            return Err(ConfigError::BumplessImpossible);
+        }
+        let zi = new.z_index(region);
+        st.z[zi] += ki.transpose() * ((old_u - new_u) / n2);
+        Ok(())
+    }
+
     /// Applies the integrator policy when the plant enters `region`.
     #[inline]
     pub fn on_region_entry(&self, st: &mut PidCont<T, N, L>, _region: usize) {
@@ -450,17 +476,9 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Pid<T, N, L, H> {
         x: &SVector<T, N>,
     ) -> Result<Self, ConfigError> {
         let new = Self::try_new(self.rm, PidSpec { gains, ..self.spec })?;
-        let i = disc.region;
         let e = state.xm - x;
-        let old_u = self.spec.parts(&state.pid, i, &e).unsat;
-        let new_u = new.spec.parts(&state.pid, i, &e).unsat;
-        let ki = new.spec.gains[i].ki;
-        let n2 = ki.norm_squared();
-        if !crate::positive(n2) {
-            return Err(ConfigError::BumplessImpossible);
-        }
-        let zi = new.spec.z_index(i);
-        state.pid.z[zi] += ki.transpose() * ((old_u - new_u) / n2);
+        self.spec
+            .transfer_to(&new.spec, &mut state.pid, disc.region, &e)?;
         Ok(new)
     }
 }

@@ -10,7 +10,7 @@ use super::identifier::IdentCont;
 use crate::block::{Block, Continuous};
 use crate::mrac::{MracCont, MracLaw, MracSpec};
 use crate::output::IdentEstimate;
-use crate::pid::{PidCont, PidParts, PidSpec};
+use crate::pid::{PidCont, PidGains, PidParts, PidSpec};
 use crate::refmodel::ReferenceModel;
 use crate::shared::{pid_output, sample_regions};
 use crate::{ConfigError, Output, Param, Real, Stage, StepError, c, inf};
@@ -282,6 +282,39 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
     /// The PID law.
     pub fn pid(&self) -> &PidSpec<T, N, L> {
         &self.pid
+    }
+
+    /// A copy of this controller with new PID gains (for its PID stage and the PID part of
+    /// the blend), and the integrator of the active region moved so that `u_PID` does not jump
+    /// at `x` (the maths of [`crate::pid::Pid::bumpless_transfer`]); `cont` is unchanged on
+    /// error.
+    ///
+    /// # Errors
+    /// [`ConfigError::BumplessImpossible`] when the new integral gain of the active region is
+    /// zero; the new gains' validation errors.
+    pub fn bumpless_transfer(
+        &self,
+        gains: [PidGains<T, N>; L],
+        cont: &mut SwitchCont<T, N, L>,
+        disc: &SwitchDisc<T, N, L>,
+        x: &SVector<T, N>,
+    ) -> Result<Self, ConfigError> {
+        let new = self.with_pid_gains(gains)?;
+        let e = cont.xm - x;
+        self.pid
+            .transfer_to(&new.pid, &mut cont.pid, disc.regions.region, &e)?;
+        Ok(new)
+    }
+
+    /// A copy of this controller with new PID gains, validated, the state left alone (not
+    /// bumpless: see [`Self::bumpless_transfer`]).
+    ///
+    /// # Errors
+    /// The new gains' validation errors.
+    pub fn with_pid_gains(&self, gains: [PidGains<T, N>; L]) -> Result<Self, ConfigError> {
+        let pid = PidSpec { gains, ..self.pid };
+        pid.validate(self.rm.regions())?;
+        Ok(Self { pid, ..*self })
     }
 
     /// The certainty-equivalence gains of region `i` from the identifier's estimate: the
