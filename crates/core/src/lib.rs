@@ -16,10 +16,19 @@
 //! * [`switch::Switch`]: the PID/MRAC switch controller of Section 3.4 (eqs. (15)-(25)).
 //!
 //! Every controller owns its piecewise-linear reference model ([`refmodel::ReferenceModel`],
-//! eq. (2)) and is a *continuous-time block with discrete logic* ([`block::Block`]): it exposes the
-//! derivative of its continuous state, its output with diagnostics ([`Output`]) and a sample-time
-//! update of its discrete logic. The sampled-data form that firmware calls,
-//! [`block::Sampled::step`], is built from the same code.
+//! eq. (2)) and is a *continuous-time block with discrete logic* ([`block::Block`]): it exposes a
+//! sample-time update of its discrete logic, one evaluation (`u` and what the derivative needs),
+//! the derivative of its continuous state, and, once per sample, its output with every
+//! diagnostic as data ([`Output`]). The sampled-data form that firmware calls,
+//! [`block::Sampled::step`], is built from the same code. No absolute time appears anywhere: the
+//! discrete logic sees the time since the previous sample and keeps saturating elapsed times, so
+//! an `f32` controller decides the same at hour 100 as at second 10.
+//!
+//! Errors are small `Copy` values: [`ConfigError`] (naming a [`Param`] and, where it applies, a
+//! region) from validation, [`StepError`] from a refused sample.
+//!
+//! Feature `serde` (no_std): `Serialize`/`Deserialize` on the configuration types and enums,
+//! with the scenario file's words; validated types re-validate when deserialised.
 //!
 //! Shapes are const generics: `N` states, `L` regions (a capacity: the partition says how many
 //! are in use), `H` half-spaces per region (a capacity: unused rows are `0 x <= +inf`). Scalars
@@ -107,7 +116,7 @@ pub mod prelude {
     pub use crate::block::{Block, Method, Sampled};
     pub use crate::error::{ConfigError, Param, StepError};
     pub use crate::mrac::{Mrac, MracSpec, ParamSharing};
-    pub use crate::output::{Output, Stage};
+    pub use crate::output::{IdentEstimate, Output, Stage};
     pub use crate::pid::{AntiWindup, AntiWindupKind, IntegratorPolicy, Pid, PidGains, PidSpec};
     pub use crate::refmodel::{RefRegionSource, ReferenceModel};
     pub use crate::region::{Partition, Region};
