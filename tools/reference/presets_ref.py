@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
 """Independent reference implementation of the pwlctl presets `eq43` and `eq45`.
 
-Written from the project's specification alone (PRESETS.md of the shared planning notes, the paper
-zuo-2017 and the trace CSV format of DESIGN.md "CLI contract"); it shares no code with the Rust
+Written from the project's specification alone (docs/specs/presets.md, the paper
+zuo-2017 and the trace CSV format of docs/scenario-format.md); it shares no code with the Rust
 crates. Pure standard-library Python so that it runs on a bare python3.
 
 Usage:
     python3 presets_ref.py tables                 # Tables 3/4/5 of both presets as JSON
-    python3 presets_ref.py check                  # compare with PRESETS.md, exit 1 if rel. err > 1e-5
+    python3 presets_ref.py check                  # compare with docs/specs/presets.md, exit 1 if rel. err > 1e-5
     python3 presets_ref.py trace PRESET CASE CONTROLLER OUT.csv [--pid-adapt]
         PRESET eq43|eq45, CASE 1|2, CONTROLLER pid|mrac|switch
     python3 presets_ref.py summary                # switch times and final F, K of all 12 runs
@@ -18,7 +18,7 @@ t_k) and r (its value just after t_k) are decided and frozen over [t_k, t_k + dt
 states (x, x_m, z, F_1, K_1, F_2, K_2) then take one classical RK4 step together, with u evaluated
 inside every RK4 stage from that stage's states.
 
-Choices not pinned down by PRESETS.md (made here, keep them in sync with the Rust fixtures' tests):
+Choices not pinned down by docs/specs/presets.md (made here, keep them in sync with the Rust fixtures' tests):
 - t_k is printed as repr(k * 0.01) (so e.g. 19.990000000000002); decisions use the index k.
 - The `pid` controller runs no adaptive laws: its F, K columns stay 0.0 (`--pid-adapt` runs the
   laws (11) as passive observers instead; u and the tables are unaffected).
@@ -46,7 +46,7 @@ DP_MM = 10.0                # guide hole diameter (mm)
 K_PV = 1.0
 P_IN = 1.0
 
-# Values listed in PRESETS.md (only used to check the matrices computed below).
+# Values listed in docs/specs/presets.md (only used to check the matrices computed below).
 PRESETS_A22 = {
     "eq43": (-3.654491662654333e-05, -3.558740789397014e-05),
     "eq45": (3.654491662654333e-05, 3.558740789397014e-05),
@@ -80,7 +80,7 @@ def plant(preset):
         else:
             raise ValueError("unknown preset %r" % preset)
         mats.append(((0.0, 1.0), (a21, a22)))
-    # b2 = (S - S1) k_pv p_in / m with S, S1 in mm^2 as PRESETS.md lists (b2 = 8)
+    # b2 = (S - S1) k_pv p_in / m with S, S1 in mm^2 as docs/specs/presets.md lists (b2 = 8)
     b2 = (S_MM2 - S1_MM2) * K_PV * P_IN / MASS
     return tuple(mats), (0.0, b2)
 
@@ -280,9 +280,9 @@ def tables(with_summary=False):
 
 
 # --------------------------------------------------------------------------------------------------
-# Expected numbers: copied from PRESETS.md of the project's shared planning notes
+# Expected numbers: copied from docs/specs/presets.md
 # ("Expected numbers (independent reproduction ...)"). eq45 Table 4 Switch is not listed there;
-# PRESETS.md states that in eq45 "Switch equals PID", so the PID numbers are used for it.
+# docs/specs/presets.md states that in eq45 "Switch equals PID", so the PID numbers are used for it.
 # --------------------------------------------------------------------------------------------------
 
 EXPECTED = {
@@ -316,7 +316,7 @@ EXPECTED = {
                     "r-1": {"x1": 0.000304987, "x2": 0.00595241}},
             "mrac": {"r+1": {"x1": 0.00113143, "x2": 0.0265357},
                      "r-1": {"x1": 0.00802908, "x2": 0.157575}},
-            # not listed in PRESETS.md; "Switch equals PID" for eq45
+            # not listed in docs/specs/presets.md; "Switch equals PID" for eq45
             "switch": {"r+1": {"x1": 2.93116e-05, "x2": 0.00187978},
                        "r-1": {"x1": 0.000304987, "x2": 0.00595241}},
         },
@@ -346,10 +346,10 @@ def cmd_check():
     ok = True
     for preset in ("eq43", "eq45"):
         if not check_plant(preset):
-            print("FAIL plant matrices of %s differ from PRESETS.md: %r" % (preset, plant(preset)))
+            print("FAIL plant matrices of %s differ from docs/specs/presets.md: %r" % (preset, plant(preset)))
             ok = False
         else:
-            print("ok   plant matrices of %s equal PRESETS.md's (a21, a22, b2)" % preset)
+            print("ok   plant matrices of %s equal docs/specs/presets.md's (a21, a22, b2)" % preset)
     got, summ = tables(with_summary=True)
     worst = 0.0
     for path, want in _leaves(EXPECTED):

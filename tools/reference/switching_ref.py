@@ -1,25 +1,25 @@
 #!/usr/bin/env python3
-"""Independent reference implementation of SWITCHING.md's PID -> MRAC hand-over criteria.
+"""Independent reference implementation of docs/specs/switching.md's PID -> MRAC hand-over criteria.
 
-Written from SWITCHING.md and PRESETS.md of the shared planning notes; it shares no code with the
+Written from docs/specs/switching.md and docs/specs/presets.md; it shares no code with the
 Rust crates. Only the preset *data* (plants eq43/eq45 built from the paper's Table 2, A_m, b_m, PI
 gains, P matrices, reference signals, dt, region threshold, projection bounds) is imported from
 presets_ref.py; the simulation loop, the hand-over rules and the criteria are written here.
 
 Usage:
-    python3 switching_ref.py table [--R 10]        # SWITCHING.md's "What to expect" table as JSON
-    python3 switching_ref.py check [--R 10]        # the table beside SWITCHING.md's numbers
+    python3 switching_ref.py table [--R 10]        # docs/specs/switching.md's "What to expect" table as JSON
+    python3 switching_ref.py check [--R 10]        # the table beside docs/specs/switching.md's numbers
     python3 switching_ref.py trace PRESET CASE CONTROLLER OUT.csv [--R 10]
         PRESET eq43|eq45, CASE 1|2, CONTROLLER pid|mrac|residual|identifier|paper
 
-Semantics (PRESETS.md "joint"): samples t_k = k*dt, dt = 0.01. At each t_k the plant region (x1),
+Semantics (docs/specs/presets.md "joint"): samples t_k = k*dt, dt = 0.01. At each t_k the plant region (x1),
 the reference-model region (x_m1), the criterion test, the stages, the blend factor l and r (its
 value just after t_k) are decided and frozen over [t_k, t_k + dt). All continuous states (x, x_m,
 z, F_i, K_i of both regions, the identifier's x2_hat and theta_i of both regions) take one
 classical RK4 step together; u (blended), the adaptive laws and the identifier are evaluated inside
 every RK4 stage from that stage's states.
 
-Rules (SWITCHING.md, "Rules common to every criterion"):
+Rules (docs/specs/switching.md, "Rules common to every criterion"):
 - per-region stage PID/MRAC, latched, no re-initialisation on re-entry;
 - the criterion is evaluated at t_k while the plant's region is in PID; a sample passes when the
   inequality holds and t_k - t_entry >= T_min (t_entry: sample at which the plant entered its
@@ -34,8 +34,8 @@ Choices made here where the text leaves room (keep in sync with the Rust tests):
 - Times are k * dt; t_entry, t_first_pass and t_sw are stored as sample indices.
 - "pid": no adaptive laws, F, K stay 0; "mrac": MRAC from t = 0 in both regions, laws (11) with
   gain R from F = K = 0; neither runs the identifier.
-- The adaptive laws use s = b_m^T P_mi e with the *plant's* region i (as PRESETS.md), gain R on
-  F and K, PRESETS.md's projection bounds [-1000, 1000] (never reached here).
+- The adaptive laws use s = b_m^T P_mi e with the *plant's* region i (as docs/specs/presets.md), gain R on
+  F and K, docs/specs/presets.md's projection bounds [-1000, 1000] (never reached here).
 - Criterion value (column nu_or_rho) is computed and logged at every sample at which the plant's
   region is in PID at t_k (also when T_min or (F, K) != 0 makes the sample fail); empty otherwise.
 - residual: rho uses F_i, K_i at t_k and r(t_k); "(F_i, K_i) != 0" means not all three exactly 0.
@@ -71,7 +71,7 @@ DEFAULTS = {
     "identifier": {"eps_id": 0.01, "lam": 20.0, "gamma": 200.0, "theta0": (0.0, 0.0, 4.0),
                    "b_min": 0.5, "x2hat0": 0.0, "T_min": 0.05, "T_hold": 0.5, "T_blend": 0.5,
                    "adapt_in_pid": False, "T_max": None},
-    # the paper's test (eq. (16)) with PRESETS.md's conventions; used to cross-check the loop
+    # the paper's test (eq. (16)) with docs/specs/presets.md's conventions; used to cross-check the loop
     "paper": {"eps": P.EPS_SWITCH, "pinv_zero": None, "T_min": 0.0, "T_hold": 0.0,
               "T_blend": 0.0, "adapt_in_pid": True, "T_max": None},
 }
@@ -288,7 +288,7 @@ def jumps(rows):
     return out
 
 
-# SWITCHING.md, "What to expect" (Case 1, R = 10)
+# docs/specs/switching.md, "What to expect" (Case 1, R = 10)
 EXPECTED = {
     "eq45": {"pid": (3.57e-5, 2.07e-4), "mrac": (2.03e-5, 1.31e-3),
              "identifier": (9.55e-6, 1.06e-4), "handover": (23.62, 1.02)},

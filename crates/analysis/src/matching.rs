@@ -199,7 +199,7 @@ mod tests {
     fn companion_form_by_hand() {
         // A = [[0, 1], [a21, a22]], b = [0, b2]: b^T (A_m - A) / b2^2 = (A_m - A)[2, :] / b2, so
         // F_0 = ((Am21 - a21)/b2, (Am22 - a22)/b2) and K_0 = bm2 / b2.
-        // Preset eq43, region 1 (shared/paper/PRESETS.md): a21 = -450, a22 = -3.654e-5, b2 = 8,
+        // Preset eq43, region 1 (`docs/specs/presets.md`): a21 = -450, a22 = -3.654e-5, b2 = 8,
         // A_m1 = [[0, 1], [-10, -5]], b_m = [0, 2]:
         //   F_0 = ((-10 + 450)/8, (-5 + 3.654e-5)/8) = (55, -0.62499543...), K_0 = 2/8 = 0.25.
         let a22 = -3.654_491_662_654_333e-5;

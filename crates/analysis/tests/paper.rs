@@ -1,5 +1,5 @@
 //! The paper's own numbers (eqs. (47), (49), (50) and the `eq43` plant reading of
-//! `shared/paper/PRESETS.md`), checked against closed forms derived by hand in the comments.
+//! `docs/specs/presets.md`), checked against closed forms derived by hand in the comments.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use approx::assert_relative_eq;
@@ -217,7 +217,7 @@ fn bound_constants_both_conventions() {
         assert_relative_eq!(d.t_d.value().unwrap(), td, max_relative = 1e-9);
     }
     // kappa = 1: ~55.4 s (lyapunov) and ~47.2 s (spectral): longer than the 20 s between the
-    // reference steps of Case 1, as PRESETS.md's "known problems" says.
+    // reference steps of Case 1, as docs/specs/presets.md's "known problems" says.
     let td_l = lb.dwell_time[2].t_d.value().unwrap();
     let td_s = sb.dwell_time[2].t_d.value().unwrap();
     assert!(td_l > 50.0 && td_l < 60.0, "{td_l}");

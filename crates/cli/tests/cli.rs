@@ -239,7 +239,7 @@ fn run_json_summary() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["controller"], "switch");
     assert_eq!(v["status"]["status"], "completed");
-    // PRESETS.md: eq43 Case 1, region 1 reaches MRAC at t = 0.
+    // docs/specs/presets.md: eq43 Case 1, region 1 reaches MRAC at t = 0.
     assert_eq!(v["handovers"][0]["region"], 1);
     assert_eq!(v["handovers"][0]["t"].as_f64(), Some(0.0));
     let all = &v["metrics"][0];
@@ -248,7 +248,7 @@ fn run_json_summary() {
     assert!(Path::new(&out).join("summary.json").is_file());
 }
 
-/// SWITCHING.md, "What to expect": whole-run MSE x1 / x2 of Case 1 with R = 10, and the
+/// docs/specs/switching.md, "What to expect": whole-run MSE x1 / x2 of Case 1 with R = 10, and the
 /// hand-over times (region 1, region 2).
 #[test]
 fn compare_reproduces_switching_headlines() {
@@ -293,7 +293,7 @@ fn compare_reproduces_switching_headlines() {
             assert_eq!(row["variant"], *label);
             for (k, e) in [(0, x1), (1, x2)] {
                 let g = row["mse"][k].as_f64().unwrap();
-                // SWITCHING.md prints three significant digits: 1 % is the check's tolerance.
+                // docs/specs/switching.md prints three significant digits: 1 % is the check's tolerance.
                 assert!(
                     ((g - e) / e).abs() < 0.01,
                     "{file} {label} x{}: {g} vs {e}",
@@ -375,7 +375,7 @@ fn analyze_reports_the_paper_matrices() {
     assert_eq!(r1["q_implied_pd"], true);
     assert_eq!(r1["p_positive_definite"], true);
     // Matching (8) for A = [[0, 1], [-450, a22]], b = [0, 8]: F0 = ((-10 + 450)/8, (-5 - a22)/8),
-    // K0 = 2/8, with a22 = -3.654491662654333e-05 (PRESETS.md).
+    // K0 = 2/8, with a22 = -3.654491662654333e-05 (docs/specs/presets.md).
     close(&r1["matching"]["f0"][0][0], 55.0, 1e-12, "F0_1");
     close(
         &r1["matching"]["f0"][0][1],

@@ -1,5 +1,5 @@
 //! End-to-end smoke test: the presets' controllers in their sampled-data form (`Sampled`, a
-//! zero-order hold of `u` over each 10 ms period) on the `eq43` plant of PRESETS.md, integrated
+//! zero-order hold of `u` over each 10 ms period) on the `eq43` plant of docs/specs/presets.md, integrated
 //! here by a separate RK4, over Case 1 (40 s, `r = +1` then `-1` from t = 20 s).
 //!
 //! This checks that the loops stay bounded, not the paper's tables: the exact reproduction uses
@@ -13,7 +13,7 @@ use nalgebra::Vector2;
 use pwlctl_core::block::Block;
 use pwlctl_core::prelude::*;
 
-/// Sample period (s), PRESETS.md.
+/// Sample period (s), docs/specs/presets.md.
 const DT: f64 = 0.01;
 /// Case 1: 0..=40 s, 4001 samples.
 const SAMPLES: usize = 4001;

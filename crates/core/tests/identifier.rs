@@ -1,4 +1,4 @@
-//! Tests of the identifier criterion of the switch (SWITCHING.md, "Criterion `identifier`"):
+//! Tests of the identifier criterion of the switch (docs/specs/switching.md, "Criterion `identifier`"):
 //! the series-parallel identifier's derivative and its `b_min` projection by hand, the
 //! recursive-least-squares variant with its covariance bound, the certainty-equivalence gains
 //! of the matching conditions (8) and their installation at the hand-over, the hand-over rules
@@ -6,7 +6,7 @@
 //! property test of the residual criterion's bumpless hand-over, and the validation of the
 //! identifier's settings.
 //!
-//! Settings are the presets' (PRESETS.md, `common`) unless a test says otherwise: reference
+//! Settings are the presets' (docs/specs/presets.md, `common`) unless a test says otherwise: reference
 //! model `A_m1 = [[0,1],[-10,-5]]`, `A_m2 = [[0,1],[-5,-5]]`, `b_m = [0, 2]`, region 1 for
 //! `x1 <= 0.1`, PI gains (49), MRAC with `R = 1` and the box `[-1000, 1000]`. Region indices
 //! count from 0 in the code and from 1 in the prose.
@@ -30,7 +30,7 @@ use pwlctl_core::switch::{Criterion, Rls, SwitchCont, SwitchDisc, SwitchEval};
 const TOL: f64 = 1e-12;
 /// The same for `f32`: a few rounding units (`2^-23 ~ 1.2e-7`) of the largest value (64).
 const TOL32: f32 = 1e-4;
-/// Sample period (s), PRESETS.md.
+/// Sample period (s), docs/specs/presets.md.
 const DT: f64 = 0.01;
 /// Tolerance on the blend weight `l = (t_k - t_sw) / T_blend`: the sample times are sums of
 /// `0.01` (rounding ~1e-16 per addition), divided by 0.5.
@@ -262,7 +262,7 @@ fn projection_is_inactive_above_b_min() {
     assert_abs_diff_eq!(projected_db(4.0, -2.0), 64.0, epsilon = TOL);
 }
 
-/// SWITCHING.md: "projection `b2_hat >= b_min`". The derivative is projected (above), but the
+/// docs/specs/switching.md: "projection `b2_hat >= b_min`". The derivative is projected (above), but the
 /// state is not put back after a step: `Switch::constrain` only clamps the MRAC parameters.
 /// Hand numbers: `b_hat(0) = 0.6`, first sample at `x = (0, 10)`, `r = 0`: `e = -x`,
 /// `u = u_PID = k_p^1 e = -10`, `err = 0 - 10 = -10`, `m^2 = 1 + 100 + 100 = 201`, raw
@@ -437,7 +437,7 @@ fn rls_uses_the_same_b_min_projection() {
 // ---------------------------------------------------------------------------------------------
 
 /// `F_1 = ((A_m1)_21 - a21, (A_m1)_22 - a22) / b`, `K_1 = (b_m1)_2 / b` with the `eq43` plant's
-/// region 1 rounded to `a = (-450, -3.65e-5)`, `b = 8` (PRESETS.md):
+/// region 1 rounded to `a = (-450, -3.65e-5)`, `b = 8` (docs/specs/presets.md):
 /// `F_1 = ((-10 + 450) / 8, (-5 + 3.65e-5) / 8) = (55, -4.9999635 / 8) = (55, -0.6249954375)`,
 /// `K_1 = 2 / 8 = 0.25` (the matching values of the plant). Region 2 with `a = (-444, -3.56e-5)`:
 /// `F_2 = ((-5 + 444) / 8, (-5 + 3.56e-5) / 8) = (54.875, -0.62499555)`, `K_2 = 0.25`.

@@ -2,7 +2,7 @@
 //! the pseudo-inverse estimate (23) and its conventions, latching, the MRAC initialisation, the
 //! timing rules `T_min`, `T_hold`, `T_blend`, `T_max`, and the residual criterion.
 //!
-//! Settings are the presets' (PRESETS.md) unless a test says otherwise. With `r = 0` and
+//! Settings are the presets' (docs/specs/presets.md) unless a test says otherwise. With `r = 0` and
 //! `x_m(0) = 0` the reference model stays at 0 and `e = -x`; at the first sample the integrator
 //! is 0, so `u_PID = k_p^1 e = -(20 x1 + x2)` in region 1.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -93,7 +93,7 @@ fn tiny_non_zero_f_is_skipped_not_treated_as_zero() {
 
 #[test]
 fn paper_test_with_f_zero_hands_region_1_over_at_t0() {
-    // PRESETS.md: with pinv_zero, F = 0 gives x_hat = 0; at t = 0, x = 0 so
+    // docs/specs/presets.md: with pinv_zero, F = 0 gives x_hat = 0; at t = 0, x = 0 so
     // ||x_hat - x|| = 0 <= 0.01 and region 1 reaches MRAC at t = 0.
     let mut ctl = Sampled::new(sw(SwitchSpec::paper(), |_| {}), Method::Rk4);
     let out = ctl.step(1.0, &col(0.0, 0.0), DT).unwrap();

@@ -187,7 +187,7 @@ mod tests {
 
     #[test]
     fn presets_matrices() {
-        // PRESETS.md, "The two plant readings": eq43 a21 = -450, -444; a22 = -3.654491662654333e-05,
+        // docs/specs/presets.md, "The two plant readings": eq43 a21 = -450, -444; a22 = -3.654491662654333e-05,
         // -3.558740789397014e-05; eq45 a21 = 8, 2 and a22 of opposite sign; b2 = 8.
         let h = Hydraulic::default();
         let p = h.plant(Reading::Eq43);
@@ -200,7 +200,7 @@ mod tests {
         assert_relative_eq!(p.a[0][(1, 0)], 8.0);
         assert_relative_eq!(p.a[1][(1, 0)], 2.0);
         assert_relative_eq!(p.a[0][(1, 1)], 3.654491662654333e-05, max_relative = 1e-14);
-        // Literal reading: 229 * 128 * 20.4 * 40 / (pi 1e4) * 6 * 8 = 3.6545e4 (PRESETS.md: ~3.6e4).
+        // Literal reading: 229 * 128 * 20.4 * 40 / (pi 1e4) * 6 * 8 = 3.6545e4 (docs/specs/presets.md: ~3.6e4).
         let p = h.plant(Reading::Literal);
         assert_relative_eq!(p.a[0][(1, 1)], 3.654491662654333e4, max_relative = 1e-12);
         // SI reading: b2 = 8 mm^2 = 8e-6 m^2; a21 = -(221e3 - 229).

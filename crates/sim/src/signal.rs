@@ -156,7 +156,7 @@ mod tests {
 
     #[test]
     fn case1_breakpoint_semantics() {
-        // PRESETS.md: r = +1 for t <= 20, -1 after; logged r(20) = +1, interval from 20 uses -1.
+        // docs/specs/presets.md: r = +1 for t <= 20, -1 after; logged r(20) = +1, interval from 20 uses -1.
         let s = Signal::Piecewise {
             times: vec![20.0],
             values: vec![1.0, -1.0],

@@ -1,5 +1,5 @@
-//! The switching examples (SWITCHING.md's criteria) agree sample by sample with the independent
-//! Python implementation `tools/reference/switching_ref.py` (written from SWITCHING.md alone;
+//! The switching examples (docs/specs/switching.md's criteria) agree sample by sample with the independent
+//! Python implementation `tools/reference/switching_ref.py` (written from docs/specs/switching.md alone;
 //! traces committed under `tests/data/reference/switching/`, R = 10).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 

@@ -1,5 +1,5 @@
-//! The presets reproduce PRESETS.md's expected numbers (independent reproduction made while
-//! planning the project; copied here from the project's shared planning notes, PRESETS.md,
+//! The presets reproduce docs/specs/presets.md's expected numbers (independent reproduction made while
+//! planning the project; copied from the project's planning notes into docs/specs/presets.md,
 //! "Expected numbers") to a relative error of 1e-5.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -28,5 +28,5 @@ fn presets_match_expected_tables() {
             }
         }
     }
-    eprintln!("worst relative error against PRESETS.md: {worst:.2e}");
+    eprintln!("worst relative error against docs/specs/presets.md: {worst:.2e}");
 }

@@ -1,5 +1,5 @@
 //! The traces of the presets agree sample by sample with the independent Python implementation
-//! of PRESETS.md (`tools/reference/presets_ref.py`, written from the specification alone, sharing
+//! of docs/specs/presets.md (`tools/reference/presets_ref.py`, written from the specification alone, sharing
 //! no code with the crates). Its 12 traces are committed under `crates/sim/tests/data/reference/`;
 //! regenerate them with `python3 tools/reference/presets_ref.py trace PRESET CASE CTL OUT.csv`.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -50,7 +50,7 @@ fn traces_match_reference_implementation() {
             for (k, (a, b)) in ref_rows.iter().zip(&our_rows).enumerate() {
                 for (h, &i) in &col {
                     // The reference logs zeros for a PID's (absent) adaptive parameters; ours
-                    // leaves them empty, as DESIGN.md's trace format says.
+                    // leaves them empty, as the trace CSV format (docs/scenario-format.md) says.
                     if run.kind.as_str() == "pid" && matches!(*h, "F1" | "F2" | "K") {
                         assert!(b[i].is_empty(), "{name} row {k} {h}");
                         continue;

@@ -1,5 +1,5 @@
 //! Size check of `pwlctl-core` on a Cortex-M4F: builds the presets' `Switch<f32, 2, 2, 1>`
-//! (PRESETS.md: the paper's reference models, PI gains (49), `P_m` (50), R = 1, bounds
+//! (docs/specs/presets.md: the paper's reference models, PI gains (49), `P_m` (50), R = 1, bounds
 //! [-1000, 1000], criterion (16) with eps = 0.01) and runs `Sampled::step` (RK4, dt = 10 ms) in
 //! a loop on inputs read with `read_volatile` from a static, writing `u` to a static with
 //! `write_volatile`, so the optimiser can remove neither.

@@ -1,4 +1,4 @@
-//! Shared builders for the integration tests: the paper's settings (PRESETS.md, "Everything
+//! Shared builders for the integration tests: the paper's settings (docs/specs/presets.md, "Everything
 //! else"), a simulated plant (preset `eq43`) with its own RK4, and small helpers.
 //!
 //! Every test binary includes this module with `mod common;` and uses a subset of it.
@@ -15,12 +15,12 @@ pub fn c<T: Real>(v: f64) -> T {
     nalgebra::convert::<f64, T>(v)
 }
 
-/// The paper's split `x1 <= 0.1` / `x1 > 0.1` (PRESETS.md, "The two plant readings").
+/// The paper's split `x1 <= 0.1` / `x1 > 0.1` (docs/specs/presets.md, "The two plant readings").
 pub fn partition<T: Real>() -> Partition<T, 2, 2, 1> {
     Partition::threshold(0, c(0.1)).unwrap()
 }
 
-/// `A_m1 = [[0,1],[-10,-5]]`, `A_m2 = [[0,1],[-5,-5]]` (PRESETS.md, eq. (47)).
+/// `A_m1 = [[0,1],[-10,-5]]`, `A_m2 = [[0,1],[-5,-5]]` (docs/specs/presets.md, eq. (47)).
 pub fn am<T: Real>() -> [SMatrix<T, 2, 2>; 2] {
     [
         matrix![c(0.0), c(1.0); c(-10.0), c(-5.0)],
@@ -28,12 +28,12 @@ pub fn am<T: Real>() -> [SMatrix<T, 2, 2>; 2] {
     ]
 }
 
-/// `b_m = [0, 2]` for both regions (PRESETS.md).
+/// `b_m = [0, 2]` for both regions (docs/specs/presets.md).
 pub fn bm<T: Real>() -> [SVector<T, 2>; 2] {
     [vector![c(0.0), c(2.0)], vector![c(0.0), c(2.0)]]
 }
 
-/// The paper's reference model, region picked by `x_m` (PRESETS.md).
+/// The paper's reference model, region picked by `x_m` (docs/specs/presets.md).
 pub fn ref_model<T: Real>() -> ReferenceModel<T, 2, 2, 1> {
     ReferenceModel::try_new(partition(), am(), bm(), RefRegionSource::ReferenceState).unwrap()
 }
@@ -98,7 +98,7 @@ where
     format!("{:?} | {:?} | {:?}", ctl.cont(), ctl.disc(), ctl.samples())
 }
 
-/// Plant `eq43` (PRESETS.md): `A_1 = [[0,1],[-450,-3.654491662654333e-05]]`,
+/// Plant `eq43` (docs/specs/presets.md): `A_1 = [[0,1],[-450,-3.654491662654333e-05]]`,
 /// `A_2 = [[0,1],[-444,-3.558740789397014e-05]]`, `b = [0, 8]`, region 1 for `x1 <= 0.1`.
 pub struct Eq43;
 
@@ -126,7 +126,7 @@ impl Eq43 {
     }
 }
 
-/// PRESETS.md, Case 1: `r = +1` for `t <= 20`, `-1` after (the step acts from the sample
+/// docs/specs/presets.md, Case 1: `r = +1` for `t <= 20`, `-1` after (the step acts from the sample
 /// `t_k = 20.00` on; with `k` the sample index and dt = 0.01, `r = +1` for `k < 2000`).
 pub fn case1_r(k: usize) -> f64 {
     if k < 2000 { 1.0 } else { -1.0 }
