@@ -78,6 +78,22 @@ fn err(sc: &Scenario, e: ConfigError) -> ScenarioError {
 pub fn partition<T: Real, const N: usize>(
     sc: &Scenario,
 ) -> Result<Partition<T, N, L, H>, ScenarioError> {
+    partition_in::<T, N, L, H>(sc)
+}
+
+/// [`partition`] with capacities `L` regions and `H` half-spaces (at least the scenario's).
+///
+/// # Errors
+/// A [`ScenarioError`] naming `regions` for a partition the core refuses or that does not fit.
+pub fn partition_in<T: Real, const N: usize, const L: usize, const H: usize>(
+    sc: &Scenario,
+) -> Result<Partition<T, N, L, H>, ScenarioError> {
+    if sc.l > L || sc.regions.iter().any(|r| r.len() > H) {
+        return Err(sc.error(
+            "regions",
+            format!("does not fit a controller of {L} regions of {H} half-spaces"),
+        ));
+    }
     let mut regions = [Region::whole(); L];
     for (i, hs) in sc.regions.iter().enumerate() {
         let mut r = Region::whole();
@@ -98,6 +114,16 @@ pub fn partition<T: Real, const N: usize>(
 pub fn reference_model<T: Real, const N: usize>(
     sc: &Scenario,
 ) -> Result<ReferenceModel<T, N, L, H>, ScenarioError> {
+    reference_model_in::<T, N, L, H>(sc)
+}
+
+/// [`reference_model`] with capacities `L` and `H`.
+///
+/// # Errors
+/// As [`reference_model`].
+pub fn reference_model_in<T: Real, const N: usize, const L: usize, const H: usize>(
+    sc: &Scenario,
+) -> Result<ReferenceModel<T, N, L, H>, ScenarioError> {
     let rm = &sc.reference_model;
     let mut a = [SMatrix::<T, N, N>::zeros(); L];
     let mut b = [SVector::<T, N>::zeros(); L];
@@ -105,11 +131,11 @@ pub fn reference_model<T: Real, const N: usize>(
         a[i] = SMatrix::from_fn(|r, c| t(rm.a[i][(r, c)]));
         b[i] = SVector::from_fn(|r, _| t(rm.b[i][r]));
     }
-    ReferenceModel::try_new(partition(sc)?, a, b, rm.source).map_err(|e| err(sc, e))
+    ReferenceModel::try_new(partition_in(sc)?, a, b, rm.source).map_err(|e| err(sc, e))
 }
 
 /// The core's PID settings (not yet validated: the controller's `try_new` does that).
-pub fn pid_spec<T: Real, const N: usize>(p: &PidSettings) -> PidSpec<T, N, L> {
+pub fn pid_spec<T: Real, const N: usize, const L: usize>(p: &PidSettings) -> PidSpec<T, N, L> {
     let mut gains = [PidGains::pi(RowSVector::zeros(), RowSVector::zeros()); L];
     for (g, r) in gains.iter_mut().zip(&p.region) {
         *g = PidGains::pid(row(&r.kp), row(&r.ki), row(&r.kd));
@@ -132,9 +158,9 @@ pub fn pid_spec<T: Real, const N: usize>(p: &PidSettings) -> PidSpec<T, N, L> {
 }
 
 /// The core's MRAC settings (not yet validated).
-pub fn mrac_spec<T: Real, const N: usize>(m: &MracSettings) -> MracSpec<T, N, L> {
+pub fn mrac_spec<T: Real, const N: usize, const L: usize>(m: &MracSettings) -> MracSpec<T, N, L> {
     let mut spec = MracSpec::new([SMatrix::<T, N, N>::identity(); L]);
-    for (i, r) in m.region.iter().enumerate() {
+    for (i, r) in m.region.iter().enumerate().take(L) {
         spec.p[i] = SMatrix::from_fn(|a, b| t(r.p[(a, b)]));
         spec.gamma_f[i] = t(r.gamma_f);
         spec.gamma_k[i] = t(r.gamma_k);
@@ -205,9 +231,15 @@ pub fn switch_spec<T: Real>(s: &SwitchSpec<f64>) -> SwitchSpec<T> {
     }
 }
 
-/// A controller built from a scenario.
+/// A controller built from a scenario, with capacities of `L` regions and `H` half-spaces
+/// (by default the simulator's largest, [`MAX_REGIONS`] and [`MAX_HALFSPACES`]).
 #[derive(Debug, Clone)]
-pub enum Controller<T: Real, const N: usize> {
+pub enum Controller<
+    T: Real,
+    const N: usize,
+    const L: usize = MAX_REGIONS,
+    const H: usize = MAX_HALFSPACES,
+> {
     /// PID only.
     Pid(Pid<T, N, L, H>),
     /// MRAC only.
@@ -225,11 +257,24 @@ pub fn controller<T: Real, const N: usize>(
     sc: &Scenario,
     kind: ControllerKind,
 ) -> Result<Controller<T, N>, ScenarioError> {
+    controller_in::<T, N, L, H>(sc, kind)
+}
+
+/// [`controller`] with capacities `L` regions and `H` half-spaces: the simulator builds the
+/// common small shapes (two regions split by one half-space) at their real size, so a step pays
+/// for 2 regions and 1 half-space, not 8 and 8.
+///
+/// # Errors
+/// As [`controller`], and a partition that does not fit the capacities.
+pub fn controller_in<T: Real, const N: usize, const L: usize, const H: usize>(
+    sc: &Scenario,
+    kind: ControllerKind,
+) -> Result<Controller<T, N, L, H>, ScenarioError> {
     sc.require(kind)?;
     if sc.n != N {
         return Err(dimension_error(sc.n));
     }
-    let rm = reference_model::<T, N>(sc)?;
+    let rm = reference_model_in::<T, N, L, H>(sc)?;
     let c = &sc.controller;
     let (pid, mrac) = (c.pid.as_ref(), c.mrac.as_ref());
     Ok(match (kind, pid, mrac) {

@@ -42,16 +42,34 @@ pub fn solver(s: &SolverSettings) -> Solver {
     }
 }
 
+/// Whether the scenario's partition fits the small shape the runner builds at its real size:
+/// at most two regions of at most one half-space (a threshold split, or a single region).
+fn small(sc: &Scenario) -> bool {
+    sc.l <= 2 && sc.regions.iter().all(|r| r.len() <= 1)
+}
+
 fn run_n<const N: usize>(
     sc: &Scenario,
     kind: ControllerKind,
     rec: &mut dyn Recorder,
 ) -> Result<RunEnd, ScenarioError> {
-    let ctl = build::controller::<f64, N>(sc, kind)?;
+    if small(sc) {
+        run_sized::<N, 2, 1>(sc, kind, rec)
+    } else {
+        run_sized::<N, { build::L }, { build::H }>(sc, kind, rec)
+    }
+}
+
+fn run_sized<const N: usize, const L: usize, const H: usize>(
+    sc: &Scenario,
+    kind: ControllerKind,
+    rec: &mut dyn Recorder,
+) -> Result<RunEnd, ScenarioError> {
+    let ctl = build::controller_in::<f64, N, L, H>(sc, kind)?;
     let sim = &sc.simulation;
     let spec = RunSpec {
-        plant: sc.plant.to_fixed::<N, { build::L }>(),
-        partition: build::partition::<f64, N>(sc)?,
+        plant: sc.plant.to_fixed::<N, L>(),
+        partition: build::partition_in::<f64, N, L, H>(sc)?,
         signal: &sc.signal,
         x0: SVector::from_fn(|i, _| sim.x0[i]),
         dt: sim.dt,
