@@ -474,7 +474,6 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         out
     }
 
-    #[inline]
     fn derivative(
         &self,
         cont: &Self::Cont,
@@ -488,7 +487,11 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         // the reference model moves); the PID parts and the applied `u` come from `eval`.
         let e = &(cont.xm - x);
         let adapt = disc.stage[i] == Stage::Mrac || self.spec.adapt_in_pid;
-        let ident = cont.ident.derivative(&self.spec.criterion, i, x, eval.u);
+        let ident = if let Criterion::Identifier { .. } = self.spec.criterion {
+            cont.ident.derivative(&self.spec.criterion, i, x, eval.u)
+        } else {
+            IdentCont::zero()
+        };
         SwitchCont {
             ident,
             xm: self.rm.derivative(disc.regions.ref_region, &cont.xm, r),

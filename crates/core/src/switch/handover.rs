@@ -189,14 +189,16 @@ impl<T: Real, const N: usize, const L: usize> SwitchDisc<T, N, L> {
     /// region. Returns whether it hands over now (its stage is then MRAC).
     #[inline]
     pub(crate) fn decide(&mut self, i: usize, ok: bool, spec: &SwitchSpec<T>) -> bool {
-        let pass = ok && self.in_region.reached(spec.t_min);
+        let t_in = self.in_region.get();
+        let tol = time_tol(t_in);
+        let pass = ok && t_in + tol >= spec.t_min;
         self.pass_run = if pass {
             Some(self.pass_run.unwrap_or_else(Elapsed::zero))
         } else {
             None
         };
         let held = self.pass_run.is_some_and(|run| run.reached(spec.t_hold));
-        let timed_out = self.in_region.reached(spec.t_max);
+        let timed_out = t_in + tol >= spec.t_max;
         if held || timed_out {
             self.stage[i] = Stage::Mrac;
             self.since_switch[i] = Elapsed::zero();

@@ -93,6 +93,7 @@ pub struct IdentCont<T: Real, const N: usize, const L: usize> {
 }
 
 impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, L> {
+    #[inline]
     fn axpy(&mut self, a: T, d: &Self) {
         // The derivative says which parts move: an unused identifier costs nothing in a step.
         if !d.active {
@@ -122,6 +123,7 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, 
 
 impl<T: Real, const N: usize, const L: usize> IdentCont<T, N, L> {
     /// The inactive, all-zero state (no identifier).
+    #[inline]
     pub fn zero() -> Self {
         Self {
             xn_hat: T::zero(),
