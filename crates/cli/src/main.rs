@@ -30,6 +30,7 @@ macro_rules! outln {
 mod analyze;
 mod figures;
 mod report;
+mod sweep;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -102,6 +103,12 @@ enum Command {
         /// Print summary.json on stdout instead of the table (the files are written as well).
         #[arg(long)]
         json: bool,
+        /// Read SCENARIO as a study file and rerun its run I (as `sweep --rerun I`).
+        #[arg(long, value_name = "I", conflicts_with = "controller")]
+        index: Option<usize>,
+        /// With --index: also write that run as a scenario file.
+        #[arg(long, value_name = "FILE", requires = "index")]
+        export_scenario: Option<PathBuf>,
     },
     /// Run a scenario with several controller variants and compare them side by side.
     Compare {
@@ -139,7 +146,12 @@ enum Command {
         /// Print the study as JSON on stdout.
         #[arg(long)]
         json: bool,
+        /// Also write runs.csv, study.json and the figures of `sweep` to this folder.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
+    /// Run a study: a parameter sweep or Monte Carlo over scenario keys (docs/studies.md).
+    Sweep(sweep::SweepArgs),
     /// Stability and design analysis of a scenario (Lyapunov pairs, matching conditions,
     /// exponential bounds, Theorem 10's dwell time).
     Analyze {
@@ -162,9 +174,18 @@ fn main() -> ExitCode {
         Command::Reproduce { preset, out, json } => reproduce(preset, &out, json),
         Command::Run {
             scenario,
+            out,
+            json,
+            index: Some(i),
+            export_scenario,
+            ..
+        } => sweep::rerun(&scenario, i, out, export_scenario.as_deref(), json),
+        Command::Run {
+            scenario,
             controller,
             out,
             json,
+            ..
         } => run(&scenario, controller.map(Into::into), out, json),
         Command::Compare {
             scenario,
@@ -180,7 +201,9 @@ fn main() -> ExitCode {
             spread,
             seed,
             json,
-        } => robustness(&scenario, &variants, plants, spread, seed, json),
+            out,
+        } => sweep::robustness(&scenario, &variants, plants, spread, seed, json, out, None),
+        Command::Sweep(args) => sweep::main(args),
         Command::Validate { scenario } => validate(&scenario),
     };
     match res {
@@ -340,73 +363,6 @@ fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> 
             out.display()
         );
     }
-    Ok(())
-}
-
-fn robustness(
-    path: &Path,
-    labels: &[String],
-    plants: usize,
-    spread: f64,
-    seed: u64,
-    json: bool,
-) -> Result<()> {
-    use pwlctl_sim::compare::Variant;
-    if !(0.0..1.0).contains(&spread) {
-        bail!("--spread must be in [0, 1), found {spread}");
-    }
-    if plants == 0 {
-        bail!("--plants must be at least 1");
-    }
-    let sc = Scenario::load(path)?;
-    sc.check()?;
-    if labels.len() < 2 {
-        bail!(
-            "--controller: a robustness study compares at least two variants, {} given",
-            labels.len()
-        );
-    }
-    if let Some(d) = labels
-        .iter()
-        .enumerate()
-        .find(|(i, l)| labels[..*i].contains(l))
-    {
-        bail!("--controller: variant `{}` is given twice", d.1);
-    }
-    let variants = labels
-        .iter()
-        .map(|l| Variant::parse(&sc, l))
-        .collect::<Result<Vec<_>, _>>()?;
-    let st = pwlctl_sim::robustness::study(&variants, plants, spread, seed)?;
-    if json {
-        outln!("{}", serde_json::to_string_pretty(&st)?);
-        return Ok(());
-    }
-    outln!(
-        "{}: {} plants, uncertain parameters scaled by 1 + U(-{spread}, {spread}), seed {seed}",
-        sc.name,
-        plants
-    );
-    outln!(
-        "  {:<28} {:>14} {:>10} {:>12} {:>12}",
-        "variant",
-        "beats all (%)",
-        "failures",
-        "median MSE x1",
-        "median MSE x2"
-    );
-    for (i, v) in st.variants.iter().enumerate() {
-        let m = &st.median_mse[i];
-        outln!(
-            "  {:<28} {:>14} {:>10} {:>12} {:>12}",
-            v,
-            report::g(100.0 * st.wins_all_states[i] as f64 / plants as f64, 3),
-            st.failures[i],
-            report::g(m.first().copied().unwrap_or(f64::NAN), 3),
-            report::g(m.get(1).copied().unwrap_or(f64::NAN), 3)
-        );
-    }
-    outln!("  (\"beats all\": a smaller whole-run MSE than every other variant on every state)");
     Ok(())
 }
 

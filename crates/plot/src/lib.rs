@@ -33,6 +33,7 @@
 //! ```
 
 mod figure;
+pub mod study;
 
 use std::path::{Path, PathBuf};
 

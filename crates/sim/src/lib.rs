@@ -16,4 +16,5 @@ pub mod runner;
 pub mod scenario;
 pub mod signal;
 pub mod solver;
+pub mod study;
 pub mod trace;

@@ -1,20 +1,22 @@
 //! Robustness over perturbed plants: run controller variants on plants whose uncertain
-//! parameters are drawn around the nominal ones, and count where each wins or diverges.
+//! parameters are drawn around the nominal ones, and count where each wins or diverges. It is a
+//! preset of a study ([`crate::study`]): no grid, `plants` samples, and one parameter, the
+//! plant's last row ([`Target::PlantLastRow`]).
 //!
 //! The uncertain parameters are the rows of `(A_i, b_i)` that a companion-form plant does not fix
-//! by structure: every entry of the last row of each `A_i` and the last entry of each `b_i`
-//! (for the hydraulic actuator: `a21`, `a22`, `b2` of both regions). Each is multiplied by its own
-//! factor `1 + U(-spread, spread)`, drawn from a SplitMix64 stream seeded with `seed + k` for
-//! plant `k` (Steele, Lea & Flood, *Fast splittable pseudorandom number generators*, 2014), so a
-//! study is reproducible from its seed.
+//! by structure: every entry of the last row of each `A_i` and the last entry of each `b_i` of
+//! the *resolved* plant (for the hydraulic actuator: `a21`, `a22`, `b2` of both regions, computed
+//! from its physical parameters). Each is multiplied by its own factor `1 + U(-spread, spread)`,
+//! drawn region by region (the row, then `b`) from a SplitMix64 stream seeded with `seed + k`
+//! for plant `k` (Steele, Lea & Flood, *Fast splittable pseudorandom number generators*, 2014),
+//! so a study is reproducible from its seed, and plant `k` is run `k V + v` of the study.
+use std::path::Path;
 
 use serde::Serialize;
 
 use crate::compare::Variant;
-use crate::plant::PwlPlant;
-use crate::runner;
-use crate::scenario::ScenarioError;
-use crate::solver::RunStatus;
+use crate::scenario::{Scenario, ScenarioError};
+use crate::study::{Dist, Param, RunRow, Source, Study as StudySpec, Target, summarize};
 
 /// SplitMix64: a small, well-studied 64-bit generator (enough for drawing perturbations).
 #[derive(Debug, Clone)]
@@ -42,20 +44,69 @@ impl SplitMix64 {
     }
 }
 
-/// `plant` with its uncertain parameters scaled by `1 + U(-spread, spread)`.
-pub fn perturb(plant: &PwlPlant, spread: f64, rng: &mut SplitMix64) -> PwlPlant {
-    let mut p = plant.clone();
-    for (a, b) in p.a.iter_mut().zip(p.b.iter_mut()) {
-        let n = a.nrows();
-        if n == 0 {
-            continue;
-        }
-        for j in 0..n {
-            a[(n - 1, j)] *= 1.0 + rng.uniform(-spread, spread);
-        }
-        b[n - 1] *= 1.0 + rng.uniform(-spread, spread);
+/// The study of `pwlctl robustness`: `variants` (labels in the `compare` syntax, at least two,
+/// distinct) on `plants` plants perturbed by `spread` around `base`'s, seeded with `seed`.
+/// `scenario_path` and `scenario_text` name and fingerprint the base scenario's file.
+///
+/// # Errors
+/// A [`ScenarioError`] for a spread outside `[0, 1)`, no plants, fewer than two or repeated
+/// variants, or a variant that cannot be parsed.
+pub fn preset(
+    base: &Scenario,
+    scenario_path: &Path,
+    scenario_text: &str,
+    variants: &[String],
+    plants: usize,
+    spread: f64,
+    seed: u64,
+) -> Result<StudySpec, ScenarioError> {
+    if !(0.0..1.0).contains(&spread) {
+        return Err(base.error("--spread", format!("must be in [0, 1), found {spread}")));
     }
-    p
+    if plants == 0 {
+        return Err(base.error("--plants", "must be at least 1"));
+    }
+    if variants.len() < 2 {
+        return Err(base.error(
+            "--controller",
+            format!(
+                "a robustness study compares at least two variants, {} given",
+                variants.len()
+            ),
+        ));
+    }
+    if let Some(d) = variants
+        .iter()
+        .enumerate()
+        .find(|(i, l)| variants[..*i].contains(l))
+    {
+        return Err(base.error("--controller", format!("variant `{}` is given twice", d.1)));
+    }
+    let parsed = variants
+        .iter()
+        .map(|l| Variant::parse(base, l))
+        .collect::<Result<Vec<_>, _>>()?;
+    let what = format!(
+        "robustness preset: variants {variants:?}, plants {plants}, spread {spread}, seed {seed}"
+    );
+    Ok(StudySpec {
+        file: format!("robustness of {}", base.file),
+        name: format!("{}-robustness", base.name),
+        scenario_path: scenario_path.to_path_buf(),
+        base: base.clone(),
+        variants: parsed,
+        seed,
+        samples: plants,
+        params: vec![Param {
+            name: "plant last row".into(),
+            target: Target::PlantLastRow,
+            source: Source::Random(Dist::Percent { frac: spread }),
+            nominal: vec![],
+        }],
+        metric: "mse".into(),
+        window: "all".into(),
+        fingerprint: crate::study::spec::fingerprint(&[&what, scenario_text]),
+    })
 }
 
 /// One plant of a study: each variant's whole-run MSE (per state) and status.
@@ -69,7 +120,7 @@ pub struct PlantResult {
     pub failed: Vec<bool>,
 }
 
-/// The summary of a study.
+/// The summary of a robustness study (the JSON of `pwlctl robustness --json`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Study {
     /// The variants, in order.
@@ -90,101 +141,54 @@ pub struct Study {
     pub results: Vec<PlantResult>,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    }
-}
-
-/// Runs every variant on `plants` perturbed plants.
-///
-/// # Errors
-/// A [`ScenarioError`] when a variant cannot be built.
-pub fn study(
-    variants: &[Variant],
-    plants: usize,
-    spread: f64,
-    seed: u64,
-) -> Result<Study, ScenarioError> {
-    use rayon::prelude::*;
-    let results: Vec<PlantResult> = (0..plants)
-        .into_par_iter()
-        .map(|k| -> Result<PlantResult, ScenarioError> {
-            let mut rng = SplitMix64::new(seed.wrapping_add(k as u64));
-            let base = variants.first().map(|v| &v.scenario.plant);
-            let plant = match base {
-                Some(p) => perturb(p, spread, &mut rng),
-                None => PwlPlant {
-                    a: vec![],
-                    b: vec![],
-                    c: vec![],
-                },
-            };
-            let mut mse = Vec::new();
-            let mut failed = Vec::new();
-            for v in variants {
-                let mut sc = v.scenario.clone();
-                sc.plant = plant.clone();
-                let r = runner::run(&sc, v.kind)?;
-                let ok = r.status == RunStatus::Completed;
-                let m = crate::metrics::metrics(&r.trace, &crate::metrics::Window::all())
-                    .map(|m| m.mse)
-                    .unwrap_or_default();
-                mse.push(if ok { m } else { vec![f64::NAN; sc.n] });
-                failed.push(!ok);
-            }
-            Ok(PlantResult {
-                index: k,
-                mse,
-                failed,
-            })
-        })
-        .collect::<Result<_, _>>()?;
-    let nv = variants.len();
-    let n = variants.first().map_or(0, |v| v.scenario.n);
-    let mut wins = vec![0; nv];
-    let mut failures = vec![0; nv];
-    for r in &results {
-        for (i, f) in r.failed.iter().enumerate() {
-            failures[i] += usize::from(*f);
-        }
-        for (i, w) in wins.iter_mut().enumerate() {
-            let beats = (0..nv).filter(|&o| o != i).all(|o| {
-                (0..n).all(|j| {
-                    let (a, b) = (r.mse[i][j], r.mse[o][j]);
-                    a.is_finite() && (!b.is_finite() || a < b)
+/// The robustness summary of a preset's rows (all of them, sorted by index).
+pub fn from_rows(spec: &StudySpec, rows: &[RunRow], spread: f64) -> Study {
+    let sum = summarize(spec, rows, None);
+    let nv = spec.variants.len();
+    let n = spec.base.n;
+    let cols = spec.rank_columns();
+    let results = rows
+        .chunks(nv)
+        .map(|c| PlantResult {
+            index: c.first().map_or(0, |r| r.point),
+            mse: c
+                .iter()
+                .map(|r| {
+                    cols.iter()
+                        .map(|&k| {
+                            if r.completed() {
+                                r.metrics[k].unwrap_or(f64::NAN)
+                            } else {
+                                f64::NAN
+                            }
+                        })
+                        .collect()
                 })
-            });
-            if beats && nv > 1 {
-                *w += 1;
-            }
-        }
-    }
-    let median_mse = (0..nv)
-        .map(|i| {
-            (0..n)
-                .map(|j| median(results.iter().map(|r| r.mse[i][j]).collect()))
-                .collect()
+                .collect(),
+            failed: c.iter().map(|r| !r.completed()).collect(),
         })
         .collect();
-    Ok(Study {
-        variants: variants.iter().map(|v| v.label.clone()).collect(),
-        plants,
+    let median = |v: &crate::study::results::VariantSummary, j: usize| {
+        let c = format!("all.mse.x{}", j + 1);
+        v.metrics
+            .iter()
+            .find(|s| s.column == c)
+            .map_or(f64::NAN, |s| s.median)
+    };
+    Study {
+        variants: sum.variants.iter().map(|v| v.variant.clone()).collect(),
+        plants: spec.samples,
         spread,
-        seed,
-        wins_all_states: wins,
-        failures,
-        median_mse,
+        seed: spec.seed,
+        wins_all_states: sum.variants.iter().map(|v| v.wins).collect(),
+        failures: sum.variants.iter().map(|v| v.failures).collect(),
+        median_mse: sum
+            .variants
+            .iter()
+            .map(|v| (0..n).map(|j| median(v, j)).collect())
+            .collect(),
         results,
-    })
+    }
 }
 
 #[cfg(test)]

@@ -301,6 +301,31 @@ impl Scenario {
         resolve::resolve(raw, &self.file, &stem, self.dir.as_deref())
     }
 
+    /// The value at a dotted key path (`plant.parameters.k`, `plant.region[0].a[1][0]`) in the
+    /// file as written (after any edits), or `None` when the file does not give it.
+    pub fn value_at(&self, path: &str) -> Option<toml::Value> {
+        let mut cur = toml::Value::try_from(&self.source).ok()?;
+        for part in path.split('.') {
+            let mut it = part.split('[');
+            cur = cur.get(it.next()?)?.clone();
+            for idx in it {
+                cur = cur
+                    .get(idx.strip_suffix(']')?.parse::<usize>().ok()?)?
+                    .clone();
+            }
+        }
+        Some(cur)
+    }
+
+    /// The file as written (after any edits) as TOML text, which [`Self::from_text`] reads
+    /// back to this scenario.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] when the file cannot be serialised.
+    pub fn to_toml(&self) -> Result<String, ScenarioError> {
+        toml::to_string(&self.source).map_err(|e| self.error("-", e.to_string()))
+    }
+
     /// Whether the sections `kind` needs are present.
     pub fn has(&self, kind: ControllerKind) -> bool {
         let c = &self.controller;

@@ -1,0 +1,585 @@
+//! `pwlctl sweep`: parameter sweeps and Monte Carlo studies (`docs/studies.md`), their shards
+//! and merges, the rerun of one run, and `pwlctl robustness` as a preset of a study.
+
+use std::io::IsTerminal as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use pwlctl_plot::study::{BoxPanel, LinePanel, WinMap};
+use pwlctl_sim::metrics::metrics;
+use pwlctl_sim::scenario::Scenario;
+use pwlctl_sim::solver::RunStatus;
+use pwlctl_sim::study::results::winner;
+use pwlctl_sim::study::{RunRow, Source, Study, Summary, join, read_csv, summarize, write_csv};
+
+use crate::report;
+
+/// `pwlctl sweep`.
+#[derive(clap::Args)]
+pub struct SweepArgs {
+    /// The study file (TOML; see docs/studies.md). With --merge, optional: it overrides the
+    /// study file named in the shards' study.json.
+    study: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Output folder (default: out/sweep/<name>; a rerun: out/sweep/<name>/run-<I>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run only the runs whose index is K mod N (K/N, 0 <= K < N), for a batch scheduler;
+    /// join the shards' folders with --merge.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Print study.json on stdout instead of the table (the files are written as well).
+    #[arg(long)]
+    json: bool,
+    /// Join the folders of the shards of one study into --out (runs.csv, study.json, figures).
+    #[arg(long, num_args = 1.., value_name = "DIR", conflicts_with_all = ["shard", "rerun"])]
+    merge: Vec<PathBuf>,
+    /// Rerun run I alone, with its full trace, summary and plots.
+    #[arg(long, value_name = "I")]
+    rerun: Option<usize>,
+    /// With --rerun: also write that run as a scenario file.
+    #[arg(long, value_name = "FILE", requires = "rerun")]
+    export_scenario: Option<PathBuf>,
+}
+
+/// Runs `pwlctl sweep`.
+pub fn main(a: SweepArgs) -> Result<()> {
+    if !a.merge.is_empty() {
+        return merge(a.study.as_deref(), &a.merge, a.out, a.json);
+    }
+    let Some(path) = a.study.as_deref() else {
+        bail!("sweep: give a study file (or --merge DIR...)");
+    };
+    if let Some(i) = a.rerun {
+        return rerun(path, i, a.out, a.export_scenario.as_deref(), a.json);
+    }
+    let shard = a.shard.as_deref().map(parse_shard).transpose()?;
+    let st = Study::load(path)?;
+    let out = a
+        .out
+        .unwrap_or_else(|| PathBuf::from(format!("out/sweep/{}", st.name)));
+    sweep(&st, shard, a.jobs, &out, a.json)
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let parsed = s.split_once('/').and_then(|(k, n)| {
+        Some((
+            k.trim().parse::<usize>().ok()?,
+            n.trim().parse::<usize>().ok()?,
+        ))
+    });
+    match parsed {
+        Some((k, n)) if n >= 1 && k < n => Ok((k, n)),
+        _ => bail!("--shard: expected K/N with 0 <= K < N (0/4, 1/4, ...), found `{s}`"),
+    }
+}
+
+/// A progress bar on stderr with the rate and the ETA, hidden unless stderr is a terminal.
+fn progress(len: usize, what: &str) -> indicatif::ProgressBar {
+    let target = if std::io::stderr().is_terminal() {
+        indicatif::ProgressDrawTarget::stderr()
+    } else {
+        indicatif::ProgressDrawTarget::hidden()
+    };
+    let pb = indicatif::ProgressBar::with_draw_target(Some(len as u64), target);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{msg} [{bar:32}] {pos}/{len} runs, {per_sec}, ETA {eta}",
+    ) {
+        pb.set_style(style.progress_chars("=> "));
+    }
+    pb.set_message(what.to_string());
+    pb
+}
+
+/// Runs the study (or one shard of it) and writes its files to `out`.
+pub fn sweep(
+    st: &Study,
+    shard: Option<(usize, usize)>,
+    jobs: Option<usize>,
+    out: &Path,
+    json: bool,
+) -> Result<()> {
+    let indices: Vec<usize> = (0..st.runs())
+        .filter(|i| shard.is_none_or(|(k, n)| i % n == k))
+        .collect();
+    let rows = run_rows(st, &indices, jobs)?;
+    let shard = shard.map(|(k, n)| format!("{k}/{n}"));
+    write_outputs(st, &rows, shard, out, json)
+}
+
+/// The rows of `indices`, with a progress bar.
+pub fn run_rows(st: &Study, indices: &[usize], jobs: Option<usize>) -> Result<Vec<RunRow>> {
+    let pb = progress(indices.len(), &st.name);
+    let rows = st.run_many(indices, jobs, &|| pb.inc(1));
+    pb.finish();
+    Ok(rows?)
+}
+
+fn write_outputs(
+    st: &Study,
+    rows: &[RunRow],
+    shard: Option<String>,
+    out: &Path,
+    json: bool,
+) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let csv = out.join("runs.csv");
+    let f =
+        std::fs::File::create(&csv).with_context(|| format!("cannot write {}", csv.display()))?;
+    write_csv(st, rows, std::io::BufWriter::new(f))
+        .with_context(|| format!("cannot write {}", csv.display()))?;
+    let sum = summarize(st, rows, shard.clone());
+    let doc = serde_json::to_string_pretty(&sum)? + "\n";
+    std::fs::write(out.join("study.json"), &doc)
+        .with_context(|| format!("cannot write {}", out.join("study.json").display()))?;
+    if shard.is_none() {
+        figures(st, rows, &sum, out)?;
+    }
+    if json {
+        out!("{doc}");
+    } else {
+        out!("{}", table(st, &sum));
+        outln!(
+            "Wrote runs.csv, study.json{} to {}",
+            if shard.is_none() {
+                " and figures"
+            } else {
+                " (a shard: figures come with --merge)"
+            },
+            out.display()
+        );
+    }
+    let failed: usize = sum.variants.iter().map(|v| v.failures).sum();
+    if failed > 0 {
+        eprintln!(
+            "note: {failed} of {} runs did not complete (status and error columns of runs.csv)",
+            rows.len()
+        );
+    }
+    Ok(())
+}
+
+fn table(st: &Study, sum: &Summary) -> String {
+    let n = st.base.n;
+    let mut s = format!(
+        "{}: {} runs ({} points x {} variants{}), seed {}; ranked by {}\n",
+        st.name,
+        sum.runs,
+        sum.points,
+        st.variants.len(),
+        sum.shard.as_ref().map_or(String::new(), |k| format!(
+            ", shard {k} of {} runs",
+            sum.runs_total
+        )),
+        st.seed,
+        sum.rank
+    );
+    s += &format!(
+        "  {:<28} {:>6} {:>9} {:>10}",
+        "variant", "wins", "failures", "errors"
+    );
+    for j in 1..=n {
+        s += &format!(" {:>14}", format!("median {} x{j}", st.metric));
+    }
+    s += &format!(" {:>8} {:>8}\n", "best", "worst");
+    for v in &sum.variants {
+        s += &format!(
+            "  {:<28} {:>6} {:>9} {:>10}",
+            v.variant, v.wins, v.failures, v.errors
+        );
+        for j in 1..=n {
+            let c = format!("{}.x{j}", sum.rank);
+            let m = v
+                .metrics
+                .iter()
+                .find(|m| m.column == c)
+                .map_or(f64::NAN, |m| m.median);
+            s += &format!(" {:>14}", report::g(m, 3));
+        }
+        let pick = |p: Option<pwlctl_sim::study::results::Pick>| {
+            p.map_or_else(|| "-".to_string(), |p| format!("#{}", p.index))
+        };
+        s += &format!(" {:>8} {:>8}\n", pick(v.best), pick(v.worst));
+    }
+    s += &format!(
+        "  (wins: points where a variant beat every other on {} of every state; best/worst: runs \
+         by the sum over the states)\n",
+        sum.rank
+    );
+    s
+}
+
+fn file_label(label: &str) -> String {
+    label
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// The figures of a study in `out`: the ranking metric against each numeric grid axis (median
+/// over the other axes and the samples), box plots per variant when there are random samples,
+/// the win map of a two-axis grid, and each variant's best and worst runs overlaid.
+fn figures(st: &Study, rows: &[RunRow], sum: &Summary, out: &Path) -> Result<()> {
+    let nv = st.variants.len();
+    let rank = st.rank_columns();
+    let names = st.metric_columns();
+    let grid: Vec<(usize, &pwlctl_sim::study::Param)> = st
+        .params
+        .iter()
+        .filter(|p| p.is_grid())
+        .enumerate()
+        .collect();
+    let coords: Vec<Vec<usize>> = (0..st.points()).map(|p| st.point(p).0.coords).collect();
+    let median = |mut v: Vec<f64>| {
+        v.retain(|x| x.is_finite());
+        v.sort_by(f64::total_cmp);
+        pwlctl_sim::study::results::quantile(&v, 0.5)
+    };
+    for (axis, p) in &grid {
+        let Source::Grid(vals) = &p.source else {
+            continue;
+        };
+        let xs: Option<Vec<f64>> = vals
+            .iter()
+            .map(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+            .collect();
+        let Some(xs) = xs else { continue };
+        let panels: Vec<LinePanel> = rank
+            .iter()
+            .map(|&k| LinePanel {
+                y_label: format!("median {}", names[k]),
+                lines: (0..nv)
+                    .map(|v| {
+                        let pts = xs
+                            .iter()
+                            .enumerate()
+                            .map(|(c, &x)| {
+                                let ys = rows
+                                    .iter()
+                                    .filter(|r| {
+                                        r.index % nv == v
+                                            && r.completed()
+                                            && coords[r.point][*axis] == c
+                                    })
+                                    .filter_map(|r| r.metrics[k])
+                                    .collect();
+                                (x, median(ys))
+                            })
+                            .collect();
+                        (st.variants[v].label.clone(), pts)
+                    })
+                    .collect(),
+            })
+            .collect();
+        let log_x = pwlctl_plot::study::wants_log(xs.iter().copied());
+        pwlctl_plot::study::metric_lines(
+            &out.join(format!("metric_vs_{}", file_label(&p.name))),
+            &format!("{}: {} against {}", st.name, sum.rank, p.name),
+            &p.name,
+            &panels,
+            log_x,
+        )?;
+    }
+    if st.samples > 1 {
+        let panels: Vec<BoxPanel> = rank
+            .iter()
+            .map(|&k| BoxPanel {
+                y_label: names[k].clone(),
+                groups: (0..nv)
+                    .map(|v| {
+                        let vals = rows
+                            .iter()
+                            .filter(|r| r.index % nv == v && r.completed())
+                            .filter_map(|r| r.metrics[k])
+                            .collect();
+                        (st.variants[v].label.clone(), vals)
+                    })
+                    .collect(),
+            })
+            .collect();
+        pwlctl_plot::study::box_plots(
+            &out.join("boxplots"),
+            &format!(
+                "{}: {} over {} samples per point",
+                st.name, sum.rank, st.samples
+            ),
+            &panels,
+        )?;
+    }
+    if grid.len() == 2 && nv >= 2 {
+        let ticks = |p: &pwlctl_sim::study::Param| match &p.source {
+            Source::Grid(v) => v.iter().map(pwlctl_sim::study::exec::value_cell).collect(),
+            Source::Random(_) => vec![],
+        };
+        let (px, py) = (grid[0].1, grid[1].1);
+        let (x_ticks, y_ticks): (Vec<String>, Vec<String>) = (ticks(px), ticks(py));
+        let mut counts = vec![vec![vec![0usize; nv]; x_ticks.len()]; y_ticks.len()];
+        let mut by_point: std::collections::BTreeMap<usize, Vec<&RunRow>> = Default::default();
+        for r in rows {
+            by_point.entry(r.point).or_default().push(r);
+        }
+        for (p, rs) in &by_point {
+            if let Some(w) = winner(st, rs) {
+                let c = &coords[*p];
+                counts[c[1]][c[0]][w] += 1;
+            }
+        }
+        let cells = counts
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .map(|c| {
+                        let best = c.iter().copied().max().unwrap_or(0);
+                        let top: Vec<usize> = (0..nv).filter(|&v| c[v] == best).collect();
+                        (best > 0 && top.len() == 1).then(|| top[0])
+                    })
+                    .collect()
+            })
+            .collect();
+        pwlctl_plot::study::win_map(
+            &out.join("win_map"),
+            &format!("{}: winner by {} (most samples)", st.name, sum.rank),
+            &WinMap {
+                x_label: px.name.clone(),
+                y_label: py.name.clone(),
+                x_ticks,
+                y_ticks,
+                variants: st.variants.iter().map(|v| v.label.clone()).collect(),
+                cells,
+            },
+        )?;
+    }
+    // Best and worst runs of each variant, rerun with their traces.
+    for v in &sum.variants {
+        let (Some(b), Some(w)) = (v.best, v.worst) else {
+            continue;
+        };
+        let best = st.run_index(b.index, true)?;
+        let worst = st.run_index(w.index, true)?;
+        let (Some(rb), Some(rw)) = (best.result, worst.result) else {
+            continue;
+        };
+        let lb = format!("best: run {}", b.index);
+        let lw = format!("worst: run {}", w.index);
+        let list = if b.index == w.index {
+            vec![(lb.as_str(), &rb.trace)]
+        } else {
+            vec![(lb.as_str(), &rb.trace), (lw.as_str(), &rw.trace)]
+        };
+        pwlctl_plot::overlay(
+            &out.join(format!("best_worst_{}", file_label(&v.variant))),
+            &format!("{}: {}, best and worst by {}", st.name, v.variant, sum.rank),
+            &list,
+            &[],
+        )?;
+    }
+    Ok(())
+}
+
+/// Reruns run `i` of the study at `path` and writes its trace, summary.json, row.csv (the
+/// header and the row of runs.csv) and plots; optionally exports it as a scenario file.
+pub fn rerun(
+    path: &Path,
+    i: usize,
+    out: Option<PathBuf>,
+    export: Option<&Path>,
+    json: bool,
+) -> Result<()> {
+    let st = Study::load(path)?;
+    let o = st.run_index(i, true)?;
+    let out = out.unwrap_or_else(|| PathBuf::from(format!("out/sweep/{}/run-{i}", st.name)));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let csv = out.join("row.csv");
+    let f =
+        std::fs::File::create(&csv).with_context(|| format!("cannot write {}", csv.display()))?;
+    write_csv(
+        &st,
+        std::slice::from_ref(&o.row),
+        std::io::BufWriter::new(f),
+    )
+    .with_context(|| format!("cannot write {}", csv.display()))?;
+    if let Some(e) = export {
+        let text = st.export_scenario(i)?;
+        std::fs::write(e, text).with_context(|| format!("cannot write {}", e.display()))?;
+    }
+    let (Some(sc), Some(result)) = (&o.scenario, &o.result) else {
+        bail!("run {i} ({}) could not run: {}", o.row.variant, o.row.error);
+    };
+    crate::write_trace(&out.join("trace.csv"), &result.trace)?;
+    let windows: Vec<_> = sc
+        .windows
+        .iter()
+        .filter_map(|w| metrics(&result.trace, w))
+        .collect();
+    let columns = st.columns();
+    let summary = serde_json::json!({
+        "study": st.file,
+        "index": i,
+        "point": o.row.point,
+        "variant": o.row.variant,
+        "values": columns.iter().zip(&o.row.values)
+            .map(|(k, v)| serde_json::json!({"key": k, "value": v})).collect::<Vec<_>>(),
+        "controller": o.kind.as_str(),
+        "status": result.status,
+        "samples": result.trace.samples.len(),
+        "handovers": result.trace.handovers().iter()
+            .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
+        "crossings": result.crossings,
+        "metrics": windows,
+    });
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)? + "\n",
+    )
+    .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
+    crate::figures::run(&out, &format!("{} run {i}", st.name), o.kind, result)?;
+    if json {
+        outln!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        outln!(
+            "{}: run {i}, point {}, variant {}",
+            st.name,
+            o.row.point,
+            o.row.variant
+        );
+        for (k, v) in columns.iter().zip(&o.row.values) {
+            outln!("  {k} = {v}");
+        }
+        out!("{}", report::run(sc, o.kind, result, &windows));
+        outln!(
+            "Wrote trace.csv, summary.json, row.csv{} and plots to {}",
+            export.map_or(String::new(), |e| format!(" (scenario: {})", e.display())),
+            out.display()
+        );
+    }
+    if result.status != RunStatus::Completed {
+        eprintln!(
+            "warning: the run {}; the trace stops there. {}",
+            report::status_text(&result.status),
+            report::divergence_hint(sc, &result.status)
+        );
+    }
+    Ok(())
+}
+
+fn merge(study: Option<&Path>, dirs: &[PathBuf], out: Option<PathBuf>, json: bool) -> Result<()> {
+    let mut metas = Vec::new();
+    for d in dirs {
+        let p = d.join("study.json");
+        let text =
+            std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
+        let v: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a study.json", p.display()))?;
+        metas.push(v);
+    }
+    let file =
+        match study {
+            Some(s) => s.to_path_buf(),
+            None => PathBuf::from(metas[0]["study_file"].as_str().with_context(|| {
+                format!("{}: no study_file", dirs[0].join("study.json").display())
+            })?),
+        };
+    let st = Study::load(&file)
+        .with_context(|| "--merge: the study file of the shards (give it as STUDY if it moved)")?;
+    let mut parts = Vec::new();
+    for (d, m) in dirs.iter().zip(&metas) {
+        if m["fingerprint"].as_str() != Some(st.fingerprint.as_str()) {
+            bail!(
+                "--merge: {} is a shard of another study (or of another version of {} or its scenario)",
+                d.display(),
+                st.file
+            );
+        }
+        let p = d.join("runs.csv");
+        let f = std::fs::File::open(&p).with_context(|| format!("cannot read {}", p.display()))?;
+        let rows = read_csv(&st, std::io::BufReader::new(f))
+            .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+        parts.push(rows);
+    }
+    let rows = join(&st, parts, true).map_err(|e| anyhow::anyhow!("--merge: {e}"))?;
+    let out = out.unwrap_or_else(|| PathBuf::from(format!("out/sweep/{}", st.name)));
+    write_outputs(&st, &rows, None, &out, json)
+}
+
+/// `pwlctl robustness` as a preset of a study: every entry of the last rows of the resolved
+/// plant scaled by `1 + U(-spread, spread)`, plant `k` seeded with `seed + k`.
+#[allow(clippy::too_many_arguments)]
+pub fn robustness(
+    path: &Path,
+    labels: &[String],
+    plants: usize,
+    spread: f64,
+    seed: u64,
+    json: bool,
+    out: Option<PathBuf>,
+    jobs: Option<usize>,
+) -> Result<()> {
+    let sc = Scenario::load(path)?;
+    sc.check()?;
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let st = pwlctl_sim::robustness::preset(&sc, path, &text, labels, plants, spread, seed)?;
+    let indices: Vec<usize> = (0..st.runs()).collect();
+    let rows = run_rows(&st, &indices, jobs)?;
+    let rob = pwlctl_sim::robustness::from_rows(&st, &rows, spread);
+    if let Some(out) = &out {
+        // The same files as `sweep`, quietly (the table or the JSON follows).
+        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+        let csv = out.join("runs.csv");
+        let f = std::fs::File::create(&csv)
+            .with_context(|| format!("cannot write {}", csv.display()))?;
+        write_csv(&st, &rows, std::io::BufWriter::new(f))
+            .with_context(|| format!("cannot write {}", csv.display()))?;
+        let sum = summarize(&st, &rows, None);
+        std::fs::write(
+            out.join("study.json"),
+            serde_json::to_string_pretty(&sum)? + "\n",
+        )
+        .with_context(|| format!("cannot write {}", out.join("study.json").display()))?;
+        figures(&st, &rows, &sum, out)?;
+    }
+    if json {
+        outln!("{}", serde_json::to_string_pretty(&rob)?);
+        return Ok(());
+    }
+    outln!(
+        "{}: {} plants, uncertain parameters scaled by 1 + U(-{spread}, {spread}), seed {seed}",
+        sc.name,
+        plants
+    );
+    let mut head = format!(
+        "  {:<28} {:>14} {:>10}",
+        "variant", "beats all (%)", "failures"
+    );
+    for j in 1..=sc.n {
+        head += &format!(" {:>14}", format!("median MSE x{j}"));
+    }
+    outln!("{head}");
+    for (i, v) in rob.variants.iter().enumerate() {
+        let mut line = format!(
+            "  {:<28} {:>14} {:>10}",
+            v,
+            report::g(100.0 * rob.wins_all_states[i] as f64 / plants as f64, 3),
+            rob.failures[i]
+        );
+        for m in &rob.median_mse[i] {
+            line += &format!(" {:>14}", report::g(*m, 3));
+        }
+        outln!("{line}");
+    }
+    outln!("  (\"beats all\": a smaller whole-run MSE than every other variant on every state)");
+    if let Some(out) = &out {
+        outln!(
+            "Wrote runs.csv, study.json and figures to {}",
+            out.display()
+        );
+    }
+    Ok(())
+}

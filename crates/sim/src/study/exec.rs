@@ -1,0 +1,270 @@
+//! Running the runs of a study: one by index (reproducible from the index alone), or many in
+//! parallel on a rayon pool.
+
+use toml::Value;
+
+use super::draw::perturb_last_row;
+use super::results::{RunRow, metric_values};
+use super::spec::Study;
+use crate::metrics::metrics;
+use crate::runner;
+use crate::scenario::{ControllerKind, Edit, Scenario, ScenarioError};
+use crate::solver::{RunResult, RunStatus};
+use crate::trace::Num;
+
+/// One run of a study, with its scenario and result when they could be built.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// Its row of runs.csv.
+    pub row: RunRow,
+    /// The scenario it ran (the variant's, with the point's values).
+    pub scenario: Option<Scenario>,
+    /// The controller kind.
+    pub kind: ControllerKind,
+    /// The run (`None` when the scenario could not be built or the run failed to start).
+    pub result: Option<RunResult>,
+}
+
+/// A cell of runs.csv for a varied value.
+pub fn value_cell(v: &Value) -> String {
+    match v {
+        Value::Float(f) => Num(*f).to_string(),
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+fn status_of(s: &RunStatus) -> (&'static str, Option<f64>) {
+    match *s {
+        RunStatus::Completed => ("completed", None),
+        RunStatus::Diverged { t } => ("diverged", Some(t)),
+        RunStatus::OutsidePartition { t } => ("outside_partition", Some(t)),
+        RunStatus::StepSizeUnderflow { t } => ("step_size_underflow", Some(t)),
+    }
+}
+
+impl Study {
+    /// An error about this study's file.
+    pub fn error(&self, key: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
+        ScenarioError {
+            file: self.file.clone(),
+            key: key.into(),
+            reason: reason.into(),
+        }
+    }
+
+    fn check_index(&self, i: usize) -> Result<(), ScenarioError> {
+        if i < self.runs() {
+            Ok(())
+        } else {
+            Err(self.error(
+                "index",
+                format!(
+                    "run {i} does not exist: the study has runs 0 to {}",
+                    self.runs().saturating_sub(1)
+                ),
+            ))
+        }
+    }
+
+    /// The scenario of run `i` and the cells of its varied values (by [`super::columns`]).
+    /// The point's key edits are applied to the variant's file (so they override the variant's
+    /// own settings); a plant-last-row perturbation is then applied to the resolved plant.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] for an index out of range or a value the scenario rejects.
+    pub fn scenario_of(
+        &self,
+        i: usize,
+    ) -> Result<(Scenario, ControllerKind, Vec<String>), ScenarioError> {
+        self.check_index(i)?;
+        let nv = self.variants.len();
+        let (pv, mut rng) = self.point(i / nv);
+        let v = &self.variants[i % nv];
+        let mut cells: Vec<String> = pv.edits.iter().map(|(_, v)| value_cell(v)).collect();
+        let mut sc = v.scenario.with_overrides(&pv.edits)?;
+        if let Some(frac) = pv.last_row {
+            let (plant, vals) = perturb_last_row(&sc.plant, frac, &mut rng);
+            sc.plant = plant;
+            cells.extend(vals.iter().map(|(_, x)| Num(*x).to_string()));
+        }
+        Ok((sc, v.kind, cells))
+    }
+
+    /// Run `i` as a scenario file of its own (TOML text): the variant's file with the point's
+    /// values and `controller.kind` set to the variant's kind; a perturbed plant is written as a
+    /// `matrices` plant holding the perturbed matrices.
+    ///
+    /// # Errors
+    /// As [`Self::scenario_of`].
+    pub fn export_scenario(&self, i: usize) -> Result<String, ScenarioError> {
+        let (sc, kind, _) = self.scenario_of(i)?;
+        let nv = self.variants.len();
+        let (pv, _) = self.point(i / nv);
+        let mut edits: Vec<Edit> = pv
+            .edits
+            .iter()
+            .map(|(k, v)| Edit::Set(k.clone(), v.clone()))
+            .collect();
+        edits.push(Edit::Set(
+            "controller.kind".into(),
+            Value::String(kind.as_str().into()),
+        ));
+        if pv.last_row.is_some() {
+            let row = |v: &[f64]| Value::Array(v.iter().copied().map(Value::Float).collect());
+            let regions = (0..sc.plant.a.len())
+                .map(|r| {
+                    let a = &sc.plant.a[r];
+                    let mut t = toml::Table::new();
+                    t.insert(
+                        "a".into(),
+                        Value::Array(
+                            (0..a.nrows())
+                                .map(|k| row(&a.row(k).iter().copied().collect::<Vec<_>>()))
+                                .collect(),
+                        ),
+                    );
+                    t.insert("b".into(), row(sc.plant.b[r].as_slice()));
+                    t.insert("c".into(), row(sc.plant.c[r].as_slice()));
+                    Value::Table(t)
+                })
+                .collect();
+            let mut plant = toml::Table::new();
+            plant.insert("kind".into(), Value::String("matrices".into()));
+            plant.insert("region".into(), Value::Array(regions));
+            edits.push(Edit::Set("plant".into(), Value::Table(plant)));
+        }
+        let base = &self.variants[i % nv].scenario;
+        let out = base.edited(&edits)?;
+        let text = out.to_toml()?;
+        Ok(format!(
+            "# Run {i} of study {} (variant `{}`), exported by pwlctl sweep.\n{text}",
+            self.file,
+            self.variants[i % nv].label
+        ))
+    }
+
+    /// Runs run `i`; `keep` keeps the scenario and the trace. A scenario the point's values
+    /// make invalid, or a run that cannot start, is recorded in the row (status `error`), not
+    /// returned as an error.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] for an index out of range only.
+    pub fn run_index(&self, i: usize, keep: bool) -> Result<Outcome, ScenarioError> {
+        self.check_index(i)?;
+        let nv = self.variants.len();
+        let ncols = self.columns().len();
+        let nmet = self.metric_columns().len();
+        let v = &self.variants[i % nv];
+        let mut row = RunRow {
+            index: i,
+            point: i / nv,
+            variant: v.label.clone(),
+            values: vec![String::new(); ncols],
+            status: "error".into(),
+            status_t: None,
+            handovers: vec![],
+            metrics: vec![None; nmet],
+            error: String::new(),
+        };
+        let (sc, kind, cells) = match self.scenario_of(i) {
+            Ok(x) => x,
+            Err(e) => {
+                // Record the values the point asked for even though they were rejected.
+                let (pv, _) = self.point(i / nv);
+                for (c, (_, val)) in row.values.iter_mut().zip(&pv.edits) {
+                    *c = value_cell(val);
+                }
+                row.error = e.to_string();
+                return Ok(Outcome {
+                    row,
+                    scenario: None,
+                    kind: v.kind,
+                    result: None,
+                });
+            }
+        };
+        for (c, x) in row.values.iter_mut().zip(cells) {
+            *c = x;
+        }
+        let result = match runner::run(&sc, kind) {
+            Ok(r) => r,
+            Err(e) => {
+                row.error = e.to_string();
+                return Ok(Outcome {
+                    row,
+                    scenario: keep.then_some(sc),
+                    kind,
+                    result: None,
+                });
+            }
+        };
+        let (status, t) = status_of(&result.status);
+        row.status = status.into();
+        row.status_t = t;
+        row.handovers = result.trace.handovers();
+        if result.status == RunStatus::Completed {
+            let mut k = 0;
+            for name in self.window_names() {
+                let m = sc
+                    .windows
+                    .iter()
+                    .find(|w| w.name == name)
+                    .and_then(|w| metrics(&result.trace, w));
+                let vals = match m {
+                    Some(m) => metric_values(&m, self.base.n),
+                    None => vec![None; self.metrics_per_window()],
+                };
+                for x in vals {
+                    if let Some(c) = row.metrics.get_mut(k) {
+                        *c = x;
+                    }
+                    k += 1;
+                }
+            }
+        }
+        Ok(Outcome {
+            row,
+            scenario: keep.then_some(sc),
+            kind,
+            result: keep.then_some(result),
+        })
+    }
+
+    /// Runs the runs `indices` on `jobs` threads (all cores when `None`), calling `tick` after
+    /// each; the rows come back in the order of `indices`, whatever the order of execution.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] for an index out of range or a thread pool that cannot start.
+    pub fn run_many(
+        &self,
+        indices: &[usize],
+        jobs: Option<usize>,
+        tick: &(dyn Fn() + Sync),
+    ) -> Result<Vec<RunRow>, ScenarioError> {
+        use rayon::prelude::*;
+        if let Some(&i) = indices.iter().find(|&&i| i >= self.runs()) {
+            self.check_index(i)?;
+        }
+        let mut b = rayon::ThreadPoolBuilder::new();
+        if let Some(j) = jobs {
+            if j == 0 {
+                return Err(self.error("--jobs", "must be at least 1"));
+            }
+            b = b.num_threads(j);
+        }
+        let pool = b
+            .build()
+            .map_err(|e| self.error("--jobs", format!("cannot start the threads: {e}")))?;
+        pool.install(|| {
+            indices
+                .par_iter()
+                .map(|&i| {
+                    let r = self.run_index(i, false).map(|o| o.row);
+                    tick();
+                    r
+                })
+                .collect()
+        })
+    }
+}
