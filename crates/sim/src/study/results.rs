@@ -274,11 +274,10 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
     let lo = h.floor() as usize;
     let hi = h.ceil() as usize;
     let (a, b) = (sorted[lo], sorted[hi.min(sorted.len() - 1)]);
-    if lo == hi {
-        a
-    } else {
-        a + (h - lo as f64) * (b - a)
-    }
+    let f = h - lo as f64;
+    // `(1 - f) a + f b`: exact at the order statistics, and `(a + b) / 2` at the median of an
+    // even count (scaling by 1/2 is exact).
+    if lo == hi { a } else { (1.0 - f) * a + f * b }
 }
 
 /// The statistics of `values` (non-finite ones ignored).
