@@ -7,7 +7,7 @@ use std::io::{Read, Write};
 use serde::Serialize;
 
 use super::draw::columns;
-use super::spec::{Source, Study, Target};
+use super::spec::{Dist, Source, Study, Target};
 use crate::metrics::Metrics;
 use crate::trace::Num;
 
@@ -379,7 +379,15 @@ fn param_json(p: &super::spec::Param) -> serde_json::Value {
             "grid",
             serde_json::Value::from(v.iter().map(super::exec::value_cell).collect::<Vec<_>>()),
         ),
-        Source::Random(d) => ("random", serde_json::Value::from(format!("{d:?}"))),
+        Source::Random(d) => (
+            "random",
+            match *d {
+                Dist::Uniform { lo, hi } => serde_json::json!({ "uniform": [lo, hi] }),
+                Dist::Normal { mean, sd } => serde_json::json!({ "normal": [mean, sd] }),
+                Dist::LogNormal { mu, sigma } => serde_json::json!({ "lognormal": [mu, sigma] }),
+                Dist::Percent { frac } => serde_json::json!({ "percent": 100.0 * frac }),
+            },
+        ),
     };
     serde_json::json!({ "name": p.name, "kind": kind, "keys": keys, "values": detail })
 }
