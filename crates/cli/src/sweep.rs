@@ -152,7 +152,14 @@ fn write_outputs(
         );
     }
     let failed: usize = sum.variants.iter().map(|v| v.failures).sum();
-    if failed > 0 {
+    if let Some(first) = rows.iter().find(|r| r.status == "error")
+        && rows.iter().all(|r| r.status == "error")
+    {
+        eprintln!(
+            "warning: no run could be built (a key path or value the scenario rejects?); run {}: {}",
+            first.index, first.error
+        );
+    } else if failed > 0 {
         eprintln!(
             "note: {failed} of {} runs did not complete (status and error columns of runs.csv)",
             rows.len()
