@@ -67,7 +67,7 @@ impl Study {
         }
     }
 
-    /// The scenario of run `i` and the cells of its varied values (by [`super::columns`]).
+    /// The scenario of run `i` and the cells of its varied values (by [`Study::columns`]).
     /// The point's key edits are applied to the variant's file (so they override the variant's
     /// own settings); a plant-last-row perturbation is then applied to the resolved plant.
     ///
