@@ -193,8 +193,15 @@ impl Target {
     /// [`PilError::QemuMissing`] when QEMU cannot be started, [`PilError::Link`] when it does not
     /// answer within `timeout` or answers nonsense.
     pub fn start(elf: &Path, timeout: Duration) -> Result<Self, PilError> {
-        let program = qemu_program();
-        let mut child = Command::new(&program)
+        Self::start_with(&qemu_program(), elf, timeout)
+    }
+
+    /// [`Self::start`] with the QEMU program `program`.
+    ///
+    /// # Errors
+    /// As [`Self::start`].
+    pub fn start_with(program: &str, elf: &Path, timeout: Duration) -> Result<Self, PilError> {
+        let mut child = Command::new(program)
             .args([
                 "-M",
                 "mps2-an386",
@@ -221,7 +228,7 @@ impl Target {
             .spawn()
             .map_err(|e| match e.kind() {
                 std::io::ErrorKind::NotFound => PilError::QemuMissing {
-                    program: program.clone(),
+                    program: program.to_string(),
                 },
                 _ => PilError::Link(format!("cannot start {program}: {e}")),
             })?;
