@@ -28,7 +28,7 @@
 //!
 //! | type | name | payload |
 //! |---|---|---|
-//! | `0x81` | [`T_HELLO`] | version, `N`, `L`, `H` (u8 each), calibration ticks and instructions (u32 each) |
+//! | `0x81` | [`T_HELLO`] | version, `N`, `L`, `H` (u8 each); instructions per SysTick tick, counter overhead, counted and true length of a check loop (u32 each): 20 bytes |
 //! | `0x82` | [`T_CONFIGURED`] | status (0 ok, 1 malformed, 2 refused), code, detail (u8 each), controller size (u32) |
 //! | `0x83` | [`T_OUTPUT`] | see [`Output`]: 28 bytes |
 //! | `0x84` | [`T_BYE`] | see [`Bye`]: 16 bytes |
@@ -48,7 +48,7 @@ use pwlctl_core::switch::{Criterion, Latch, MracInit, Rls, Switch, SwitchSpec};
 use pwlctl_core::{ConfigError, Stage, StepError};
 
 /// Protocol version (in [`T_HELLO`] and the configuration).
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 /// First byte of every frame.
 pub const SYNC: u8 = 0xA5;
 /// Largest payload either end accepts (bytes).
@@ -64,6 +64,8 @@ pub const H_STEP: u8 = 0x02;
 pub const H_END: u8 = 0x03;
 /// Target: ready, with its sizes and the counter calibration.
 pub const T_HELLO: u8 = 0x81;
+/// Size of a [`T_HELLO`] payload.
+pub const HELLO_LEN: usize = 20;
 /// Target: the configuration was taken or refused.
 pub const T_CONFIGURED: u8 = 0x82;
 /// Target: the output of one sample.
@@ -954,8 +956,8 @@ pub struct Output {
     pub u_mrac: f32,
     /// The hand-over test's value, where evaluated.
     pub criterion: Option<f32>,
-    /// SysTick ticks the step took (see [`T_HELLO`]'s calibration).
-    pub ticks: u32,
+    /// Instructions the step took (the firmware's SysTick counter under `-icount shift=0`).
+    pub instructions: u32,
 }
 
 /// Size of an encoded [`Output`].
@@ -989,7 +991,7 @@ impl Output {
         w.f32(self.u_pid);
         w.f32(self.u_mrac);
         w.f32(self.criterion.unwrap_or(0.0));
-        w.u32(self.ticks);
+        w.u32(self.instructions);
         let _ = w.finish();
         b
     }
@@ -1028,7 +1030,7 @@ impl Output {
         let u_pid = r.f32()?;
         let u_mrac = r.f32()?;
         let crit = r.f32()?;
-        let ticks = r.u32()?;
+        let instructions = r.u32()?;
         if !r.at_end() {
             return Err(DecodeError::Trailing);
         }
@@ -1042,7 +1044,7 @@ impl Output {
             u_pid,
             u_mrac,
             criterion: has_crit.then_some(crit),
-            ticks,
+            instructions,
         })
     }
 }

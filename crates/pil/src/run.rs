@@ -17,7 +17,7 @@ use serde::Serialize;
 use crate::closed_loop::{LoopRun, run_loop};
 use crate::elf::{Footprint, footprint};
 use crate::proto::{self, Bye, ToEncode};
-use crate::target::{self, PilController, PilError, Sizes, Target};
+use crate::target::{self, Hello, PilController, PilError, Sizes, Target};
 
 /// Options of a PIL run.
 #[derive(Debug, Clone)]
@@ -158,12 +158,12 @@ pub struct PilRun {
     pub status: RunStatus,
     /// The controller's refusal that ended it, if one did.
     pub refusal: Option<String>,
-    /// SysTick ticks of every step.
+    /// Instructions of every step, as the target counted them.
     #[serde(skip)]
-    pub ticks: Vec<u32>,
-    /// Instructions per tick (calibrated on the target).
-    pub instructions_per_tick: f64,
-    /// Instructions per step (ticks times the calibration; resolution one tick).
+    pub instructions_per_step: Vec<u32>,
+    /// The instruction counter's calibration (see `docs/firmware.md`).
+    pub counter: Hello,
+    /// Instructions per step.
     pub instructions: Option<Stats>,
     /// Stack peaks (painted) and samples stepped, as the target reported them.
     pub stack: StackReport,
@@ -176,13 +176,6 @@ pub struct PilRun {
 }
 
 impl PilRun {
-    /// Instructions of step `k`.
-    pub fn instructions_of(&self, k: usize) -> Option<f64> {
-        self.ticks
-            .get(k)
-            .map(|t| f64::from(*t) * self.instructions_per_tick)
-    }
-
     /// A few lines for a terminal.
     pub fn summary(&self) -> String {
         let mut s = format!(
@@ -214,8 +207,8 @@ impl PilRun {
         }
         if let Some(i) = &self.instructions {
             s += &format!(
-                "  instructions per step: min {:.0}, mean {:.1}, max {:.0} (resolution {:.0})\n",
-                i.min, i.mean, i.max, self.instructions_per_tick
+                "  instructions per step: min {:.0}, mean {:.1}, max {:.0} (counter check: {} for {})\n",
+                i.min, i.mean, i.max, self.counter.check_counted, self.counter.check_true
             );
         }
         s += &format!(
@@ -250,7 +243,7 @@ impl PilRun {
     }
 
     /// Writes `trace.csv` (the usual trace; `xm`, `e` are NaN, see
-    /// [`crate::closed_loop`]), `instructions.csv` (`k,t,ticks,instructions`) and `pil.json`
+    /// [`crate::closed_loop`]), `instructions.csv` (`k,t,instructions`) and `pil.json`
     /// (everything else) into `dir`.
     ///
     /// # Errors
@@ -259,13 +252,10 @@ impl PilRun {
         std::fs::create_dir_all(dir)?;
         let f = std::io::BufWriter::new(std::fs::File::create(dir.join("trace.csv"))?);
         self.trace.write_csv(f)?;
-        let mut s = String::from("k,t,ticks,instructions\n");
-        for (k, t) in self.ticks.iter().enumerate() {
+        let mut s = String::from("k,t,instructions\n");
+        for (k, i) in self.instructions_per_step.iter().enumerate() {
             let time = self.trace.samples.get(k).map_or(f64::NAN, |s| s.t);
-            s += &format!(
-                "{k},{time},{t},{}\n",
-                f64::from(*t) * self.instructions_per_tick
-            );
+            s += &format!("{k},{time},{i}\n");
         }
         std::fs::write(dir.join("instructions.csv"), s)?;
         let json = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
@@ -499,15 +489,14 @@ pub fn run_pil(sc: &Scenario, kind: ControllerKind, opts: &PilOptions) -> Result
     };
     let run = run_loop::<f32>(sc, &mut ls)?;
     let (samples, mismatches, first) = (ls.k, ls.mismatches, ls.first);
-    let ticks = std::mem::take(&mut pil.ticks);
+    let counts = std::mem::take(&mut pil.instructions);
     let stack = pil.finish()?;
     let wall_s = t0.elapsed().as_secs_f64();
 
     let mut host2 = build::sampled_controller::<f32>(sc, kind, method)?;
     let host_run = run_loop::<f32>(sc, host2.as_mut())?;
     let f64run = pwlctl_sim::runner::run(sc, kind)?;
-    let ipt = hello.instructions_per_tick();
-    let instr: Vec<f64> = ticks.iter().map(|t| f64::from(*t) * ipt).collect();
+    let instr: Vec<f64> = counts.iter().map(|i| f64::from(*i)).collect();
     Ok(PilRun {
         scenario: sc.name.clone(),
         controller: kind,
@@ -517,8 +506,8 @@ pub fn run_pil(sc: &Scenario, kind: ControllerKind, opts: &PilOptions) -> Result
         status: run.status.clone(),
         refusal: run.refusal.map(|e| e.to_string()),
         instructions: Stats::of(&instr),
-        ticks,
-        instructions_per_tick: ipt,
+        instructions_per_step: counts,
+        counter: hello,
         stack: stack.into(),
         host_f32: HostF32Comparison {
             samples,

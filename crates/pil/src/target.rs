@@ -153,18 +153,15 @@ pub fn qemu_program() -> String {
 pub struct Hello {
     /// The firmware's capacities.
     pub sizes: Sizes,
-    /// SysTick ticks of the calibration loop.
-    pub cal_ticks: u32,
-    /// Instructions of the calibration loop.
-    pub cal_instructions: u32,
-}
-
-impl Hello {
-    /// Instructions per SysTick tick (40 on mps2-an386 under `-icount shift=0`: one instruction
-    /// per nanosecond, the processor clock at 25 MHz).
-    pub fn instructions_per_tick(&self) -> f64 {
-        f64::from(self.cal_instructions) / f64::from(self.cal_ticks.max(1))
-    }
+    /// Instructions per SysTick tick, calibrated on a known loop (40 on mps2-an386 under
+    /// `-icount shift=0`: one instruction per nanosecond, the processor clock at 25 MHz).
+    pub instructions_per_tick: u32,
+    /// The counter's own overhead, subtracted from every count (instructions).
+    pub overhead: u32,
+    /// What the counter gave for a loop of [`Self::check_true`] instructions.
+    pub check_counted: u32,
+    /// The check loop's true length (instructions).
+    pub check_true: u32,
 }
 
 /// A running emulator with the firmware, and its UART.
@@ -266,12 +263,14 @@ impl Target {
             timeout,
             hello: Hello {
                 sizes: Sizes { n: 0, l: 0, h: 0 },
-                cal_ticks: 0,
-                cal_instructions: 0,
+                instructions_per_tick: 0,
+                overhead: 0,
+                check_counted: 0,
+                check_true: 0,
             },
         };
         let p = t.expect(proto::T_HELLO)?;
-        if p.len() != 12 || p[0] != proto::VERSION {
+        if p.len() != proto::HELLO_LEN || p[0] != proto::VERSION {
             return Err(PilError::Link(format!(
                 "unexpected HELLO from the firmware ({} bytes, version {:?}; this host speaks \
                  version {})",
@@ -287,8 +286,10 @@ impl Target {
                 l: usize::from(p[2]),
                 h: usize::from(p[3]),
             },
-            cal_ticks: word(4),
-            cal_instructions: word(8),
+            instructions_per_tick: word(4),
+            overhead: word(8),
+            check_counted: word(12),
+            check_true: word(16),
         };
         Ok(t)
     }
@@ -395,8 +396,8 @@ pub struct PilController {
     target: Option<Target>,
     n: usize,
     payload: Vec<u8>,
-    /// SysTick ticks of every step so far.
-    pub ticks: Vec<u32>,
+    /// Instructions of every step so far (as the target counted them).
+    pub instructions: Vec<u32>,
     failure: Option<PilError>,
 }
 
@@ -421,7 +422,7 @@ impl PilController {
             target: Some(target),
             n,
             payload: Vec::with_capacity(4 * (n + 2)),
-            ticks: Vec::new(),
+            instructions: Vec::new(),
             failure: None,
         })
     }
@@ -486,7 +487,7 @@ impl SampledController<f32> for PilController {
         }
         match self.exchange(r, x, dt) {
             Ok(o) => {
-                self.ticks.push(o.ticks);
+                self.instructions.push(o.instructions);
                 match o.error {
                     Some(e) => Err(ControlError::Step(e)),
                     None => Ok(ControlOutput {

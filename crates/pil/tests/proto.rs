@@ -99,7 +99,7 @@ fn outputs_round_trip() {
         u_pid: f32::MIN_POSITIVE,
         u_mrac: 3.0e-7,
         criterion: Some(0.0125),
-        ticks: 0x00AB_CDEF,
+        instructions: 0x00AB_CDEF,
     };
     let b = ok.encode();
     assert_eq!(b.len(), proto::OUTPUT_LEN);

@@ -1,7 +1,8 @@
 //! Processor-in-the-loop firmware for QEMU's `mps2-an386` (a Cortex-M4F): receives a
 //! controller configuration over the UART, builds the `pwlctl-core` controller with the core's
 //! own validation, then per sample reads `(r, dt, x)` from the UART, calls `Sampled::step` and
-//! writes back `u`, the status, the regions and the stage, with the SysTick ticks the step took.
+//! writes back `u`, the status, the regions and the stage, with the instructions the step took (SysTick under QEMU's
+//! `-icount shift=0`, synchronised to tick edges).
 //! The protocol is `crates/pil/src/proto.rs` (included below, the same file the host uses).
 //!
 //! Peripherals, all polled: the CMSDK APB UART0 at `0x4000_4000`, SysTick on the processor
@@ -114,18 +115,83 @@ fn ticks_between(start: u32, end: u32) -> u32 {
 /// instructions under `-icount shift=0` (one instruction per nanosecond of virtual time).
 fn calibrate(k: u32) -> u32 {
     let t0 = mmio_read(SYST_CVR);
+    spin(k);
+    let t1 = mmio_read(SYST_CVR);
+    ticks_between(t0, t1)
+}
+
+/// Exactly `2 k` instructions (`k >= 1`).
+#[inline(always)]
+fn spin(k: u32) {
     // SAFETY: a register-only countdown loop; touches no memory and no stack.
     unsafe {
         asm!(
             "2:",
             "subs {0}, {0}, #1",
             "bne 2b",
-            inout(reg) k => _,
+            inout(reg) k.max(1) => _,
             options(nomem, nostack),
         );
     }
-    let t1 = mmio_read(SYST_CVR);
-    ticks_between(t0, t1)
+}
+
+/// Waits for the next SysTick decrement and returns the new value (a 3-instruction loop:
+/// `ldr; cmp; beq`), so that what follows starts within 3 instructions of a tick edge.
+#[inline(always)]
+fn tick_edge() -> u32 {
+    let v: u32;
+    // SAFETY: reads the SysTick current-value register (mapped, aligned) in a loop.
+    unsafe {
+        asm!(
+            "ldr {v0}, [{a}]",
+            "2:",
+            "ldr {v}, [{a}]",
+            "cmp {v}, {v0}",
+            "beq 2b",
+            a = in(reg) SYST_CVR,
+            v0 = out(reg) _,
+            v = out(reg) v,
+            options(nostack),
+        );
+    }
+    v
+}
+
+/// Reads SysTick, then counts the iterations of a 4-instruction loop (`ldr; adds; cmp; beq`)
+/// until it decrements: returns `(value read, iterations)`.
+#[inline(always)]
+fn tick_tail() -> (u32, u32) {
+    let (t, n): (u32, u32);
+    // SAFETY: reads the SysTick current-value register (mapped, aligned) in a loop.
+    unsafe {
+        asm!(
+            "ldr {t}, [{a}]",
+            "movs {n}, #0",
+            "2:",
+            "ldr {v}, [{a}]",
+            "adds {n}, {n}, #1",
+            "cmp {v}, {t}",
+            "beq 2b",
+            a = in(reg) SYST_CVR,
+            t = out(reg) t,
+            n = out(reg) n,
+            v = out(reg) _,
+            options(nostack),
+        );
+    }
+    (t, n)
+}
+
+/// Instructions between a tick edge and the next edge after `f`, less the tail loop: `f`'s
+/// instructions plus a constant (measured once on an empty `f`), to within the 3 + 4
+/// instructions of the two polling loops.
+#[inline(always)]
+fn raw_count<R>(ipt: u32, f: impl FnOnce() -> R) -> (R, u32) {
+    let t0 = tick_edge();
+    let r = f();
+    let (t1, n) = tick_tail();
+    let total = (ticks_between(t0, t1) + 1) * ipt;
+    (r, total.saturating_sub(4 * n))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -200,6 +266,36 @@ fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
     exit(false)
 }
 
+/// The instruction counter: SysTick ticks times instructions per tick, synchronised to tick
+/// edges, less the measured overhead.
+#[derive(Clone, Copy)]
+struct Cost {
+    /// Instructions per tick (40 on mps2-an386 under `-icount shift=0`).
+    ipt: u32,
+    /// What `raw_count` returns for an empty closure.
+    overhead: u32,
+    /// What the counter gives for a known `CHECK_INSTRUCTIONS`-instruction loop.
+    check: u32,
+}
+
+/// The length of the check loop (instructions).
+const CHECK_INSTRUCTIONS: u32 = 2 * 2000;
+
+impl Cost {
+    fn calibrate() -> Self {
+        const CAL: u32 = 100_000;
+        let ticks = calibrate(CAL).max(1);
+        let ipt = (2 * CAL + ticks / 2) / ticks;
+        let (_, overhead) = raw_count(ipt, || {});
+        let (_, raw) = raw_count(ipt, || spin(CHECK_INSTRUCTIONS / 2));
+        Self {
+            ipt,
+            overhead,
+            check: raw.saturating_sub(overhead),
+        }
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The session.
 
@@ -223,7 +319,12 @@ fn next_frame(parser: &mut Parser) -> u8 {
     }
 }
 
-fn serve<B: Block<f32, N>>(mut ctl: Sampled<f32, N, B>, parser: &mut Parser, stack_config: u32) {
+fn serve<B: Block<f32, N>>(
+    mut ctl: Sampled<f32, N, B>,
+    parser: &mut Parser,
+    stack_config: u32,
+    cost: Cost,
+) {
     paint();
     let mut steps = 0u32;
     loop {
@@ -237,10 +338,10 @@ fn serve<B: Block<f32, N>>(mut ctl: Sampled<f32, N, B>, parser: &mut Parser, sta
                 let r = f32_at(p, 0);
                 let dt = f32_at(p, 1);
                 let x = SVector::<f32, N>::from_fn(|i, _| f32_at(p, 2 + i));
-                let t0 = mmio_read(SYST_CVR);
-                let res = black_box(ctl.step(black_box(r), black_box(&x), black_box(dt)));
-                let t1 = mmio_read(SYST_CVR);
-                let ticks = ticks_between(t0, t1);
+                let (res, raw) = raw_count(cost.ipt, || {
+                    black_box(ctl.step(black_box(r), black_box(&x), black_box(dt)))
+                });
+                let instructions = raw.saturating_sub(cost.overhead);
                 let out = match res {
                     Ok(o) => Output {
                         error: None,
@@ -252,7 +353,7 @@ fn serve<B: Block<f32, N>>(mut ctl: Sampled<f32, N, B>, parser: &mut Parser, sta
                         u_pid: o.u_pid_sat,
                         u_mrac: o.u_mrac,
                         criterion: o.residual,
-                        ticks,
+                        instructions,
                     },
                     Err(e) => Output {
                         error: Some(e),
@@ -264,7 +365,7 @@ fn serve<B: Block<f32, N>>(mut ctl: Sampled<f32, N, B>, parser: &mut Parser, sta
                         u_pid: 0.0,
                         u_mrac: 0.0,
                         criterion: None,
-                        ticks,
+                        instructions,
                     },
                 };
                 send(proto::T_OUTPUT, &out.encode());
@@ -292,15 +393,18 @@ fn main() -> ! {
     paint();
     uart_init();
     systick_init();
-    const CAL: u32 = 100_000;
-    let cal = calibrate(CAL);
-    let mut hello = [0u8; 12];
+    let cost = Cost::calibrate();
+    let mut hello = [0u8; proto::HELLO_LEN];
     hello[0] = proto::VERSION;
     hello[1] = N as u8;
     hello[2] = L as u8;
     hello[3] = H as u8;
-    hello[4..8].copy_from_slice(&cal.to_le_bytes());
-    hello[8..12].copy_from_slice(&(2 * CAL).to_le_bytes());
+    for (i, v) in [cost.ipt, cost.overhead, cost.check, CHECK_INSTRUCTIONS]
+        .iter()
+        .enumerate()
+    {
+        hello[4 + 4 * i..8 + 4 * i].copy_from_slice(&v.to_le_bytes());
+    }
     send(proto::T_HELLO, &hello);
     loop {
         if next_frame(PARSER) != proto::H_CONFIG {
@@ -327,9 +431,9 @@ fn main() -> ! {
         let stack_config = stack_peak();
         send(proto::T_CONFIGURED, &p);
         match res {
-            Ok((Built::Pid(c), m)) => serve(Sampled::new(c, m), PARSER, stack_config),
-            Ok((Built::Mrac(c), m)) => serve(Sampled::new(c, m), PARSER, stack_config),
-            Ok((Built::Switch(c), m)) => serve(Sampled::new(c, m), PARSER, stack_config),
+            Ok((Built::Pid(c), m)) => serve(Sampled::new(c, m), PARSER, stack_config, cost),
+            Ok((Built::Mrac(c), m)) => serve(Sampled::new(c, m), PARSER, stack_config, cost),
+            Ok((Built::Switch(c), m)) => serve(Sampled::new(c, m), PARSER, stack_config, cost),
             Err(_) => continue,
         }
         exit(true);
