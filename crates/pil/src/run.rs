@@ -151,6 +151,10 @@ pub struct PilRun {
     pub elf: PathBuf,
     /// Its flash and RAM.
     pub footprint: Option<Footprint>,
+    /// Bytes of the encoded configuration.
+    pub config_bytes: usize,
+    /// Size of the sampled controller (configuration and state) on the target (bytes).
+    pub controller_bytes: u32,
     /// The target run's trace (plant in `f64`, controller on the target).
     #[serde(skip)]
     pub trace: Trace,
@@ -212,8 +216,12 @@ impl PilRun {
             );
         }
         s += &format!(
-            "  stack peak: {} B while stepping, {} B while configuring (of {} B)\n",
-            self.stack.stack_step, self.stack.stack_config, self.stack.stack_size
+            "  stack peak: {} B while stepping, {} B while configuring (of {} B); the controller is {} B, its configuration {} B on the wire\n",
+            self.stack.stack_step,
+            self.stack.stack_config,
+            self.stack.stack_size,
+            self.controller_bytes,
+            self.config_bytes
         );
         if let Some(f) = &self.footprint {
             s += &format!(
@@ -490,6 +498,7 @@ pub fn run_pil(sc: &Scenario, kind: ControllerKind, opts: &PilOptions) -> Result
     let run = run_loop::<f32>(sc, &mut ls)?;
     let (samples, mismatches, first) = (ls.k, ls.mismatches, ls.first);
     let counts = std::mem::take(&mut pil.instructions);
+    let pil_bytes = pil.controller_bytes;
     let stack = pil.finish()?;
     let wall_s = t0.elapsed().as_secs_f64();
 
@@ -502,6 +511,8 @@ pub fn run_pil(sc: &Scenario, kind: ControllerKind, opts: &PilOptions) -> Result
         controller: kind,
         sizes,
         footprint: footprint(&elf).ok(),
+        config_bytes: config.len(),
+        controller_bytes: pil_bytes,
         elf,
         status: run.status.clone(),
         refusal: run.refusal.map(|e| e.to_string()),

@@ -398,6 +398,8 @@ pub struct PilController {
     payload: Vec<u8>,
     /// Instructions of every step so far (as the target counted them).
     pub instructions: Vec<u32>,
+    /// Size of the sampled controller (configuration and state) on the target (bytes).
+    pub controller_bytes: u32,
     failure: Option<PilError>,
 }
 
@@ -409,16 +411,17 @@ impl PilController {
     pub fn configure(mut target: Target, n: usize, config: &[u8]) -> Result<Self, PilError> {
         target.send(proto::H_CONFIG, config)?;
         let p = target.expect(proto::T_CONFIGURED)?;
-        match p.as_slice() {
-            [0, _, _, ..] => {}
+        let controller_bytes = match p.as_slice() {
+            [0, _, _, a, b, c, d] => u32::from_le_bytes([*a, *b, *c, *d]),
             [st, code, detail, ..] => {
                 return Err(PilError::Refused(format!(
                     "status {st}, code {code}, detail {detail} (see proto::configured_status)"
                 )));
             }
             _ => return Err(PilError::Link("malformed CONFIGURED".into())),
-        }
+        };
         Ok(Self {
+            controller_bytes,
             target: Some(target),
             n,
             payload: Vec::with_capacity(4 * (n + 2)),
