@@ -337,7 +337,8 @@ fn method_of(sc: &Scenario) -> Result<Method, ScenarioError> {
             "simulation.solver",
             format!(
                 "processor-in-the-loop runs scenarios with the `sampled` solver, this one has \
-                 `{}`",
+                 `{}` (a sampled variant: `pwlctl_pil::sampled_variant`, `pwlctl-pil \
+                 --as-sampled SUBSTEPS`)",
                 s.name()
             ),
         )),

@@ -40,10 +40,10 @@ pub enum PilError {
     #[error("the target refused the configuration: {0}")]
     Refused(String),
     /// The scenario or the host controller could not be built.
-    #[error("{0}")]
+    #[error(transparent)]
     Scenario(#[from] pwlctl_sim::scenario::ScenarioError),
     /// Writing the results failed.
-    #[error("{0}")]
+    #[error(transparent)]
     Io(#[from] std::io::Error),
 }
 
