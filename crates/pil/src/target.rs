@@ -102,6 +102,18 @@ pub fn build_firmware(sizes: Sizes, kinds: &[&str]) -> Result<PathBuf, PilError>
     let dir = firmware_dir();
     let tag = format!("n{}-l{}-h{}-{}", sizes.n, sizes.l, sizes.h, kinds.join("-"));
     let target_dir = dir.join("target").join(&tag);
+    let elf = target_dir.join("thumbv7em-none-eabihf/release/pwlctl-pil-firmware");
+    if !elf.exists() {
+        eprintln!(
+            "building the PIL firmware for N={} L={} H={} ({}) in {} (the first build of a \
+             size takes a minute or more)",
+            sizes.n,
+            sizes.l,
+            sizes.h,
+            kinds.join(", "),
+            target_dir.display()
+        );
+    }
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let out = Command::new(cargo)
         .current_dir(&dir)
@@ -140,7 +152,7 @@ pub fn build_firmware(sizes: Sizes, kinds: &[&str]) -> Result<PathBuf, PilError>
             err.trim()
         )));
     }
-    Ok(target_dir.join("thumbv7em-none-eabihf/release/pwlctl-pil-firmware"))
+    Ok(elf)
 }
 
 /// The QEMU program: `PWLCTL_QEMU`, else `qemu-system-arm`.
