@@ -376,13 +376,34 @@ fn same(
 }
 
 /// The target and the host's controller stepped together on the same inputs; the target's
-/// output drives the loop.
-struct Lockstep<'a> {
-    target: &'a mut PilController,
-    host: Box<dyn SampledController<f32>>,
-    k: usize,
-    mismatches: usize,
-    first: Vec<Mismatch>,
+/// output drives the loop, every output pair is compared bit for bit.
+pub struct Lockstep<'a> {
+    /// The controller whose outputs drive the loop (the target).
+    pub target: &'a mut dyn SampledController<f32>,
+    /// The reference (the host's `f32` controller).
+    pub host: Box<dyn SampledController<f32>>,
+    /// Samples stepped.
+    pub k: usize,
+    /// Samples whose outputs differ.
+    pub mismatches: usize,
+    /// The first five differences.
+    pub first: Vec<Mismatch>,
+}
+
+impl<'a> Lockstep<'a> {
+    /// `target` checked against `host`.
+    pub fn new(
+        target: &'a mut dyn SampledController<f32>,
+        host: Box<dyn SampledController<f32>>,
+    ) -> Self {
+        Self {
+            target,
+            host,
+            k: 0,
+            mismatches: 0,
+            first: Vec::new(),
+        }
+    }
 }
 
 impl SampledController<f32> for Lockstep<'_> {
@@ -392,16 +413,14 @@ impl SampledController<f32> for Lockstep<'_> {
 
     fn step(&mut self, r: f32, x: &[f32], dt: f32) -> Result<ControlOutput<f32>, ControlError> {
         let t = self.target.step(r, x, dt);
-        if self.target.failure().is_none() {
-            let h = self.host.step(r, x, dt);
-            if !same(&t, &h) {
-                self.mismatches += 1;
-                if self.first.len() < 5 {
-                    self.first.push(Mismatch {
-                        k: self.k,
-                        what: format!("target {} / host {}", describe(&t), describe(&h)),
-                    });
-                }
+        let h = self.host.step(r, x, dt);
+        if !same(&t, &h) {
+            self.mismatches += 1;
+            if self.first.len() < 5 {
+                self.first.push(Mismatch {
+                    k: self.k,
+                    what: format!("target {} / host {}", describe(&t), describe(&h)),
+                });
             }
         }
         self.k += 1;
@@ -489,13 +508,7 @@ pub fn run_pil(sc: &Scenario, kind: ControllerKind, opts: &PilOptions) -> Result
     }
     let mut pil = PilController::configure(tgt, sc.n, &config)?;
     let host = build::sampled_controller::<f32>(sc, kind, method)?;
-    let mut ls = Lockstep {
-        target: &mut pil,
-        host,
-        k: 0,
-        mismatches: 0,
-        first: Vec::new(),
-    };
+    let mut ls = Lockstep::new(&mut pil, host);
     let run = run_loop::<f32>(sc, &mut ls)?;
     let (samples, mismatches, first) = (ls.k, ls.mismatches, ls.first);
     let counts = std::mem::take(&mut pil.instructions);
