@@ -85,6 +85,10 @@ pub struct Crossing {
 pub struct RunEnd {
     /// Why it ended.
     pub status: RunStatus,
+    /// The controller's refusal that ended a sampled run, if one did (a lost link to a target,
+    /// a measurement it refused).
+    #[serde(skip)]
+    pub refusal: Option<ControlError>,
     /// Plant region crossings located between samples (adaptive solver only).
     pub crossings: Vec<Crossing>,
 }
@@ -331,7 +335,11 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             break;
         }
     }
-    RunEnd { status, crossings }
+    RunEnd {
+        status,
+        crossings,
+        refusal: None,
+    }
 }
 
 fn axpy_joint<C: Continuous<f64>, const N: usize>(
@@ -498,7 +506,7 @@ fn locate<C: Continuous<f64>, const N: usize>(
 /// controller's form: the core's [`Sampled`] block, or any [`SampledController`] (a controller on
 /// a target under emulation, an FMU, Python) through [`LoopController`].
 pub fn run_sampled_with(
-    ctl: &mut impl LoopController,
+    ctl: &mut (impl LoopController + ?Sized),
     plant: &mut dyn SampledPlant,
     signal: &Signal,
     dt: f64,
@@ -506,6 +514,7 @@ pub fn run_sampled_with(
     rec: &mut impl Recorder,
 ) -> RunEnd {
     let mut status = RunStatus::Completed;
+    let mut refusal = None;
     for k in 0..=steps {
         let t = k as f64 * dt;
         // The sampled controller reads r at the sample instant, like everything else it reads.
@@ -513,6 +522,7 @@ pub fn run_sampled_with(
         let u = match ctl.step_recorded(t, r, plant, dt, rec) {
             Ok(u) => u,
             Err(e) => {
+                refusal = Some(e);
                 status = match e {
                     ControlError::Step(
                         pwlctl_core::StepError::StateOutsidePartition
@@ -541,6 +551,7 @@ pub fn run_sampled_with(
     RunEnd {
         status,
         crossings: Vec::new(),
+        refusal,
     }
 }
 
@@ -587,7 +598,9 @@ impl<const N: usize, B: Block<f64, N>> LoopController for Sampled<f64, N, B> {
     }
 }
 
-impl LoopController for dyn SampledController<f64> + '_ {
+/// A controller in any scalar (`f64`, or `f32` as firmware runs it) behind the dimension-free
+/// interface: the plant's `f64` measurement is rounded to `T` and `u` converted back.
+impl<T: pwlctl_core::Real> LoopController for dyn SampledController<T> + '_ {
     fn step_recorded(
         &mut self,
         t: f64,
@@ -597,8 +610,29 @@ impl LoopController for dyn SampledController<f64> + '_ {
         rec: &mut impl Recorder,
     ) -> Result<f64, ControlError> {
         let x = plant.measure();
-        let o: ControlOutput<f64> = self.step(r, x, dt)?;
+        let cv = |v: f64| nalgebra::convert::<f64, T>(v);
+        let back = |v: T| -> f64 { nalgebra::try_convert::<T, f64>(v).unwrap_or(f64::NAN) };
+        let mut xs = [T::zero(); crate::scenario::MAX_STATES];
+        for (d, s) in xs.iter_mut().zip(x) {
+            *d = cv(*s);
+        }
+        let o: ControlOutput<T> = self.step(cv(r), &xs[..x.len().min(xs.len())], cv(dt))?;
         let n = o.n;
+        let arr = |a: &[T; crate::scenario::MAX_STATES]| {
+            let mut b = [0.0; crate::scenario::MAX_STATES];
+            for (d, s) in b.iter_mut().zip(a) {
+                *d = back(*s);
+            }
+            b
+        };
+        let (xm, e) = (arr(&o.xm), arr(&o.e));
+        let params = o.params.as_ref().map(|(f, k)| (arr(f), back(*k)));
+        let xhat = o.x_hat.as_ref().map(arr);
+        let ident = o
+            .ident
+            .as_ref()
+            .map(|(a, b, xn)| (arr(a), back(*b), back(*xn)));
+        let u = back(o.u);
         rec.record(&Sample {
             t,
             r,
@@ -606,23 +640,23 @@ impl LoopController for dyn SampledController<f64> + '_ {
             ref_region: o.ref_region,
             stage: o.stage,
             handover: o.handover,
-            u: o.u,
-            u_pid: o.u_pid,
-            u_mrac: o.u_mrac,
-            blend: o.blend,
-            criterion: o.criterion,
+            u,
+            u_pid: back(o.u_pid),
+            u_mrac: back(o.u_mrac),
+            blend: back(o.blend),
+            criterion: o.criterion.map(back),
             x,
-            xm: &o.xm[..n],
-            e: &o.e[..n],
-            params: o.params.as_ref().map(|(f, k)| (&f[..n], *k)),
-            xhat: o.x_hat.as_ref().map(|v| &v[..n]),
-            ident: o.ident.as_ref().map(|(a, b, xn)| Ident {
+            xm: &xm[..n],
+            e: &e[..n],
+            params: params.as_ref().map(|(f, k)| (&f[..n], *k)),
+            xhat: xhat.as_ref().map(|v| &v[..n]),
+            ident: ident.as_ref().map(|(a, b, xn)| Ident {
                 a: &a[..n],
                 b: *b,
                 xn_hat: *xn,
             }),
             plant: plant.signals(),
         });
-        Ok(o.u)
+        Ok(u)
     }
 }

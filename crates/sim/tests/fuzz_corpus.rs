@@ -14,7 +14,8 @@ use pwlctl_core::Real;
 use pwlctl_core::prelude::*;
 use pwlctl_core::switch::Criterion;
 use pwlctl_sim::runner;
-use pwlctl_sim::scenario::{ControllerKind, ReferenceKind, Scenario, SolverName, parse_file};
+use pwlctl_sim::scenario::file::{ReferenceKind, parse_file};
+use pwlctl_sim::scenario::{ControllerKind, Scenario, SolverSettings};
 
 // ---- copy of fuzz/src/lib.rs: scenario_property -----------------------------------------------
 
@@ -42,14 +43,14 @@ fn scenario_property(data: &[u8]) -> ScenarioOutcome {
     let Ok(mut sc) = Scenario::from_text(text, "<fuzz>", None) else {
         return ScenarioOutcome::Rejected;
     };
-    let substeps = match sc.raw.simulation.solver {
-        SolverName::Sampled => sc.raw.simulation.substeps(),
-        SolverName::JointRk4 | SolverName::Adaptive => 1,
+    let substeps = match sc.simulation.solver {
+        SolverSettings::Sampled { substeps, .. } => substeps,
+        SolverSettings::JointRk4 | SolverSettings::Adaptive { .. } => 1,
     };
     if substeps > MAX_WORK {
         return ScenarioOutcome::SkippedWork;
     }
-    sc.steps = sc.steps.min(MAX_STEPS).min(MAX_WORK / substeps);
+    sc.simulation.steps = sc.simulation.steps.min(MAX_STEPS).min(MAX_WORK / substeps);
     let mut runs = 0;
     for kind in [
         ControllerKind::Pid,
