@@ -114,6 +114,10 @@ enum Command {
         /// handover, ident.
         #[arg(long, value_name = "LIST")]
         signals: Vec<String>,
+        /// Run the controller on an emulated Cortex-M4F under QEMU (processor in the loop; a
+        /// `sampled`-solver scenario; needs qemu-system-arm, see docs/firmware.md).
+        #[arg(long)]
+        pil: bool,
         /// Read SCENARIO as a study file and rerun its run I (as `sweep --rerun I`).
         #[arg(long, value_name = "I", conflicts_with = "controller")]
         index: Option<usize>,
@@ -199,6 +203,7 @@ fn main() -> ExitCode {
             no_trace,
             decimate,
             signals,
+            pil,
             ..
         } => run::run(run::RunArgs {
             scenario,
@@ -208,6 +213,7 @@ fn main() -> ExitCode {
             no_trace,
             decimate,
             signals,
+            pil,
         }),
         Command::Compare {
             scenario,

@@ -34,6 +34,8 @@ pub struct RunArgs {
     pub decimate: Option<usize>,
     /// Extra trace columns.
     pub signals: Vec<String>,
+    /// Run the controller on an emulated Cortex-M4F (processor in the loop).
+    pub pil: bool,
 }
 
 /// The extra columns named on the command line.
@@ -71,6 +73,9 @@ pub fn run(a: RunArgs) -> Result<()> {
         .out
         .unwrap_or_else(|| PathBuf::from(format!("out/run/{}-{}", sc.name, kind.as_str())));
     ensure_writable(&out)?;
+    if a.pil {
+        return pil(&sc, kind, &out, a.json);
+    }
     let samples = sc.simulation.steps + 1;
     let every = a.decimate.unwrap_or_else(|| samples.div_ceil(KEEP).max(1));
     let mut dec = Decimated::new(sc.n, every, samples, &[]);
@@ -138,6 +143,34 @@ pub fn run(a: RunArgs) -> Result<()> {
             "warning: the run {}; the trace stops there. {}",
             report::status_text(&result.status),
             report::divergence_hint(&sc, &result.status)
+        );
+    }
+    Ok(())
+}
+
+/// `pwlctl run --pil`: the controller on the target under QEMU, the plant in the simulator; the
+/// target's commands compared with the same controller in `f32` on the host and with the `f64`
+/// simulation (`pwlctl-pil`, `docs/firmware.md`).
+fn pil(sc: &Scenario, kind: ControllerKind, out: &Path, json: bool) -> Result<()> {
+    let run = pwlctl_pil::run_pil(sc, kind, &pwlctl_pil::PilOptions::default())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", sc.file))?;
+    run.write(out)
+        .map_err(|e| anyhow::anyhow!("cannot write into {}: {e}", out.display()))?;
+    if json {
+        let text = std::fs::read_to_string(out.join("pil.json")).unwrap_or_default();
+        outln!("{text}");
+    } else {
+        out!("{}", run.summary());
+        outln!(
+            "Wrote trace.csv, instructions.csv and pil.json to {}",
+            out.display()
+        );
+    }
+    if run.host_f32.mismatches > 0 {
+        bail!(
+            "{} of {} commands of the target differ from the host's f32 run",
+            run.host_f32.mismatches,
+            run.host_f32.samples
         );
     }
     Ok(())

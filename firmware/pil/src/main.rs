@@ -352,7 +352,7 @@ fn serve<B: Block<f32, N>>(
                         u: o.u,
                         u_pid: o.u_pid_sat,
                         u_mrac: o.u_mrac,
-                        criterion: o.residual,
+                        criterion: o.criterion,
                         instructions,
                     },
                     Err(e) => Output {
