@@ -227,10 +227,14 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
 pub fn run(path: &Path, json_out: bool) -> Result<()> {
     let sc = Scenario::load(path)?;
     let (an, v) = analyze(&sc)?;
+    let text = report(&sc, &an, &v);
+    if text.contains("[FAIL]") {
+        crate::exit::flag(crate::exit::CHECK_FAILED);
+    }
     if json_out {
         outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        out!("{}", report(&sc, &an, &v));
+        out!("{text}");
     }
     Ok(())
 }

@@ -15,6 +15,9 @@ macro_rules! out {
             if e.kind() == std::io::ErrorKind::BrokenPipe {
                 std::process::exit(0);
             }
+            // A full disk or a closed terminal: say so, do not report success.
+            eprintln!("error: cannot write to standard output: {e}");
+            std::process::exit(1);
         }
     }};
 }
@@ -25,6 +28,30 @@ macro_rules! outln {
         out!($($t)*);
         out!("\n");
     }};
+}
+
+/// Exit statuses (documented in README.md): 0 when everything completed, [`ENDED_EARLY`] when a
+/// run diverged or left its partition (its files are still written), [`CHECK_FAILED`] for an
+/// `analyze` with a `[FAIL]` verdict, 1 for errors, 2 for usage errors (clap).
+pub mod exit {
+    use std::sync::atomic::{AtomicU8, Ordering};
+
+    /// A run ended before its horizon.
+    pub const ENDED_EARLY: u8 = 3;
+    /// A check reported a failure.
+    pub const CHECK_FAILED: u8 = 4;
+
+    static CODE: AtomicU8 = AtomicU8::new(0);
+
+    /// Records an outcome; the process exits with the largest recorded.
+    pub fn flag(code: u8) {
+        CODE.fetch_max(code, Ordering::Relaxed);
+    }
+
+    /// The status to exit with.
+    pub fn code() -> u8 {
+        CODE.load(Ordering::Relaxed)
+    }
 }
 
 mod analyze;
@@ -235,7 +262,7 @@ fn main() -> ExitCode {
         Command::Validate { scenario } => validate(&scenario),
     };
     match res {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => ExitCode::from(exit::code()),
         Err(e) => {
             let msg = format!("{e:#}").replace('\n', " ");
             eprintln!("error: {msg}");
@@ -299,6 +326,9 @@ fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> 
     let mut runs = Vec::new();
     for v in &variants {
         let r = run_variant(v)?;
+        if r.status != pwlctl_sim::solver::RunStatus::Completed {
+            exit::flag(exit::ENDED_EARLY);
+        }
         let file: String = v
             .label
             .chars()

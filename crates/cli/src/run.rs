@@ -139,6 +139,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         outln!("Wrote {what} to {}", out.display());
     }
     if result.status != RunStatus::Completed {
+        crate::exit::flag(crate::exit::ENDED_EARLY);
         eprintln!(
             "warning: the run {}; the trace stops there. {}",
             report::status_text(&result.status),

@@ -86,10 +86,16 @@ fn every_example_validates_and_runs() {
         assert!(o.status.success(), "validate {fs}: {}", stderr(&o));
         let out = tmp(&format!("ex-{}", f.file_stem().unwrap().to_string_lossy()));
         let o = pwlctl(&["run", fs, "--out", out.to_str().unwrap()]);
-        assert!(o.status.success(), "run {fs}: {}", stderr(&o));
         for file in ["trace.csv", "summary.json"] {
             assert!(out.join(file).is_file(), "{fs}: no {file}");
         }
+        // Exit 0 exactly when the run completed, 3 when it ended early (its files written).
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        let completed = summary["status"]["status"] == "completed";
+        let want = if completed { 0 } else { 3 };
+        assert_eq!(o.status.code(), Some(want), "run {fs}: {}", stderr(&o));
     }
 }
 
@@ -353,7 +359,8 @@ fn close(v: &serde_json::Value, e: f64, tol: f64, what: &str) {
 #[test]
 fn analyze_reports_the_paper_matrices() {
     let o = pwlctl(&["analyze", CASE1, "--json"]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    // The paper's own run does not meet Theorem 10's dwell condition: a failed check, exit 4.
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let r1 = &v["regions"][0];
     // det(sI - A_m1) = s^2 + 5 s + 10: s = -2.5 +- i sqrt(15)/2.
@@ -446,7 +453,7 @@ fn analyze_gives_verdicts_for_an_unstable_reference_model() {
         )
     });
     let o = pwlctl(&["analyze", p.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
         text.contains("[FAIL] reference model A_m is NOT Hurwitz"),
@@ -547,4 +554,26 @@ fn review_regressions() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// A write to a full standard output is an error (exit 1), not a success.
+#[test]
+fn a_full_stdout_is_an_error() {
+    let full = std::fs::OpenOptions::new().write(true).open("/dev/full");
+    let Ok(full) = full else {
+        return; // no /dev/full on this system
+    };
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_pwlctl"))
+        .current_dir(root)
+        .args(["validate", CASE1])
+        .stdout(full)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("cannot write to standard output"),
+        "{}",
+        stderr(&o)
+    );
 }
