@@ -1,0 +1,64 @@
+"""Turns pwlctl's outputs into result rows for table.py.
+
+  pwlctl_row.py run TRACE.csv C_TRACE.csv SECONDS   the `pwlctl run` row: MSE of e1, e2 from
+      pwlctl's trace.csv, the largest |difference| of x, x_m to the C loop's frozen-per-sample
+      trace (peers_c --semantics frozen --trace), and the time per simulation
+  pwlctl_row.py robustness THREADS PLANTS SECONDS   a `pwlctl robustness` row: 2 variants per
+      plant, so 2 PLANTS simulations in SECONDS of wall time
+"""
+
+import csv
+import json
+import sys
+
+
+def read(path, columns):
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        sys.exit(f"error: {path}: no rows")
+    missing = [c for c in columns if c not in rows[0]]
+    if missing:
+        sys.exit(f"error: {path}: no column {', '.join(missing)}")
+    return [[float(r[c]) for c in columns] for r in rows]
+
+
+def number(text, what):
+    try:
+        v = float(text)
+    except ValueError:
+        sys.exit(f"error: {what} must be a number, found {text!r}")
+    if not v > 0.0:
+        sys.exit(f"error: {what} must be positive, found {text!r}")
+    return v
+
+
+def main(argv):
+    if len(argv) == 4 and argv[0] == "run":
+        cols = ["t", "x1", "x2", "xm1", "xm2"]
+        p = read(argv[1], cols)
+        c = read(argv[2], cols)
+        if len(p) != len(c):
+            sys.exit(f"error: {len(p)} samples in {argv[1]}, {len(c)} in {argv[2]}")
+        n = len(p)
+        mse = [sum((r[3] - r[1]) ** 2 for r in p) / n, sum((r[4] - r[2]) ** 2 for r in p) / n]
+        diff = max(abs(a - b) for rp, rc in zip(p, c) for a, b in zip(rp, rc))
+        row = {"row": "pwlctl-run", "label": "pwlctl run (CLI)", "semantics": "frozen",
+               "mse": mse, "samples": n, "trace_max_abs_diff": diff,
+               "time_per_sim_s": number(argv[3], "SECONDS")}
+    elif len(argv) == 4 and argv[0] == "robustness":
+        threads = int(number(argv[1], "THREADS"))
+        plants = int(number(argv[2], "PLANTS"))
+        secs = number(argv[3], "SECONDS")
+        sims = 2 * plants
+        row = {"row": f"pwlctl-robustness-{threads}",
+               "label": f"pwlctl robustness, {threads} thr.", "semantics": "frozen",
+               "time_per_sim_s": secs / sims, "sims_per_s": sims / secs, "plants": plants,
+               "sims": sims, "wall_s": secs}
+    else:
+        sys.exit(__doc__)
+    print(json.dumps(row))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
