@@ -3,6 +3,9 @@
   pwlctl_row.py run TRACE.csv C_TRACE.csv SECONDS   the `pwlctl run` row: MSE of e1, e2 from
       pwlctl's trace.csv, the largest |difference| of x, x_m to the C loop's frozen-per-sample
       trace (peers_c --semantics frozen --trace), and the time per simulation
+  pwlctl_row.py adaptive TRACE.csv PLANTS SECONDS  the row of pwlctl's adaptive solver: MSE
+      from its trace.csv, time per simulation from a 1-thread robustness study of PLANTS x 2
+      simulations in SECONDS
   pwlctl_row.py robustness THREADS PLANTS SECONDS   a `pwlctl robustness` row: 2 variants per
       plant, so 2 PLANTS simulations in SECONDS of wall time
 """
@@ -46,6 +49,14 @@ def main(argv):
         row = {"row": "pwlctl-run", "label": "pwlctl run (CLI)", "semantics": "frozen",
                "mse": mse, "samples": n, "trace_max_abs_diff": diff,
                "time_per_sim_s": number(argv[3], "SECONDS")}
+    elif len(argv) == 4 and argv[0] == "adaptive":
+        p = read(argv[1], ["x1", "x2", "xm1", "xm2"])
+        n = len(p)
+        mse = [sum((r[2] - r[0]) ** 2 for r in p) / n, sum((r[3] - r[1]) ** 2 for r in p) / n]
+        sims = 2 * int(number(argv[2], "PLANTS"))
+        row = {"row": "pwlctl-adaptive", "label": "pwlctl adaptive DP45 1e-6",
+               "semantics": "plant-ev", "mse": mse, "samples": n,
+               "time_per_sim_s": number(argv[3], "SECONDS") / sims}
     elif len(argv) == 4 and argv[0] == "robustness":
         threads = int(number(argv[1], "THREADS"))
         plants = int(number(argv[2], "PLANTS"))

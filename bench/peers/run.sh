@@ -2,7 +2,7 @@
 # The peer benchmark (bench/peers/README.md): pwlctl beside a C loop, numpy, SciPy solve_ivp,
 # python-control and a high-accuracy reference on the scenario of bench/peers/peers.toml.
 #
-#   bash bench/peers/run.sh           the full run (about 5 minutes on an idle 2-core machine)
+#   bash bench/peers/run.sh           the full run (a few minutes on an idle 2-core machine)
 #   bash bench/peers/run.sh --quick   a smoke run: few repeats, 20 plants (under 2 minutes once
 #                                     the Python packages are installed)
 #
@@ -64,6 +64,10 @@ tols=(
   # the MSE and 1e-12 absolute on every sample of x and x_m (both are of order 1).
   --tol pwlctl=1e-12
   --tol pwlctl-trace=1e-12
+  # pwlctl's adaptive solver locates the plant's crossings but switches the reference model
+  # and P_i at the samples only: the same first-order lag as "frozen" for those two, measured
+  # earlier "about 0.6 %" off at any tolerance; bound 1 %.
+  --tol pwlctl-adaptive=1e-2
 )
 
 # --- environment -------------------------------------------------------------------------
@@ -133,6 +137,16 @@ t1=$(RAYON_NUM_THREADS=1 median_wall "$reps" "${robust[@]}")
 "$py" "$here/pwlctl_row.py" robustness 1 "$plants" "$t1" >> "$results"
 t2=$(RAYON_NUM_THREADS=2 median_wall "$reps" "${robust[@]}")
 "$py" "$here/pwlctl_row.py" robustness 2 "$plants" "$t2" >> "$results"
+
+echo "pwlctl adaptive solver (Dormand-Prince 5(4), rtol 1e-6, atol 1e-9)"
+adaptive="$out/peers-adaptive.toml"
+sed 's/^solver = "joint_rk4"$/solver = "adaptive"\nrtol = 1e-6\natol = 1e-9/' "$scenario" > "$adaptive"
+grep -q '^solver = "adaptive"$' "$adaptive" || { echo "could not set the solver in $adaptive" >&2; exit 1; }
+"$pw" run "$adaptive" --out "$out/pwlctl-adaptive" > /dev/null
+a_plants=$((plants < 100 ? plants : 100))
+ta=$(RAYON_NUM_THREADS=1 median_wall "$reps" "$pw" robustness "$adaptive" \
+  --controller mrac --controller mrac:R=1.0 --plants "$a_plants")
+"$py" "$here/pwlctl_row.py" adaptive "$out/pwlctl-adaptive/trace.csv" "$a_plants" "$ta" >> "$results"
 
 cd "$here"
 echo "numpy"

@@ -72,7 +72,7 @@ def main():
     ref = rows["reference"]["mse"]
 
     order = ["c-stage", "c-frozen", "pwlctl-run", "pwlctl-robustness-1", "pwlctl-robustness-2",
-             "numpy", "scipy", "python-control", "reference"]
+             "pwlctl-adaptive", "numpy", "scipy", "python-control", "reference"]
     print()
     head = (f"{'peer':<28} {'semantics':<10} {'per simulation':>15} {'MC sims/s':>10} "
             f"{'MSE x1':>14} {'MSE x2':>14} {'rel. to ref x1':>14} {'x2':>9}")
@@ -91,7 +91,9 @@ def main():
     print("Semantics: stage = regions, P_i and r(t) chosen inside each RK4 stage; frozen = regions,")
     print("P_i and r(t_k+) chosen at each sample and held over the 10 ms step (pwlctl joint_rk4);")
     print("events = region changes located as terminal events (both boundaries), r split at t = 20;")
-    print("rhs = regions and r(t) evaluated in every right-hand-side call, no event location.")
+    print("rhs = regions and r(t) evaluated in every right-hand-side call, no event location;")
+    print("plant-ev = the plant's region changes at its located crossing, the reference model's")
+    print("region and P_i at the samples (pwlctl adaptive; its time: robustness, 1 thread).")
     print("Monte Carlo: C and numpy scale the two a21 entries by 1 + U(-0.2, 0.2) (SplitMix64, seed")
     print("1 + k); pwlctl robustness scales every entry of the last row of A_i and b_i (a21, a22, b2")
     print("of both regions) and runs two variants (mrac, mrac:R=1.0, the same loop) per plant: its")
@@ -126,6 +128,7 @@ def main():
         "scipy": ("reference", "scipy"),
         "python-control": ("reference", "python-control"),
         "pwlctl-run": ("c-frozen", "pwlctl"),
+        "pwlctl-adaptive": ("reference", "pwlctl-adaptive"),
     }
     if "c-stage" in rows:
         checks.append(("c-stage vs the figures measured earlier",
