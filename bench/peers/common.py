@@ -4,6 +4,7 @@ Only data and bookkeeping live here (the matrices, the sample grid, the seeded p
 timing and the JSON line each peer prints); every peer writes its own dynamics and integration.
 """
 
+import argparse
 import json
 import statistics
 import sys
@@ -81,8 +82,6 @@ def emit(**fields):
 
 def positive_int(text):
     """argparse type: an integer >= 0 (a clear error otherwise)."""
-    import argparse
-
     try:
         v = int(text)
     except ValueError:

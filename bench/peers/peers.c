@@ -192,7 +192,7 @@ int main(int argc, char **argv) {
         times[r] = now() - t0;
         sink += m[0];
     }
-    double median = NAN;
+    double median = 0.0;
     if (repeats > 0) {
         qsort(times, (size_t)repeats, sizeof(double), cmp);
         median = repeats % 2 ? times[repeats / 2]
@@ -215,13 +215,16 @@ int main(int argc, char **argv) {
         batch_mean[0] /= plants;
         batch_mean[1] /= plants;
     }
+    /* JSON has no NaN: a quantity that was not measured (--repeats 0, --plants 0) is null. */
+    char t_single[32] = "null", rate[32] = "null";
+    if (repeats > 0) snprintf(t_single, sizeof t_single, "%.6e", median);
+    if (plants > 0) snprintf(rate, sizeof rate, "%.6e", plants / t_batch);
     printf("{\"peer\": \"c\", \"semantics\": \"%s\", \"mse\": [%.17g, %.17g], "
-           "\"time_per_sim_s\": %.6e, \"repeats\": %ld, \"plants\": %ld, "
-           "\"batch_s\": %.6e, \"sims_per_s\": %.6e, \"batch_mean_mse\": [%.17g, %.17g], "
+           "\"time_per_sim_s\": %s, \"repeats\": %ld, \"plants\": %ld, "
+           "\"batch_s\": %.6e, \"sims_per_s\": %s, \"batch_mean_mse\": [%.17g, %.17g], "
            "\"check\": %.3g}\n",
-           per_stage ? "stage" : "frozen", mse[0], mse[1], median, repeats, plants, t_batch,
-           plants > 0 ? plants / t_batch : NAN, batch_mean[0], batch_mean[1],
-           repeats > 0 ? sink / repeats : 0.0);
+           per_stage ? "stage" : "frozen", mse[0], mse[1], t_single, repeats, plants, t_batch,
+           rate, batch_mean[0], batch_mean[1], repeats > 0 ? sink / repeats : 0.0);
     free(times);
     return 0;
 }

@@ -60,7 +60,7 @@ def simulate(method="RK45", rtol=1e-6, atol=1e-9):
             sel = sel[sel <= t1]
             sol = solve_ivp(rhs(ip, jm, r), (t, t1), y, method=method, rtol=rtol, atol=atol,
                             t_eval=sel, events=[boundary(0, ip), boundary(2, jm)])
-            if not sol.success and sol.status != 1:
+            if sol.status == -1:
                 raise RuntimeError(f"solve_ivp failed at t = {t}: {sol.message}")
             k = sol.t.size
             out[done:done + k] = sol.y.T
