@@ -11,6 +11,8 @@
 # and exits non-zero if a peer's MSE is further from its yardstick than its semantics explains.
 # Results: target/peers/results.jsonl.
 set -euo pipefail
+# No __pycache__ in the source tree.
+export PYTHONDONTWRITEBYTECODE=1
 
 quick=0
 case "${1:-}" in
