@@ -64,14 +64,18 @@ def a21_factors(plants, seed=1, spread=0.2):
 
 
 def median_time(fn, repeats):
-    """Median wall time of fn() over max(repeats, 1) calls, and the last call's result."""
-    times = []
+    """Median wall and CPU time of fn() over max(repeats, 1) calls, and the last call's result.
+
+    CPU time (time.process_time, all threads) is what a call costs whatever else the machine
+    is doing; wall time is what one waits."""
+    walls, cpus = [], []
     result = None
     for _ in range(max(repeats, 1)):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         result = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), result
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), statistics.median(cpus), result
 
 
 def emit(**fields):

@@ -18,8 +18,8 @@
  *
  * Usage: peers_c [--semantics stage|frozen] [--repeats R] [--plants N] [--seed S]
  *                [--spread W] [--trace FILE]
- * Prints one JSON object: the nominal MSE of e1, e2 over the 4001 samples, the median time of
- * one 40 s simulation over R repeats, and the Monte Carlo batch (N plants, one thread, the two
+ * Prints one JSON object: the nominal MSE of e1, e2 over the 4001 samples, the median wall and
+ * CPU time of one 40 s simulation over R repeats, and the Monte Carlo batch (N plants, one thread, the two
  * a21 entries scaled by 1 + U(-W, W) drawn from SplitMix64 seeded with seed + k for plant k).
  *
  * Build: gcc -O2 -o peers_c peers.c -lm
@@ -118,15 +118,25 @@ static double uniform(uint64_t *s, double lo, double hi) {
     return lo + (hi - lo) * ((double)(splitmix(s) >> 11) / 9007199254740992.0);
 }
 
-static double now(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
 static int cmp(const void *a, const void *b) {
     double x = *(const double *)a, y = *(const double *)b;
     return (x > y) - (x < y);
+}
+
+static double clock_s(clockid_t id) {
+    struct timespec ts;
+    clock_gettime(id, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+static double now(void) { return clock_s(CLOCK_MONOTONIC); }
+
+/* CPU time of this process: what a run costs whatever else the machine is doing. */
+static double cpu(void) { return clock_s(CLOCK_PROCESS_CPUTIME_ID); }
+
+static double median_of(double *v, long n) {
+    qsort(v, (size_t)n, sizeof(double), cmp);
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
 static void fail(const char *msg, const char *arg) {
@@ -183,25 +193,26 @@ int main(int argc, char **argv) {
     }
     simulate(&nominal, per_stage, mse, NULL);
 
-    double *times = malloc(sizeof(double) * (size_t)(repeats > 0 ? repeats : 1));
-    if (!times) fail("out of memory", NULL);
+    size_t cap = (size_t)(repeats > 0 ? repeats : 1);
+    double *times = malloc(sizeof(double) * cap), *cpus = malloc(sizeof(double) * cap);
+    if (!times || !cpus) fail("out of memory", NULL);
     double sink = 0.0, m[2];
     for (long r = 0; r < repeats; r++) {
-        double t0 = now();
+        double t0 = now(), c0 = cpu();
         simulate(&nominal, per_stage, m, NULL);
         times[r] = now() - t0;
+        cpus[r] = cpu() - c0;
         sink += m[0];
     }
-    double median = 0.0;
+    double median = 0.0, median_cpu = 0.0;
     if (repeats > 0) {
-        qsort(times, (size_t)repeats, sizeof(double), cmp);
-        median = repeats % 2 ? times[repeats / 2]
-                             : 0.5 * (times[repeats / 2 - 1] + times[repeats / 2]);
+        median = median_of(times, repeats);
+        median_cpu = median_of(cpus, repeats);
     }
 
-    double batch_mean[2] = {0.0, 0.0}, t_batch = 0.0;
+    double batch_mean[2] = {0.0, 0.0}, t_batch = 0.0, c_batch = 0.0;
     if (plants > 0) {
-        double t0 = now();
+        double t0 = now(), c0 = cpu();
         for (long k = 0; k < plants; k++) {
             uint64_t s = seed + (uint64_t)k;
             Plant p = nominal;
@@ -212,19 +223,28 @@ int main(int argc, char **argv) {
             batch_mean[1] += m[1];
         }
         t_batch = now() - t0;
+        c_batch = cpu() - c0;
         batch_mean[0] /= plants;
         batch_mean[1] /= plants;
     }
     /* JSON has no NaN: a quantity that was not measured (--repeats 0, --plants 0) is null. */
-    char t_single[32] = "null", rate[32] = "null";
-    if (repeats > 0) snprintf(t_single, sizeof t_single, "%.6e", median);
-    if (plants > 0) snprintf(rate, sizeof rate, "%.6e", plants / t_batch);
+    char t_single[32] = "null", c_single[32] = "null", rate[32] = "null", c_rate[32] = "null";
+    if (repeats > 0) {
+        snprintf(t_single, sizeof t_single, "%.6e", median);
+        snprintf(c_single, sizeof c_single, "%.6e", median_cpu);
+    }
+    if (plants > 0) {
+        snprintf(rate, sizeof rate, "%.6e", plants / t_batch);
+        snprintf(c_rate, sizeof c_rate, "%.6e", plants / c_batch);
+    }
     printf("{\"peer\": \"c\", \"semantics\": \"%s\", \"mse\": [%.17g, %.17g], "
-           "\"time_per_sim_s\": %s, \"repeats\": %ld, \"plants\": %ld, "
-           "\"batch_s\": %.6e, \"sims_per_s\": %s, \"batch_mean_mse\": [%.17g, %.17g], "
-           "\"check\": %.3g}\n",
-           per_stage ? "stage" : "frozen", mse[0], mse[1], t_single, repeats, plants, t_batch,
-           rate, batch_mean[0], batch_mean[1], repeats > 0 ? sink / repeats : 0.0);
+           "\"time_per_sim_s\": %s, \"cpu_per_sim_s\": %s, \"repeats\": %ld, "
+           "\"plants\": %ld, \"batch_s\": %.6e, \"sims_per_s\": %s, "
+           "\"sims_per_cpu_s\": %s, \"batch_mean_mse\": [%.17g, %.17g], \"check\": %.3g}\n",
+           per_stage ? "stage" : "frozen", mse[0], mse[1], t_single, c_single, repeats, plants,
+           t_batch, rate, c_rate, batch_mean[0], batch_mean[1],
+           repeats > 0 ? sink / repeats : 0.0);
     free(times);
+    free(cpus);
     return 0;
 }

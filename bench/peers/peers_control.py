@@ -52,9 +52,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=c.positive_int, default=5)
     a = ap.parse_args()
-    t, (x, xm) = c.median_time(simulate, a.repeats)
+    t, cput, (x, xm) = c.median_time(simulate, a.repeats)
     c.emit(peer="python-control", semantics="rhs", method="RK45", rtol=RTOL, atol=ATOL,
-           mse=c.mse(x, xm), time_per_sim_s=t, repeats=a.repeats, import_s=T_IMPORT,
+           mse=c.mse(x, xm), time_per_sim_s=t, cpu_per_sim_s=cput, repeats=a.repeats,
+           import_s=T_IMPORT,
            version=ct.__version__)
 
 

@@ -7,7 +7,6 @@ at once, each array row one plant (the seeded a21 perturbation of common.a21_fac
 """
 
 import argparse
-import time
 
 import numpy as np
 
@@ -79,24 +78,20 @@ def main():
     ap.add_argument("--seed", type=c.positive_int, default=1)
     a = ap.parse_args()
     nominal = np.array([[c.A[0][1, 0], c.A[1][1, 0]]])
-    t_single, m = c.median_time(lambda: simulate(nominal), a.repeats)
+    t_single, c_single, m = c.median_time(lambda: simulate(nominal), a.repeats)
     batch = {}
     if a.plants > 0 and a.batch_repeats > 0:
         a21 = nominal * c.a21_factors(a.plants, a.seed)
-        times = []
-        for _ in range(a.batch_repeats):
-            t0 = time.perf_counter()
-            res = simulate(a21)
-            times.append(time.perf_counter() - t0)
-        times.sort()
-        tb = times[len(times) // 2]
+        tb, cb, res = c.median_time(lambda: simulate(a21), a.batch_repeats)
         batch = {
             "batch_s": tb,
             "sims_per_s": a.plants / tb,
+            "sims_per_cpu_s": a.plants / cb,
             "batch_mean_mse": [float(v) for v in res.mean(axis=0)],
         }
     c.emit(peer="numpy", semantics="stage", mse=[float(v) for v in m[0]],
-           time_per_sim_s=t_single, repeats=a.repeats, plants=a.plants, **batch)
+           time_per_sim_s=t_single, cpu_per_sim_s=c_single, repeats=a.repeats, plants=a.plants,
+           **batch)
 
 
 if __name__ == "__main__":

@@ -17,9 +17,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=c.positive_int, default=1)
     a = ap.parse_args()
-    t, (x, xm, restarts) = c.median_time(lambda: simulate("DOP853", RTOL, ATOL), a.repeats)
+    t, cput, (x, xm, restarts) = c.median_time(lambda: simulate("DOP853", RTOL, ATOL), a.repeats)
     c.emit(peer="reference", semantics="events", method="DOP853", rtol=RTOL, atol=ATOL,
-           mse=c.mse(x, xm), time_per_sim_s=t, repeats=a.repeats, restarts=restarts)
+           mse=c.mse(x, xm), time_per_sim_s=t, cpu_per_sim_s=cput, repeats=a.repeats,
+           restarts=restarts)
 
 
 if __name__ == "__main__":

@@ -84,9 +84,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=c.positive_int, default=7)
     a = ap.parse_args()
-    t, (x, xm, restarts) = c.median_time(simulate, a.repeats)
+    t, cput, (x, xm, restarts) = c.median_time(simulate, a.repeats)
     c.emit(peer="scipy", semantics="events", method="RK45", rtol=1e-6, atol=1e-9,
-           mse=c.mse(x, xm), time_per_sim_s=t, repeats=a.repeats, restarts=restarts)
+           mse=c.mse(x, xm), time_per_sim_s=t, cpu_per_sim_s=cput, repeats=a.repeats,
+           restarts=restarts)
 
 
 if __name__ == "__main__":

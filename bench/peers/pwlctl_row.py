@@ -1,13 +1,13 @@
 """Turns pwlctl's outputs into result rows for table.py.
 
-  pwlctl_row.py run TRACE.csv C_TRACE.csv SECONDS   the `pwlctl run` row: MSE of e1, e2 from
+  pwlctl_row.py run TRACE.csv C_TRACE.csv WALL CPU   the `pwlctl run` row: MSE of e1, e2 from
       pwlctl's trace.csv, the largest |difference| of x, x_m to the C loop's frozen-per-sample
-      trace (peers_c --semantics frozen --trace), and the time per simulation
-  pwlctl_row.py adaptive TRACE.csv PLANTS SECONDS  the row of pwlctl's adaptive solver: MSE
+      trace (peers_c --semantics frozen --trace), and the wall and CPU time of one simulation
+  pwlctl_row.py adaptive TRACE.csv PLANTS WALL CPU   the row of pwlctl's adaptive solver: MSE
       from its trace.csv, time per simulation from a 1-thread robustness study of PLANTS x 2
-      simulations in SECONDS
-  pwlctl_row.py robustness THREADS PLANTS SECONDS   a `pwlctl robustness` row: 2 variants per
-      plant, so 2 PLANTS simulations in SECONDS of wall time
+      simulations that took WALL, CPU seconds
+  pwlctl_row.py robustness THREADS PLANTS WALL CPU   a `pwlctl robustness` row: 2 variants per
+      plant, so 2 PLANTS simulations in WALL seconds of wall time and CPU seconds of CPU time
 """
 
 import csv
@@ -37,7 +37,7 @@ def number(text, what):
 
 
 def main(argv):
-    if len(argv) == 4 and argv[0] == "run":
+    if len(argv) == 5 and argv[0] == "run":
         cols = ["t", "x1", "x2", "xm1", "xm2"]
         p = read(argv[1], cols)
         c = read(argv[2], cols)
@@ -48,24 +48,28 @@ def main(argv):
         diff = max(abs(a - b) for rp, rc in zip(p, c) for a, b in zip(rp, rc))
         row = {"row": "pwlctl-run", "label": "pwlctl run (CLI)", "semantics": "frozen",
                "mse": mse, "samples": n, "trace_max_abs_diff": diff,
-               "time_per_sim_s": number(argv[3], "SECONDS")}
-    elif len(argv) == 4 and argv[0] == "adaptive":
+               "time_per_sim_s": number(argv[3], "WALL"),
+               "cpu_per_sim_s": number(argv[4], "CPU")}
+    elif len(argv) == 5 and argv[0] == "adaptive":
         p = read(argv[1], ["x1", "x2", "xm1", "xm2"])
         n = len(p)
         mse = [sum((r[2] - r[0]) ** 2 for r in p) / n, sum((r[3] - r[1]) ** 2 for r in p) / n]
         sims = 2 * int(number(argv[2], "PLANTS"))
         row = {"row": "pwlctl-adaptive", "label": "pwlctl adaptive DP45 1e-6",
                "semantics": "plant-ev", "mse": mse, "samples": n,
-               "time_per_sim_s": number(argv[3], "SECONDS") / sims}
-    elif len(argv) == 4 and argv[0] == "robustness":
+               "time_per_sim_s": number(argv[3], "WALL") / sims,
+               "cpu_per_sim_s": number(argv[4], "CPU") / sims}
+    elif len(argv) == 5 and argv[0] == "robustness":
         threads = int(number(argv[1], "THREADS"))
         plants = int(number(argv[2], "PLANTS"))
-        secs = number(argv[3], "SECONDS")
+        secs = number(argv[3], "WALL")
+        cpu = number(argv[4], "CPU")
         sims = 2 * plants
         row = {"row": f"pwlctl-robustness-{threads}",
                "label": f"pwlctl robustness, {threads} thr.", "semantics": "frozen",
-               "time_per_sim_s": secs / sims, "sims_per_s": sims / secs, "plants": plants,
-               "sims": sims, "wall_s": secs}
+               "time_per_sim_s": secs / sims, "cpu_per_sim_s": cpu / sims,
+               "sims_per_s": sims / secs, "sims_per_cpu_s": sims / cpu, "plants": plants,
+               "sims": sims, "wall_s": secs, "cpu_s": cpu}
     else:
         sys.exit(__doc__)
     print(json.dumps(row))

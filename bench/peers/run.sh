@@ -23,7 +23,7 @@ esac
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$root"
-here=bench/peers
+here="$root/bench/peers"
 out=target/peers
 mkdir -p "$out"
 
@@ -88,21 +88,13 @@ echo "building the C loop and pwlctl"
 gcc -O2 -Wall -Wextra -o "$out/peers_c" "$here/peers.c" -lm
 cargo build --release -p pwlctl --quiet
 pw=target/release/pwlctl
-scenario="$here/peers.toml"
+scenario=bench/peers/peers.toml
 "$pw" validate "$scenario"
 
-# Median wall time in seconds of running "$@" `reps` times (output discarded).
-median_wall() {
+# "WALL CPU": median wall and CPU time in seconds of running "$@" `reps` times.
+times_of() {
   local reps=$1; shift
-  local ts=() t0 t1
-  for ((i = 0; i < reps; i++)); do
-    t0=$(date +%s%N)
-    "$@" > /dev/null
-    t1=$(date +%s%N)
-    ts+=($((t1 - t0)))
-  done
-  printf '%s\n' "${ts[@]}" | sort -n | awk '{a[NR] = $1} END {
-    m = (NR % 2) ? a[(NR + 1) / 2] : (a[NR / 2] + a[NR / 2 + 1]) / 2; printf "%.9f\n", m / 1e9 }'
+  "$py" "$here/timecmd.py" "$reps" "$@"
 }
 
 # Attach a row name and label to a peer's JSON line.
@@ -126,29 +118,37 @@ echo "C loop (gcc -O2), regions frozen per sample"
 echo "pwlctl run"
 run_dir="$out/pwlctl-run"
 "$pw" run "$scenario" --out "$run_dir" > /dev/null
-start=$(median_wall "$cli_repeats" "$pw" validate "$scenario")
-whole=$(median_wall "$cli_repeats" "$pw" run "$scenario" --out "$run_dir")
-net=$(awk -v a="$whole" -v b="$start" 'BEGIN { printf "%.9f", a - b }')
-echo "  run $whole s, validate (process start, parse, validation) $start s"
-"$py" "$here/pwlctl_row.py" run "$run_dir/trace.csv" "$out/c_frozen.csv" "$net" >> "$results"
+read -r start_w start_c <<< "$(times_of "$cli_repeats" "$pw" validate "$scenario")"
+read -r run_w run_c <<< "$(times_of "$cli_repeats" "$pw" run "$scenario" --out "$run_dir")"
+net_w=$(awk -v a="$run_w" -v b="$start_w" 'BEGIN { printf "%.9f", a - b }')
+net_c=$(awk -v a="$run_c" -v b="$start_c" 'BEGIN { printf "%.9f", a - b }')
+echo "  run $run_w s wall ($run_c s CPU), validate (process start, parsing, validation)" \
+  "$start_w s ($start_c s)"
+"$py" "$here/pwlctl_row.py" run "$run_dir/trace.csv" "$out/c_frozen.csv" "$net_w" "$net_c" \
+  >> "$results"
 
 echo "pwlctl robustness, $plants plants x 2 variants, 1 and 2 threads"
 robust=("$pw" robustness "$scenario" --controller mrac --controller mrac:R=1.0 --plants "$plants")
 reps=$([ "$quick" = 1 ] && echo 1 || echo 3)
-t1=$(RAYON_NUM_THREADS=1 median_wall "$reps" "${robust[@]}")
-"$py" "$here/pwlctl_row.py" robustness 1 "$plants" "$t1" >> "$results"
-t2=$(RAYON_NUM_THREADS=2 median_wall "$reps" "${robust[@]}")
-"$py" "$here/pwlctl_row.py" robustness 2 "$plants" "$t2" >> "$results"
+for threads in 1 2; do
+  read -r w c <<< "$(RAYON_NUM_THREADS=$threads times_of "$reps" "${robust[@]}")"
+  "$py" "$here/pwlctl_row.py" robustness "$threads" "$plants" "$w" "$c" >> "$results"
+done
 
 echo "pwlctl adaptive solver (Dormand-Prince 5(4), rtol 1e-6, atol 1e-9)"
 adaptive="$out/peers-adaptive.toml"
-sed 's/^solver = "joint_rk4"$/solver = "adaptive"\nrtol = 1e-6\natol = 1e-9/' "$scenario" > "$adaptive"
-grep -q '^solver = "adaptive"$' "$adaptive" || { echo "could not set the solver in $adaptive" >&2; exit 1; }
+sed 's/^solver = "joint_rk4"$/solver = "adaptive"\nrtol = 1e-6\natol = 1e-9/' "$scenario" \
+  > "$adaptive"
+if ! grep -q '^solver = "adaptive"$' "$adaptive"; then
+  echo "could not set the solver in $adaptive" >&2
+  exit 1
+fi
 "$pw" run "$adaptive" --out "$out/pwlctl-adaptive" > /dev/null
 a_plants=$((plants < 100 ? plants : 100))
-ta=$(RAYON_NUM_THREADS=1 median_wall "$reps" "$pw" robustness "$adaptive" \
-  --controller mrac --controller mrac:R=1.0 --plants "$a_plants")
-"$py" "$here/pwlctl_row.py" adaptive "$out/pwlctl-adaptive/trace.csv" "$a_plants" "$ta" >> "$results"
+read -r w c <<< "$(RAYON_NUM_THREADS=1 times_of "$reps" "$pw" robustness "$adaptive" \
+  --controller mrac --controller mrac:R=1.0 --plants "$a_plants")"
+"$py" "$here/pwlctl_row.py" adaptive "$out/pwlctl-adaptive/trace.csv" "$a_plants" "$w" "$c" \
+  >> "$results"
 
 cd "$here"
 echo "numpy"

@@ -18,6 +18,21 @@ REFERENCE_FIGURES = (1.062336195e-3, 4.559418933e-3)
 C_STAGE_FIGURES = (1.0623149e-3, 4.5623833e-3)
 
 
+NOTES = """\
+Semantics: stage = regions, P_i and r(t) chosen inside each RK4 stage; frozen = regions, P_i
+and r(t_k+) chosen at each sample and held over the 10 ms step (pwlctl joint_rk4); events =
+region changes located as terminal events (both boundaries), r split at t = 20; rhs = regions
+and r(t) evaluated in every right-hand-side call, no event location; plant-ev = the plant's
+region changes at its located crossing, the reference model's region and P_i at the samples
+(pwlctl adaptive; its time: robustness, 1 thread).
+Monte Carlo: C and numpy scale the two a21 entries by 1 + U(-0.2, 0.2) (SplitMix64, seed
+1 + k); pwlctl robustness scales every entry of the last row of A_i and b_i (a21, a22, b2 of
+both regions) and runs two variants (mrac, mrac:R=1.0, the same loop) per plant: its time per
+simulation is its time / (2 x plants), process start included. pwlctl run: the time of
+`pwlctl run` minus that of `pwlctl validate` (process start, parsing, validation); it
+includes writing trace.csv, summary.json and the SVG/PNG plots."""
+
+
 def rel(a, b):
     """Largest relative difference over the states of two MSE pairs."""
     return max(abs(x - y) / abs(y) for x, y in zip(a, b))
@@ -74,8 +89,8 @@ def main():
     order = ["c-stage", "c-frozen", "pwlctl-run", "pwlctl-robustness-1", "pwlctl-robustness-2",
              "pwlctl-adaptive", "numpy", "scipy", "python-control", "reference"]
     print()
-    head = (f"{'peer':<28} {'semantics':<10} {'per simulation':>15} {'MC sims/s':>10} "
-            f"{'MSE x1':>14} {'MSE x2':>14} {'rel. to ref x1':>14} {'x2':>9}")
+    head = (f"{'peer':<26} {'semantics':<9} {'wall/sim':>9} {'CPU/sim':>9} {'MC sims/s':>9} "
+            f"{'per CPU-s':>9} {'MSE x1':>16} {'MSE x2':>16} {'rel. x1':>8} {'rel. x2':>8}")
     print(head)
     print("-" * len(head))
     for key in order:
@@ -83,23 +98,16 @@ def main():
         if d is None:
             continue
         m = d.get("mse") or [float("nan")] * 2
-        print(f"{d['label']:<28} {d['semantics']:<10} {fmt_time(d.get('time_per_sim_s')):>15} "
-              f"{fmt(d.get('sims_per_s'), '.0f'):>10} {fmt(m[0], '.10e'):>14} "
-              f"{fmt(m[1], '.10e'):>14} {fmt(abs(m[0] - ref[0]) / ref[0], '.2e'):>14} "
-              f"{fmt(abs(m[1] - ref[1]) / ref[1], '.2e'):>9}")
+        print(f"{d['label']:<26} {d['semantics']:<9} {fmt_time(d.get('time_per_sim_s')):>9} "
+              f"{fmt_time(d.get('cpu_per_sim_s')):>9} {fmt(d.get('sims_per_s'), '.0f'):>9} "
+              f"{fmt(d.get('sims_per_cpu_s'), '.0f'):>9} {fmt(m[0], '.10e'):>16} "
+              f"{fmt(m[1], '.10e'):>16} {fmt(abs(m[0] - ref[0]) / ref[0], '.1e'):>8} "
+              f"{fmt(abs(m[1] - ref[1]) / ref[1], '.1e'):>8}")
+    print("(wall/sim: median wall time of one 40 s simulation; CPU/sim: its CPU time; MC sims/s:")
+    print("Monte Carlo simulations per second of wall time, per CPU-s: per second of CPU time;")
+    print("rel.: relative difference of the MSE to the high-accuracy reference's.)")
     print()
-    print("Semantics: stage = regions, P_i and r(t) chosen inside each RK4 stage; frozen = regions,")
-    print("P_i and r(t_k+) chosen at each sample and held over the 10 ms step (pwlctl joint_rk4);")
-    print("events = region changes located as terminal events (both boundaries), r split at t = 20;")
-    print("rhs = regions and r(t) evaluated in every right-hand-side call, no event location;")
-    print("plant-ev = the plant's region changes at its located crossing, the reference model's")
-    print("region and P_i at the samples (pwlctl adaptive; its time: robustness, 1 thread).")
-    print("Monte Carlo: C and numpy scale the two a21 entries by 1 + U(-0.2, 0.2) (SplitMix64, seed")
-    print("1 + k); pwlctl robustness scales every entry of the last row of A_i and b_i (a21, a22, b2")
-    print("of both regions) and runs two variants (mrac, mrac:R=1.0, the same loop) per plant: its")
-    print("per-simulation time is wall time / (2 plants). pwlctl run: wall time of `pwlctl run` minus")
-    print("that of `pwlctl validate` (process start, parsing, validation); it includes writing")
-    print("trace.csv, summary.json and the SVG/PNG plots. Robustness times include process start.")
+    print(NOTES)
     if "python-control" in rows:
         print(f"python-control import: {fmt_time(rows['python-control'].get('import_s'))} "
               "(not in its per-simulation time).")
@@ -109,14 +117,19 @@ def main():
     p2 = rows.get("pwlctl-robustness-2")
     if c_frozen and p1 and p2:
         print()
-        print("Ratios of issue 9 (C: the loop frozen per sample, the same computation as pwlctl's):")
-        print(f"  pwlctl per-simulation time (robustness, 1 thread) / C:   "
-              f"{p1['time_per_sim_s'] / c_frozen['time_per_sim_s']:.2f}")
-        print(f"  pwlctl MC sims/s (robustness, 2 threads) / C, 1 thread: "
-              f"{p2['sims_per_s'] / c_frozen['sims_per_s']:.2f}")
+        print("Ratios of issue 9 (C: the loop frozen per sample, the same computation as "
+              "pwlctl's):")
+        print(f"  pwlctl per-simulation time (robustness, 1 thread) / C:    "
+              f"{p1['time_per_sim_s'] / c_frozen['time_per_sim_s']:.2f} wall, "
+              f"{p1['cpu_per_sim_s'] / c_frozen['cpu_per_sim_s']:.2f} CPU")
+        print(f"  pwlctl MC sims/s (robustness, 2 threads) / C, 1 thread:  "
+              f"{p2['sims_per_s'] / c_frozen['sims_per_s']:.2f} wall, "
+              f"{p2['sims_per_cpu_s'] / c_frozen['sims_per_cpu_s']:.2f} per CPU-s")
         if "pwlctl-run" in rows:
-            print(f"  pwlctl run (one simulation, CLI) / C:                   "
-                  f"{rows['pwlctl-run']['time_per_sim_s'] / c_frozen['time_per_sim_s']:.1f}")
+            r = rows["pwlctl-run"]
+            print(f"  pwlctl run (one simulation, CLI) / C:                    "
+                  f"{r['time_per_sim_s'] / c_frozen['time_per_sim_s']:.0f} wall, "
+                  f"{r['cpu_per_sim_s'] / c_frozen['cpu_per_sim_s']:.0f} CPU")
 
     # The checks: (what, value, tolerance name).
     checks = [("reference vs the figures measured earlier", rel(ref, REFERENCE_FIGURES),
@@ -144,14 +157,16 @@ def main():
         checks.append(("pwlctl trace vs c-frozen trace, max |diff| of x, x_m",
                        rows["pwlctl-run"]["trace_max_abs_diff"], "pwlctl-trace"))
     print()
-    print("Checks (relative difference of the MSE unless stated; tolerances and reasons in run.sh):")
+    print("Checks (relative difference of the MSE unless stated; tolerances and reasons in "
+          "run.sh):")
     failed = 0
     for what, value, tname in checks:
         if tname not in tol:
             sys.exit(f"error: no tolerance `{tname}` given (--tol {tname}=REL)")
         ok = math.isfinite(value) and value <= tol[tname]
         failed += not ok
-        print(f"  {'ok  ' if ok else 'FAIL'} {what:<58} {value:.2e} <= {tol[tname]:.0e}")
+        mark = "ok  " if ok else "FAIL"
+        print(f"  {mark} {what:<58} {value:.2e} <= {tol[tname]:.0e}")
     if failed:
         print(f"{failed} check(s) failed", file=sys.stderr)
         return 1
