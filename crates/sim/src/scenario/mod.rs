@@ -294,6 +294,15 @@ impl Scenario {
         self.edited(&edits)
     }
 
+    /// The scenario's file as written, with every override applied, as TOML text (what
+    /// [`Self::from_text`] reads back into the same scenario).
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] if the file cannot be written as TOML.
+    pub fn to_toml(&self) -> Result<String, ScenarioError> {
+        toml::to_string(&self.source).map_err(|e| self.error("-", e.to_string()))
+    }
+
     fn reresolve(&self, doc: toml::Value) -> Result<Self, ScenarioError> {
         let raw: file::ScenarioFile = doc
             .try_into()
