@@ -82,32 +82,50 @@ pub struct PyScenario {
 #[pymethods]
 impl PyScenario {
     /// Reads and validates a scenario file (relative CSV paths resolve against its folder).
+    /// `check=False` skips building the controllers (as `pwlctl analyze` does, so that an
+    /// unstable reference model gets an analysis instead of an error).
     #[staticmethod]
-    fn from_file(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+    #[pyo3(signature = (path, check=true))]
+    fn from_file(py: Python<'_>, path: PathBuf, check: bool) -> PyResult<Self> {
         let sc = Scenario::load(&path).map_err(|e| scenario_error(py, &e))?;
-        sc.check().map_err(|e| scenario_error(py, &e))?;
+        if check {
+            sc.check().map_err(|e| scenario_error(py, &e))?;
+        }
         Ok(Self { inner: sc })
     }
 
     /// Parses and validates scenario text; `base` is the folder relative CSV paths resolve
-    /// against, `file` the name errors give.
+    /// against, `file` the name errors give; `check` as for `from_file`.
     #[staticmethod]
-    #[pyo3(signature = (text, base=None, file="<string>"))]
-    fn from_toml(py: Python<'_>, text: &str, base: Option<PathBuf>, file: &str) -> PyResult<Self> {
+    #[pyo3(signature = (text, base=None, file="<string>", check=true))]
+    fn from_toml(
+        py: Python<'_>,
+        text: &str,
+        base: Option<PathBuf>,
+        file: &str,
+        check: bool,
+    ) -> PyResult<Self> {
         let sc =
             Scenario::from_text(text, file, base.as_deref()).map_err(|e| scenario_error(py, &e))?;
-        sc.check().map_err(|e| scenario_error(py, &e))?;
+        if check {
+            sc.check().map_err(|e| scenario_error(py, &e))?;
+        }
         Ok(Self { inner: sc })
     }
 
     /// A scenario from a dict with the schema of the TOML file (nested dicts for tables, lists
-    /// of dicts for arrays of tables; `None` values are left out).
+    /// of dicts for arrays of tables; `None` values are left out); `check` as for `from_file`.
     #[staticmethod]
-    #[pyo3(signature = (d, base=None))]
-    fn from_dict(py: Python<'_>, d: &Bound<'_, PyDict>, base: Option<PathBuf>) -> PyResult<Self> {
+    #[pyo3(signature = (d, base=None, check=true))]
+    fn from_dict(
+        py: Python<'_>,
+        d: &Bound<'_, PyDict>,
+        base: Option<PathBuf>,
+        check: bool,
+    ) -> PyResult<Self> {
         let v = py_to_toml(d.as_any(), "").map_err(|(k, r)| key_error(py, "<dict>", &k, &r))?;
         let text = toml::to_string(&v).map_err(|e| key_error(py, "<dict>", "-", &e.to_string()))?;
-        Self::from_toml(py, &text, base, "<dict>")
+        Self::from_toml(py, &text, base, "<dict>", check)
     }
 
     /// The same scenario with values set at dotted key paths

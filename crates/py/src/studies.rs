@@ -231,8 +231,10 @@ fn get_path<'a>(doc: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
 }
 
 fn pair(py: Python<'_>, key: &str, v: &Bound<'_, PyAny>) -> PyResult<(f64, f64)> {
-    v.extract::<(f64, f64)>()
-        .map_err(|_| key_error(py, STUDY, key, "expected two numbers [a, b]"))
+    match v.extract::<Vec<f64>>() {
+        Ok(p) if p.len() == 2 => Ok((p[0], p[1])),
+        _ => Err(key_error(py, STUDY, key, "expected two numbers [a, b]")),
+    }
 }
 
 fn dist(
