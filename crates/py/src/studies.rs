@@ -279,7 +279,7 @@ fn dist(
     Ok(match name.as_str() {
         "uniform" => {
             let (lo, hi) = pair(py, &k, &v)?;
-            if !(finite(lo, "lo")? <= finite(hi, "hi")?) {
+            if finite(lo, "lo")? > finite(hi, "hi")? {
                 return Err(key_error(
                     py,
                     STUDY,
