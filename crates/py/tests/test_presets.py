@@ -19,6 +19,13 @@ CLI_REL = 1e-12
 EXPECTED_REL = 1e-5
 
 
+@pytest.fixture(autouse=True)
+def at_repo(monkeypatch):
+    """Scenario paths relative to the repository, as the CLI (run there) sees them: the
+    summaries name the file as given."""
+    monkeypatch.chdir(repo())
+
+
 def close(a, b, rel):
     """Whether two numbers (or two `None`s) agree to `rel` relative."""
     if a is None or b is None:
