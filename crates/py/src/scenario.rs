@@ -368,6 +368,24 @@ impl PyScenario {
         self.inner.regions.clone()
     }
 
+    /// Pickling (for `multiprocessing`, Dask tasks): the file's text, its folder and name.
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, (String, Option<PathBuf>, String, bool))> {
+        let from_toml = py.get_type::<Self>().getattr("from_toml")?;
+        Ok((
+            from_toml,
+            (
+                self.to_toml(py)?,
+                self.inner.dir.clone(),
+                self.inner.file.clone(),
+                false,
+            ),
+        ))
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Scenario(name={:?}, file={:?}, n={}, regions={}, controller={:?}, solver={:?})",

@@ -64,3 +64,14 @@ def test_trace_and_pandas():
     assert m["samples"] == 4001 and len(m["mse"]) == 2
     w = res.window_metrics(0.0, 1.0)
     np.testing.assert_allclose(w["mse"], res.metrics["r+1"]["mse"], rtol=SAME_RTOL, atol=0)
+
+
+def test_scenarios_pickle():
+    import pickle
+
+    sc = pwlctl.Scenario.from_file(CASE1).with_overrides({"simulation.t_end": 2.0})
+    again = pickle.loads(pickle.dumps(sc))
+    assert again.steps == 200 and again.file == sc.file
+    np.testing.assert_allclose(
+        again.run("switch").metrics["all"]["mse"], sc.run("switch").metrics["all"]["mse"],
+        rtol=SAME_RTOL, atol=0)
