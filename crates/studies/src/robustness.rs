@@ -141,6 +141,36 @@ pub struct Study {
     pub results: Vec<PlantResult>,
 }
 
+/// Runs the [`preset`] study on every core and summarises it ([`from_rows`]): what the Python
+/// package's `robustness()` returns (the CLI also writes the rows).
+///
+/// # Errors
+/// As [`preset`], and a run that cannot be built.
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    base: &Scenario,
+    scenario_path: &Path,
+    scenario_text: &str,
+    variants: &[String],
+    plants: usize,
+    spread: f64,
+    seed: u64,
+    jobs: Option<usize>,
+) -> Result<Study, ScenarioError> {
+    let st = preset(
+        base,
+        scenario_path,
+        scenario_text,
+        variants,
+        plants,
+        spread,
+        seed,
+    )?;
+    let indices: Vec<usize> = (0..st.runs()).collect();
+    let rows = st.run_many(&indices, jobs, &|| {})?;
+    Ok(from_rows(&st, &rows, spread))
+}
+
 /// The robustness summary of a preset's rows (all of them, sorted by index).
 pub fn from_rows(spec: &StudySpec, rows: &[RunRow], spread: f64) -> Study {
     let sum = summarize(spec, rows, None);
