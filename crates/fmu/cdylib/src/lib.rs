@@ -337,3 +337,71 @@ pub(crate) fn load_model(
         Err(e) => fail(e),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+    use super::*;
+    use pwlctl_fmu_export::model::FmuConfig;
+    use pwlctl_sim::scenario::ControllerKind;
+
+    type Messages = Mutex<Vec<(c_int, String)>>;
+
+    unsafe extern "C" fn collect(env: *mut c_void, s: c_int, _c: *const c_char, m: *const c_char) {
+        // SAFETY: `env` is the test's `Messages`; `m` a string from `Logger::log`.
+        unsafe {
+            let msgs = &*(env as *const Messages);
+            let text = CStr::from_ptr(m).to_string_lossy().into_owned();
+            msgs.lock().unwrap().push((s, text));
+        }
+    }
+
+    #[test]
+    fn a_panic_is_caught_logged_and_only_reset_recovers() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../examples/paper/eq43-case1.toml");
+        let (_, _, sc, cfg) =
+            pwlctl_fmu_export::resources(&path, Some(ControllerKind::Pid)).unwrap();
+        let cfg: FmuConfig = toml::from_str(&cfg).unwrap();
+        let msgs = Messages::default();
+        let p = register(Instance {
+            name: "t".into(),
+            model: Model::new(&sc, &cfg).unwrap(),
+            logger: Logger::V3(Some(collect), &msgs as *const Messages as *mut c_void),
+            logging_on: false,
+            broken: false,
+            start_time: 0.0,
+        });
+        assert_eq!(with(p, "f", false, |_| panic!("boom")), ERROR);
+        let last = msgs.lock().unwrap().last().cloned().unwrap();
+        assert_eq!(last.0, ERROR);
+        assert!(last.1.contains("panic: boom"), "{}", last.1);
+        // Broken: refused until reset.
+        assert_eq!(with(p, "g", false, |_| OK), ERROR);
+        assert!(
+            msgs.lock()
+                .unwrap()
+                .last()
+                .unwrap()
+                .1
+                .contains("failed earlier")
+        );
+        assert_eq!(fmi3::fmi3Reset(p), OK);
+        assert_eq!(with(p, "g", false, |_| OK), OK);
+        free(p);
+        // Freed: refused, not dereferenced.
+        assert_eq!(with(p, "g", false, |_| OK), ERROR);
+    }
+
+    #[test]
+    fn file_uris_become_paths() {
+        assert_eq!(fmi2::uri_to_path("file:///tmp/a%20b/res"), "/tmp/a b/res");
+        assert_eq!(fmi2::uri_to_path("file:/tmp/x"), "/tmp/x");
+        assert_eq!(fmi2::uri_to_path("file://localhost/tmp/x"), "/tmp/x");
+        assert_eq!(fmi2::uri_to_path("file:///C:/fmu/res"), "C:/fmu/res");
+        assert_eq!(fmi2::uri_to_path("/plain/path"), "/plain/path");
+        // A stray `%` is kept.
+        assert_eq!(fmi2::uri_to_path("file:///a%zz"), "/a%zz");
+    }
+}

@@ -149,8 +149,17 @@ pub fn find_library() -> Result<PathBuf, ExportError> {
             dirs.push(p.to_path_buf());
         }
     }
+    find_library_in(&dirs)
+}
+
+/// The built library in the first of `dirs` that has it.
+///
+/// # Errors
+/// [`ExportError::LibraryMissing`] naming the folders and the `cargo build` command (with
+/// `--release` when a folder is a release profile's).
+pub fn find_library_in(dirs: &[PathBuf]) -> Result<PathBuf, ExportError> {
     let name = library_file_name();
-    for d in &dirs {
+    for d in dirs {
         let p = d.join(name);
         if p.is_file() {
             return Ok(p);
