@@ -62,7 +62,7 @@ pub struct ExportReport {
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
     /// The scenario or the controller does not build.
-    #[error("{0}")]
+    #[error(transparent)]
     Scenario(#[from] ScenarioError),
     /// The FMU binary is not built.
     #[error(
@@ -80,12 +80,12 @@ pub enum ExportError {
     #[error("no FMI binary folder is known for this platform ({0})")]
     Platform(String),
     /// Reading or writing a file failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Writing the zip archive failed.
     #[error("{path}: {reason}")]
@@ -137,7 +137,7 @@ pub fn binary_path(fmi: FmiVersion) -> Result<String, ExportError> {
 pub fn find_library() -> Result<PathBuf, ExportError> {
     let exe = std::env::current_exe().map_err(|e| ExportError::Io {
         path: PathBuf::from("<current executable>"),
-        source: e,
+        error: e,
     })?;
     let mut dirs = Vec::new();
     if let Some(d) = exe.parent() {
@@ -188,7 +188,8 @@ pub fn method_of(sc: &Scenario) -> Method {
     }
 }
 
-/// The resources of an FMU: `(scenario.toml text, pwlctl.toml text)`.
+/// The resolved scenario, the controller kind, and the texts of the FMU's two resource files
+/// (`scenario.toml`, `pwlctl.toml`).
 ///
 /// # Errors
 /// A [`ScenarioError`] when the file does not load or lacks the controller's sections.
@@ -201,7 +202,7 @@ pub fn resources(
     pwlctl_sim::build::validate(&sc, kind)?;
     let text = std::fs::read_to_string(scenario).map_err(|e| ExportError::Io {
         path: scenario.to_path_buf(),
-        source: e,
+        error: e,
     })?;
     let fmu_text = model::fmu_scenario_text(&text, kind).map_err(|reason| ScenarioError {
         file: scenario.display().to_string(),
@@ -244,7 +245,7 @@ pub fn export(
     };
     let bin = std::fs::read(&library).map_err(|e| ExportError::Io {
         path: library.clone(),
-        source: e,
+        error: e,
     })?;
     let desc = format!(
         "pwlctl {} controller of scenario {}{}: inputs r and x1..x{}, sampled every {} s",
@@ -299,12 +300,12 @@ fn write_zip(out: &Path, entries: &[(String, &[u8])]) -> Result<(), ExportError>
     {
         std::fs::create_dir_all(d).map_err(|e| ExportError::Io {
             path: d.to_path_buf(),
-            source: e,
+            error: e,
         })?;
     }
     let file = std::fs::File::create(out).map_err(|e| ExportError::Io {
         path: out.to_path_buf(),
-        source: e,
+        error: e,
     })?;
     let mut z = zip::ZipWriter::new(file);
     // Stored (no compression): no compression crates, and importers read it directly.
