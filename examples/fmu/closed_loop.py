@@ -24,10 +24,16 @@ that the two runs agree exactly, not merely closely.
 import argparse
 import csv
 import json
+import math
 import shutil
 import sys
 
 from fmpy import extract, read_model_description
+
+
+# pwlctl's solvers call a run diverged once a plant state reaches this size
+# (`BLOWUP` in crates/sim/src/solver.rs).
+BLOWUP = 1e150
 
 
 def classify(regions, x):
@@ -145,6 +151,10 @@ def run(fmu_path, plant):
             h = dt / m
             for _ in range(m):
                 x = rk4(a[ip], b[ip], c[ip], x, u, h)
+            if not all(math.isfinite(v) and abs(v) < BLOWUP for v in x):
+                # pwlctl stops a diverging run here too (the trace ends at t_k).
+                print("the plant state diverged after t = %r: stopping" % t)
+                break
             ctl.step(t, (k + 1) * dt - t)
     finally:
         ctl.close()

@@ -33,6 +33,9 @@ pub const MODEL_IDENTIFIER: &str = "pwlctl_fmu";
 /// A communication step `h` is accepted when `|h / dt - m| <= STEP_TOLERANCE` for a whole `m`
 /// (importers pass sizes such as `0.009999999999999898` for `0.01`).
 pub const STEP_TOLERANCE: f64 = 1e-6;
+/// `doStep`'s communication point is accepted when it is the FMU's time to this fraction of a
+/// period (an importer's summed time drifts by rounding, far less than this in any run).
+pub const TIME_TOLERANCE: f64 = 1e-3;
 
 /// Value type of a variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -918,7 +921,7 @@ impl Model {
             ));
         }
         let now = self.time();
-        if !current.is_finite() || (current - now).abs() > STEP_TOLERANCE * self.dt {
+        if !current.is_finite() || (current - now).abs() > TIME_TOLERANCE * self.dt {
             return Err(format!(
                 "communication point {current} is not the FMU's time {now} (the controller samples every {} s from the start time)",
                 self.dt
