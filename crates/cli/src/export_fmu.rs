@@ -1,8 +1,9 @@
-//! `pwlctl export-fmu SCENARIO [--controller KIND] [--fmi 3|2] --out FILE.fmu`: the scenario's
+//! `pwlctl export-fmu SCENARIO [--controller KIND] [--fmi 3|2] [--library LIB] --out FILE.fmu`:
+//! the scenario's
 //! controller as an FMI co-simulation unit (`docs/fmu.md`), written by
 //! [`pwlctl_fmu_export::export`].
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use clap::ValueEnum;
@@ -21,7 +22,8 @@ pub enum FmiArg {
     V2,
 }
 
-/// Writes the FMU and prints one line saying what it holds.
+/// Writes the FMU and prints one line saying what it holds. `library` is the `pwlctl-fmu`
+/// binary to package (default: the one built next to this program).
 ///
 /// # Errors
 /// The scenario's error (file, key, reason), a missing FMU binary (with the `cargo build`
@@ -30,6 +32,7 @@ pub fn run(
     scenario: &Path,
     controller: Option<ControllerKind>,
     fmi: FmiArg,
+    library: Option<PathBuf>,
     out: &Path,
 ) -> Result<()> {
     let opts = ExportOptions {
@@ -38,7 +41,7 @@ pub fn run(
             FmiArg::V3 => FmiVersion::V3,
             FmiArg::V2 => FmiVersion::V2,
         },
-        library: None,
+        library,
     };
     let r = export(scenario, &opts, out)?;
     outln!(
