@@ -1,6 +1,5 @@
 //! `pwlctl export-fmu SCENARIO [--controller KIND] [--fmi 3|2] [--library LIB] --out FILE.fmu`:
-//! the scenario's
-//! controller as an FMI co-simulation unit (`docs/fmu.md`), written by
+//! the scenario's controller as an FMI co-simulation unit (`docs/fmu.md`), written by
 //! [`pwlctl_fmu_export::export`].
 
 use std::path::{Path, PathBuf};
