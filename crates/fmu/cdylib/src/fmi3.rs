@@ -85,7 +85,8 @@ pub unsafe extern "C" fn fmi3InstantiateModelExchange(
     std::ptr::null_mut()
 }
 
-/// `fmi3InstantiateCoSimulation`: reads `resources/` from `resourcePath`, checks the
+/// `fmi3InstantiateCoSimulation`: reads `resources/` from `resourcePath` (a native path, or a
+/// `file:` URI), checks the
 /// instantiation token against it and builds the controller; null (with the reason logged)
 /// on any failure. Event mode and early return are not supported and ignored.
 ///
@@ -127,6 +128,8 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
             );
             return std::ptr::null_mut();
         }
+        // FMI 3 passes a native path; a `file:` URI (as some FMI 3 betas did) is read too.
+        let dir = dir.as_deref().map(crate::fmi2::uri_to_path);
         match load_model(dir.as_deref(), token.as_deref(), &logger, &name, on) {
             Some(model) => register(Instance {
                 name,
