@@ -3,9 +3,9 @@
 //! exported symbol set, the step-size rule, NaN inputs, fixed parameters, bad pointers, bad
 //! tokens and two instances in two threads.
 //!
-//! Reference values: the `pwlctl` sampled solver's trace (closed loop) gives the inputs `r_k`,
-//! `x_k`; the expected commands are the core's `Sampled::step` on those inputs, and the trace's
-//! own `u` (the same computation inside the simulator).
+//! Reference values: the core's `Sampled::step` in a closed loop with the `eq43` plant gives the
+//! inputs `r_k`, `x_k` and the expected outputs; the FMU is fed the same inputs. (The comparison
+//! with `pwlctl run`'s own trace is the CI step's, through FMPy.)
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 #![allow(unsafe_code)]
 
@@ -67,58 +67,63 @@ fn vr(m: &Model, name: &str) -> u32 {
     m.variables().iter().find(|v| v.name == name).unwrap().vr
 }
 
+/// `(r, x)` of one sample.
+type Input = (f64, [f64; 2]);
+/// `(u, region, stage)` of one sample.
+type Out = (f64, i32, i32);
+
 struct Reference {
-    inputs: Vec<(f64, [f64; 2])>,
+    inputs: Vec<Input>,
     u: Vec<f64>,
     region: Vec<i32>,
     stage: Vec<i32>,
 }
 
-fn step_all<B: Block<f64, 2>>(b: B, inputs: &[(f64, [f64; 2])], dt: f64) -> Vec<(f64, i32, i32)> {
+/// The paper's closed loop (plant RK4 over each sample with `u` held, the sampled-data
+/// controller at each `t_k`), returning the inputs the controller saw and its outputs.
+fn closed_loop<B: Block<f64, 2>>(b: B, sc: &Scenario) -> (Vec<Input>, Vec<Out>) {
+    let dt = sc.simulation.dt;
     let mut s = Sampled::new(b, Method::Rk4);
-    inputs
-        .iter()
-        .map(|(r, x)| {
-            let o = s.step(*r, &nalgebra::Vector2::new(x[0], x[1]), dt).unwrap();
-            let stage = match o.stage {
-                pwlctl_core::Stage::Pid => 0,
-                pwlctl_core::Stage::Mrac => 1,
-            };
-            (o.u, o.region as i32 + 1, stage)
-        })
-        .collect()
+    let mut x = nalgebra::Vector2::new(sc.simulation.x0[0], sc.simulation.x0[1]);
+    let (mut inputs, mut outs) = (Vec::new(), Vec::new());
+    for k in 0..=sc.simulation.steps {
+        let r = sc.signal.value(k as f64 * dt);
+        let o = s.step(r, &x, dt).unwrap();
+        let stage = match o.stage {
+            pwlctl_core::Stage::Pid => 0,
+            pwlctl_core::Stage::Mrac => 1,
+        };
+        inputs.push((r, [x[0], x[1]]));
+        outs.push((o.u, o.region as i32 + 1, stage));
+        // The plant of the region the controller classified x into.
+        let (a, bb) = (&sc.plant.a[o.region], &sc.plant.b[o.region]);
+        let f = |x: &nalgebra::Vector2<f64>| {
+            nalgebra::Vector2::new(
+                a[(0, 0)] * x[0] + a[(0, 1)] * x[1] + bb[0] * o.u,
+                a[(1, 0)] * x[0] + a[(1, 1)] * x[1] + bb[1] * o.u,
+            )
+        };
+        let k1 = f(&x);
+        let k2 = f(&(x + k1 * (dt / 2.0)));
+        let k3 = f(&(x + k2 * (dt / 2.0)));
+        let k4 = f(&(x + k3 * dt));
+        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
+    }
+    (inputs, outs)
 }
 
-/// The closed loop of `pwlctl` (sampled solver) and the core's `Sampled::step` on its inputs.
+/// The closed loop of Case 1 with the core's `Sampled::step` (the firmware's form).
 fn reference(kind: ControllerKind, edits: &[Edit]) -> Reference {
-    let sc = Scenario::load(&scenario_path()).unwrap();
-    let mut all = vec![Edit::Set(
-        "simulation.solver".into(),
-        toml::Value::String("sampled".into()),
-    )];
-    all.extend_from_slice(edits);
-    let sc = sc.edited(&all).unwrap();
-    let run = pwlctl_sim::runner::run(&sc, kind).unwrap();
-    let inputs: Vec<(f64, [f64; 2])> = run
-        .trace
-        .samples
-        .iter()
-        .map(|s| (s.r, [s.x[0], s.x[1]]))
-        .collect();
-    assert_eq!(inputs.len(), 4001, "Case 1 has 4001 samples");
-    let dt = sc.simulation.dt;
-    let out = match build::controller::<f64, 2>(&sc, kind).unwrap() {
-        Controller::Pid(c) => step_all(c, &inputs, dt),
-        Controller::Mrac(c) => step_all(c, &inputs, dt),
-        Controller::Switch(c) => step_all(c, &inputs, dt),
+    let sc = Scenario::load(&scenario_path())
+        .unwrap()
+        .edited(edits)
+        .unwrap();
+    let (inputs, out) = match build::controller::<f64, 2>(&sc, kind).unwrap() {
+        Controller::Pid(c) => closed_loop(c, &sc),
+        Controller::Mrac(c) => closed_loop(c, &sc),
+        Controller::Switch(c) => closed_loop(c, &sc),
     };
-    for (s, o) in run.trace.samples.iter().zip(&out) {
-        assert_eq!(
-            s.u.to_bits(),
-            o.0.to_bits(),
-            "trace and Sampled::step differ"
-        );
-    }
+    assert_eq!(inputs.len(), 4001, "Case 1 has 4001 samples");
     Reference {
         inputs,
         u: out.iter().map(|o| o.0).collect(),
