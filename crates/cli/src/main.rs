@@ -55,6 +55,7 @@ pub mod exit {
 }
 
 mod analyze;
+mod export_fmu;
 mod figures;
 mod output;
 mod report;
@@ -203,6 +204,24 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Export the scenario's controller as an FMI co-simulation unit (.fmu) for Simulink,
+    /// OpenModelica, FMPy and other importers.
+    ExportFmu {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// The controller (default: the scenario's).
+        #[arg(long, value_enum)]
+        controller: Option<ControllerArg>,
+        /// FMI version.
+        #[arg(long, value_enum, default_value = "3")]
+        fmi: export_fmu::FmiArg,
+        /// The FMU binary to package (default: libpwlctl_fmu next to pwlctl).
+        #[arg(long)]
+        library: Option<PathBuf>,
+        /// The .fmu to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Check a scenario file and report what it defines.
     Validate {
         /// The scenario file (TOML).
@@ -260,6 +279,13 @@ fn main() -> ExitCode {
         } => sweep::robustness(&scenario, &variants, plants, spread, seed, json, out, None),
         Command::Sweep(args) => sweep::main(args),
         Command::Validate { scenario } => validate(&scenario),
+        Command::ExportFmu {
+            scenario,
+            controller,
+            fmi,
+            library,
+            out,
+        } => export_fmu::run(&scenario, controller.map(Into::into), fmi, library, &out),
     };
     match res {
         Ok(()) => ExitCode::from(exit::code()),
