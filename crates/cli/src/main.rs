@@ -268,6 +268,7 @@ fn run(
         "handovers": result.trace.handovers().iter()
             .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
         "crossings": result.crossings,
+        "events": result.events,
         "metrics": windows,
     });
     std::fs::write(

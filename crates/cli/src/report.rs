@@ -151,6 +151,10 @@ pub fn status_text(st: &RunStatus) -> String {
         RunStatus::Diverged { t } => format!("diverged at t = {} s", secs(*t)),
         RunStatus::OutsidePartition { t } => format!("left every region at t = {} s", secs(*t)),
         RunStatus::StepSizeUnderflow { t } => format!("step size underflow at t = {} s", secs(*t)),
+        RunStatus::Chattering { t, events } => format!(
+            "chattered ({events} plant events in the interval from t = {} s)",
+            secs(*t)
+        ),
     }
 }
 
@@ -161,6 +165,11 @@ pub fn divergence_hint(sc: &Scenario, st: &RunStatus) -> String {
         RunStatus::OutsidePartition { .. } => {
             "The plant state reached a point that no region covers: the partition has a gap there \
              (regions are closed half-spaces H x <= h; check [regions])."
+                .into()
+        }
+        RunStatus::Chattering { .. } => {
+            "The plant bounced on an end stop more often than its guard allows in one sample \
+             interval (plant.solver.max_events); check the stop damping zeta_c or the command."
                 .into()
         }
         RunStatus::StepSizeUnderflow { .. } => {

@@ -413,3 +413,97 @@ pub fn sampled_controller<T: Real + Send>(
     }
     dispatch_n!(sc.n, go::<T>(sc, kind, method))
 }
+
+/// The `open_loop` controller: no feedback, the plant's input is `base + command(t_k)` held over
+/// each interval. It reports no reference model, tracking error or PID/MRAC outputs: those
+/// trace columns are NaN; `region` is the partition's region of the measured state.
+#[derive(Debug, Clone)]
+pub struct OpenLoop {
+    command: crate::signal::Signal,
+    base: f64,
+    offset: f64,
+    n: usize,
+    regions: Vec<Vec<(Vec<f64>, f64)>>,
+    k: usize,
+}
+
+impl OpenLoop {
+    /// The scenario's `[controller.open_loop]` for a plant whose input is `offset + u`
+    /// ([`crate::plant::SampledPlant::input_offset`]): the controller outputs
+    /// `base + command(t) - offset`, so that the plant applies `base + command(t)`.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming `controller.open_loop` when the section is missing.
+    pub fn new(sc: &Scenario, offset: f64) -> Result<Self, ScenarioError> {
+        sc.require(ControllerKind::OpenLoop)?;
+        let o = sc
+            .controller
+            .open_loop
+            .as_ref()
+            .ok_or_else(|| sc.error("controller.open_loop", "missing section"))?;
+        Ok(Self {
+            command: o.command.clone(),
+            base: o.base,
+            offset,
+            n: sc.n,
+            regions: sc.regions.clone(),
+            k: 0,
+        })
+    }
+
+    fn region_of(&self, x: &[f64]) -> usize {
+        self.regions
+            .iter()
+            .position(|hs| {
+                hs.iter()
+                    .all(|(row, rhs)| row.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() <= *rhs)
+            })
+            .map_or(0, |i| i + 1)
+    }
+}
+
+impl SampledController<f64> for OpenLoop {
+    fn states(&self) -> usize {
+        self.n
+    }
+
+    fn step(&mut self, _r: f64, x: &[f64], dt: f64) -> Result<ControlOutput<f64>, ControlError> {
+        if x.len() != self.n {
+            return Err(ControlError::Dimension {
+                expected: self.n,
+                found: x.len(),
+            });
+        }
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(ControlError::Step(StepError::BadTimeStep));
+        }
+        if let Some(index) = x.iter().position(|v| !v.is_finite()) {
+            return Err(ControlError::Step(StepError::NonFiniteState { index }));
+        }
+        let t = self.k as f64 * dt;
+        self.k += 1;
+        let nan = [f64::NAN; MAX_STATES];
+        let region = self.region_of(x);
+        Ok(ControlOutput {
+            n: self.n,
+            u: self.base + self.command.value(t) - self.offset,
+            u_pid: f64::NAN,
+            u_mrac: f64::NAN,
+            region,
+            ref_region: region,
+            stage: Stage::Pid,
+            handover: false,
+            criterion: None,
+            blend: 0.0,
+            xm: nan,
+            e: nan,
+            params: None,
+            x_hat: None,
+            ident: None,
+        })
+    }
+
+    fn reset(&mut self) {
+        self.k = 0;
+    }
+}

@@ -1,5 +1,6 @@
-//! Plant models: a piecewise-affine state-space plant, and the electro-hydraulic actuator of the
-//! paper built from its physical parameters.
+//! Plant models: a piecewise-affine state-space plant, the electro-hydraulic actuator of the
+//! paper built from its physical parameters, and the nonlinear subsea actuator of
+//! `pwlctl-actuator` behind the sampled-plant interface ([`ActuatorSampled`]).
 //!
 //! ```text
 //! x' = A_i x + b_i u + c_i,    x in S_i                (paper eq. (1), with an optional offset c_i)
@@ -249,6 +250,23 @@ pub trait SampledPlant {
     fn signals(&self) -> &[f64] {
         &[]
     }
+    /// The plant's own signals now, for the sample whose command is `u` (the controller's
+    /// output about to be held over the next interval): written to `out` (at least
+    /// [`MAX_PLANT_SIGNALS`] long), returns how many. The default copies [`Self::signals`]; a
+    /// plant that records its applied input (the subsea actuator's `u_volts`) fills it in here.
+    fn signals_for(&self, u: f64, out: &mut [f64]) -> usize {
+        let _ = u;
+        let s = self.signals();
+        let k = s.len().min(out.len());
+        out[..k].copy_from_slice(&s[..k]);
+        k
+    }
+    /// The constant between the plant's input and the controller's command: the plant applies
+    /// `input_offset() + u` (the trim `u_trim` of N16 for the subsea actuator, 0 otherwise).
+    /// An open-loop command in the plant's own units is sent as `command - input_offset()`.
+    fn input_offset(&self) -> f64 {
+        0.0
+    }
     /// Advances the plant over `dt` seconds with the controller's command `u` held.
     ///
     /// # Errors
@@ -273,6 +291,9 @@ pub struct PwlSampled<const N: usize, const L: usize, const H: usize> {
     /// RK4 steps per sample (`>= 1`).
     pub substeps: usize,
 }
+
+/// The most plant signals a trace records per sample.
+pub const MAX_PLANT_SIGNALS: usize = 16;
 
 /// States beyond this magnitude count as diverged.
 pub const BLOWUP: f64 = 1e150;
@@ -308,5 +329,188 @@ impl<const N: usize, const L: usize, const H: usize> SampledPlant for PwlSampled
         } else {
             Err(PlantStop::Diverged)
         }
+    }
+}
+
+/// The plant of a scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlantModel {
+    /// Matrices per region (`matrices`, or `hydraulic` under a reading).
+    Pwl(PwlPlant),
+    /// The nonlinear subsea actuator (`subsea_actuator`).
+    Actuator(Box<ActuatorSettings>),
+}
+
+/// Where a subsea-actuator run starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ActuatorStart {
+    /// At rest at the equilibrium (L1-L3) of the scaled position `x1`.
+    Rest {
+        /// Scaled position `x1 = (y - y_off)/L_s`.
+        x1: f64,
+    },
+    /// At a physical state `[y, v, p, xv]` (SI), in the initial mode of §2.6.
+    State([f64; 4]),
+}
+
+/// A `subsea_actuator` plant, resolved: the model (Table P validated), its adapter (N15-N16,
+/// with `u_trim = u0(y_off)`), the start and the integrator's options.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActuatorSettings {
+    /// The model.
+    pub model: pwlctl_actuator::Model,
+    /// The scaled interface N15-N16.
+    pub adapter: pwlctl_actuator::Adapter,
+    /// The start.
+    pub start: ActuatorStart,
+    /// The equilibrium command of the start position when starting at rest \[V\].
+    pub u_rest: Option<f64>,
+    /// Options of the Radau IIA(5) integrator.
+    pub solver: pwlctl_actuator::SolverOptions,
+}
+
+impl ActuatorSettings {
+    /// The sampled plant at its start.
+    ///
+    /// # Errors
+    /// The actuator's error text when the start equilibrium does not exist or the solver
+    /// options are out of range.
+    pub fn sampled(&self) -> Result<ActuatorSampled, String> {
+        let plant = match self.start {
+            ActuatorStart::Rest { x1 } => {
+                pwlctl_actuator::Plant::at_rest(self.model.clone(), self.solver.clone(), x1)
+                    .map_err(|e| e.to_string())?
+                    .0
+            }
+            ActuatorStart::State(z) => pwlctl_actuator::Plant::new(
+                self.model.clone(),
+                self.solver.clone(),
+                nalgebra::Vector4::from(z),
+                0.0,
+            )
+            .map_err(|e| e.to_string())?,
+        };
+        Ok(ActuatorSampled::new(plant, self.adapter))
+    }
+}
+
+/// Names of the subsea actuator's own trace columns (SI; `contact_mode` -1, 0, +1; `u_volts`
+/// the command held over the interval that starts at the sample, after saturation).
+pub const ACTUATOR_SIGNALS: [&str; 6] = ["y", "v", "p", "xv", "contact_mode", "u_volts"];
+
+/// The name of an actuator event in reports.
+pub fn event_name(kind: pwlctl_actuator::EventKind) -> &'static str {
+    use pwlctl_actuator::EventKind as K;
+    match kind {
+        K::CloseImpact => "close_impact",
+        K::CloseSeparation => "close_separation",
+        K::OpenImpact => "open_impact",
+        K::OpenSeparation => "open_separation",
+        K::RegionUp => "region_up",
+        K::RegionDown => "region_down",
+    }
+}
+
+/// The nonlinear subsea actuator as a [`SampledPlant`]: the controller's command `u_c` becomes
+/// `u = u_trim + u_c` volts (N16), saturated by the model, held over the interval while the
+/// Radau IIA(5) integrator (restarted at every sample, events located) advances the plant; the
+/// measurement is the scaled `(x1, x2)` of N15.
+#[derive(Debug, Clone)]
+pub struct ActuatorSampled {
+    plant: pwlctl_actuator::Plant,
+    adapter: pwlctl_actuator::Adapter,
+    x: [f64; 2],
+    signals: [f64; 6],
+    events: Vec<(f64, &'static str)>,
+}
+
+impl ActuatorSampled {
+    /// Wraps a plant with its adapter.
+    pub fn new(plant: pwlctl_actuator::Plant, adapter: pwlctl_actuator::Adapter) -> Self {
+        let mut s = Self {
+            plant,
+            adapter,
+            x: [0.0; 2],
+            signals: [0.0; 6],
+            events: Vec::new(),
+        };
+        s.refresh();
+        s
+    }
+
+    fn refresh(&mut self) {
+        let z = *self.plant.state();
+        self.x = self.adapter.scaled(&z);
+        self.signals = [
+            z[0],
+            z[1],
+            z[2],
+            z[3],
+            f64::from(self.plant.mode().contact.code()),
+            f64::NAN,
+        ];
+    }
+
+    /// The wrapped plant.
+    pub fn plant(&self) -> &pwlctl_actuator::Plant {
+        &self.plant
+    }
+}
+
+impl SampledPlant for ActuatorSampled {
+    fn states(&self) -> usize {
+        2
+    }
+
+    fn measure(&self) -> &[f64] {
+        &self.x
+    }
+
+    fn signal_names(&self) -> &'static [&'static str] {
+        &ACTUATOR_SIGNALS
+    }
+
+    fn signals(&self) -> &[f64] {
+        &self.signals
+    }
+
+    fn signals_for(&self, u: f64, out: &mut [f64]) -> usize {
+        let k = self.signals.len().min(out.len());
+        out[..k].copy_from_slice(&self.signals[..k]);
+        if k == self.signals.len() {
+            out[5] = self.plant.model().saturate(self.adapter.volts(u));
+        }
+        k
+    }
+
+    fn input_offset(&self) -> f64 {
+        self.adapter.u_trim
+    }
+
+    fn advance(&mut self, u: f64, dt: f64) -> Result<(), PlantStop> {
+        use pwlctl_actuator::Status;
+        self.events.clear();
+        let volts = self.adapter.volts(u);
+        let out = self
+            .plant
+            .step(volts, dt)
+            .map_err(|_| PlantStop::Diverged)?;
+        self.events
+            .extend(out.events.iter().map(|e| (e.t, event_name(e.kind))));
+        self.refresh();
+        let finite = self.plant.state().iter().all(|v| v.is_finite());
+        match out.status {
+            _ if !finite => Err(PlantStop::Diverged),
+            Status::Ok => Ok(()),
+            Status::Chattering => Err(PlantStop::Chattering {
+                events: out.events.len(),
+            }),
+            Status::StepSizeUnderflow => Err(PlantStop::StepSizeUnderflow),
+            Status::BudgetExhausted => Err(PlantStop::Budget),
+        }
+    }
+
+    fn events(&self) -> &[(f64, &'static str)] {
+        &self.events
     }
 }

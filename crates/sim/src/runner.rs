@@ -1,20 +1,84 @@
 //! Runs a scenario: builds its plant and the chosen controller once ([`crate::build`]) and
 //! integrates them with the scenario's solver ([`crate::solver`]).
+//!
+//! A piecewise-linear plant runs under any of the three semantics. The nonlinear subsea
+//! actuator runs only in the sampled loop ([`run_sampled_with`]: zero-order hold on the
+//! command, its own Radau IIA(5) integrator restarted at every sample); the paper's joint RK4
+//! and the adaptive joint solver are refused with an error on `simulation.solver` that names
+//! the plant's fastest eigenvalue (§5.1-5.2 of the actuator's specification). The `open_loop`
+//! controller runs in the sampled loop on either plant.
 
 use nalgebra::SVector;
+use pwlctl_core::block::Sampled;
 
-use crate::build::{self, Controller, dispatch_n};
+use crate::build::{self, Controller, OpenLoop, SampledController, dispatch_n};
+use crate::plant::{PlantModel, PwlSampled, SampledPlant};
 use crate::scenario::{ControllerKind, Scenario, ScenarioError, SolverSettings};
-use crate::solver::{RunResult, RunSpec, Solver, run as run_solver};
+use crate::solver::{RunResult, RunSpec, Solver, run as run_solver, run_sampled_with};
+use crate::trace::Trace;
 
 /// Runs controller `kind` on the scenario.
 ///
 /// # Errors
-/// A [`ScenarioError`] when the scenario lacks the sections `kind` needs or its settings are
-/// invalid. A run that diverges is not an error: see [`RunResult::status`].
+/// A [`ScenarioError`] when the scenario lacks the sections `kind` needs, its settings are
+/// invalid, or its solver cannot integrate its plant ([`check_solver`]). A run that diverges is
+/// not an error: see [`RunResult::status`].
 pub fn run(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioError> {
     sc.require(kind)?;
-    dispatch_n!(sc.n, run_n(sc, kind))
+    check_solver(sc)?;
+    match (&sc.plant, kind) {
+        (PlantModel::Actuator(a), _) => {
+            let mut plant = a.sampled().map_err(|e| sc.error("plant.initial", e))?;
+            run_on(sc, kind, &mut plant)
+        }
+        (PlantModel::Pwl(_), ControllerKind::OpenLoop) => {
+            dispatch_n!(sc.n, open_loop_pwl(sc))
+        }
+        (PlantModel::Pwl(_), _) => dispatch_n!(sc.n, run_n(sc, kind)),
+    }
+}
+
+/// Refuses a solver that cannot integrate the scenario's plant: the joint semantics
+/// (`joint_rk4`, `adaptive`) for the subsea actuator, naming its fastest eigenvalue, and
+/// anything but `sampled` for an `open_loop` controller.
+///
+/// # Errors
+/// A [`ScenarioError`] on `simulation.solver`.
+pub fn check_solver(sc: &Scenario) -> Result<(), ScenarioError> {
+    let sampled = matches!(sc.simulation.solver, SolverSettings::Sampled { .. });
+    if sampled {
+        return Ok(());
+    }
+    let name = sc.simulation.solver.name();
+    match &sc.plant {
+        PlantModel::Actuator(a) => {
+            let why = match pwlctl_actuator::linear::fastest_eigenvalue(&a.model) {
+                Ok(l) => format!(
+                    "its fastest eigenvalue is {:.4} {} {:.4}j 1/s (|lambda| = {:.1} 1/s at the \
+                     trim), so an explicit joint step needs h < 2.78/|lambda| = {:.2e} s",
+                    l.re,
+                    if l.im < 0.0 { '-' } else { '+' },
+                    l.im.abs(),
+                    l.norm(),
+                    2.78 / l.norm()
+                ),
+                Err(e) => format!("(its linearisation failed: {e})"),
+            };
+            Err(sc.error(
+                "simulation.solver",
+                format!(
+                    "`{name}` (the paper's joint semantics) cannot integrate plant kind \
+                     `subsea_actuator`: {why}; use solver = \"sampled\" (zero-order hold, the \
+                     plant's own implicit solver)"
+                ),
+            ))
+        }
+        PlantModel::Pwl(_) if sc.controller.kind == ControllerKind::OpenLoop => Err(sc.error(
+            "simulation.solver",
+            format!("`{name}`: an `open_loop` controller runs in the sampled loop only; use solver = \"sampled\""),
+        )),
+        PlantModel::Pwl(_) => Ok(()),
+    }
 }
 
 /// The solver of the scenario's settings.
@@ -26,11 +90,94 @@ pub fn solver(s: &SolverSettings) -> Solver {
     }
 }
 
+fn method(sc: &Scenario) -> pwlctl_core::block::Method {
+    match sc.simulation.solver {
+        SolverSettings::Sampled { method, .. } => method,
+        _ => pwlctl_core::block::Method::default(),
+    }
+}
+
+/// Runs controller `kind` of the scenario in the sampled loop on `plant` (the scenario's
+/// plant, already at its start).
+///
+/// # Errors
+/// As [`run`].
+pub fn run_on(
+    sc: &Scenario,
+    kind: ControllerKind,
+    plant: &mut dyn SampledPlant,
+) -> Result<RunResult, ScenarioError> {
+    sc.require(kind)?;
+    let sim = &sc.simulation;
+    let mut trace = Trace::with_capacity(sc.n, sim.steps + 1, plant.signal_names());
+    let end = if kind == ControllerKind::OpenLoop {
+        let mut ol = OpenLoop::new(sc, plant.input_offset())?;
+        let ctl: &mut dyn SampledController<f64> = &mut ol;
+        run_sampled_with(ctl, plant, &sc.signal, sim.dt, sim.steps, &mut trace)
+    } else {
+        fn go<const N: usize>(
+            sc: &Scenario,
+            kind: ControllerKind,
+            plant: &mut dyn SampledPlant,
+            trace: &mut Trace,
+        ) -> Result<crate::solver::RunEnd, ScenarioError> {
+            let sim = &sc.simulation;
+            let m = method(sc);
+            let ctl = build::controller::<f64, N>(sc, kind)?;
+            Ok(match ctl {
+                Controller::Pid(c) => run_sampled_with(
+                    &mut Sampled::new(c, m),
+                    plant,
+                    &sc.signal,
+                    sim.dt,
+                    sim.steps,
+                    trace,
+                ),
+                Controller::Mrac(c) => run_sampled_with(
+                    &mut Sampled::new(c, m),
+                    plant,
+                    &sc.signal,
+                    sim.dt,
+                    sim.steps,
+                    trace,
+                ),
+                Controller::Switch(c) => run_sampled_with(
+                    &mut Sampled::new(c, m),
+                    plant,
+                    &sc.signal,
+                    sim.dt,
+                    sim.steps,
+                    trace,
+                ),
+            })
+        }
+        dispatch_n!(sc.n, go(sc, kind, plant, &mut trace))?
+    };
+    Ok(RunResult::new(trace, end))
+}
+
+fn open_loop_pwl<const N: usize>(sc: &Scenario) -> Result<RunResult, ScenarioError> {
+    let pwl = sc.pwl("the PWL plant")?;
+    let substeps = match sc.simulation.solver {
+        SolverSettings::Sampled { substeps, .. } => substeps,
+        _ => 1,
+    };
+    let mut plant = PwlSampled {
+        plant: pwl.to_fixed::<N, { build::L }>(),
+        partition: build::partition::<f64, N>(sc)?,
+        x: SVector::from_fn(|i, _| sc.simulation.x0[i]),
+        substeps,
+    };
+    run_on(sc, ControllerKind::OpenLoop, &mut plant)
+}
+
 fn run_n<const N: usize>(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioError> {
     let ctl = build::controller::<f64, N>(sc, kind)?;
     let sim = &sc.simulation;
     let spec = RunSpec {
-        plant: sc.plant.to_fixed::<N, { build::L }>(),
+        plant: sc
+            .pwl("the joint and sampled solvers")?
+            .to_fixed::<N, { build::L }>(),
         partition: build::partition::<f64, N>(sc)?,
         signal: &sc.signal,
         x0: SVector::from_fn(|i, _| sim.x0[i]),

@@ -21,7 +21,7 @@ use pwlctl_core::block::{Block, Continuous, Method, Sampled};
 use pwlctl_core::region::Partition;
 
 use crate::build::{ControlError, ControlOutput, SampledController};
-use crate::plant::{BLOWUP, FixedPlant, PlantStop, PwlSampled, SampledPlant};
+use crate::plant::{BLOWUP, FixedPlant, MAX_PLANT_SIGNALS, PlantStop, PwlSampled, SampledPlant};
 use crate::signal::Signal;
 use crate::trace::{Ident, Recorder, Sample, Trace};
 
@@ -62,11 +62,29 @@ pub enum RunStatus {
         /// Time (s).
         t: f64,
     },
-    /// The adaptive solver's step size fell below its floor (a stiff or chattering system).
+    /// The adaptive solver's step size fell below its floor (a stiff or chattering system),
+    /// or a plant's own solver failed (step size underflow or step budget used up).
     StepSizeUnderflow {
         /// Time (s).
         t: f64,
     },
+    /// A plant located more events than its guard allows in one sample interval (end-stop
+    /// chattering: more than 200 for the subsea actuator, §5.3 of its specification).
+    Chattering {
+        /// Start of the interval (s).
+        t: f64,
+        /// Events located in it.
+        events: usize,
+    },
+}
+
+/// An event a plant located between samples (end-stop contacts, sharp-law region changes).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PlantEvent {
+    /// Time (s).
+    pub t: f64,
+    /// What happened (`close_impact`, `open_separation`, `region_up`, ...).
+    pub kind: &'static str,
 }
 
 /// A plant region change located by the adaptive solver.
@@ -87,6 +105,8 @@ pub struct RunEnd {
     pub status: RunStatus,
     /// Plant region crossings located between samples (adaptive solver only).
     pub crossings: Vec<Crossing>,
+    /// Events a plant located between samples (the subsea actuator's contacts), in order.
+    pub events: Vec<PlantEvent>,
 }
 
 /// The result of a run recorded in memory.
@@ -98,6 +118,8 @@ pub struct RunResult {
     pub status: RunStatus,
     /// Plant region crossings located between samples (adaptive solver only).
     pub crossings: Vec<Crossing>,
+    /// Events a plant located between samples (the subsea actuator's contacts), in order.
+    pub events: Vec<PlantEvent>,
 }
 
 impl RunResult {
@@ -107,6 +129,7 @@ impl RunResult {
             trace,
             status: end.status,
             crossings: end.crossings,
+            events: end.events,
         }
     }
 }
@@ -331,7 +354,11 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             break;
         }
     }
-    RunEnd { status, crossings }
+    RunEnd {
+        status,
+        crossings,
+        events: Vec::new(),
+    }
 }
 
 fn axpy_joint<C: Continuous<f64>, const N: usize>(
@@ -498,7 +525,7 @@ fn locate<C: Continuous<f64>, const N: usize>(
 /// controller's form: the core's [`Sampled`] block, or any [`SampledController`] (a controller on
 /// a target under emulation, an FMU, Python) through [`LoopController`].
 pub fn run_sampled_with(
-    ctl: &mut impl LoopController,
+    ctl: &mut (impl LoopController + ?Sized),
     plant: &mut dyn SampledPlant,
     signal: &Signal,
     dt: f64,
@@ -506,6 +533,7 @@ pub fn run_sampled_with(
     rec: &mut impl Recorder,
 ) -> RunEnd {
     let mut status = RunStatus::Completed;
+    let mut events = Vec::new();
     for k in 0..=steps {
         let t = k as f64 * dt;
         // The sampled controller reads r at the sample instant, like everything else it reads.
@@ -526,14 +554,21 @@ pub fn run_sampled_with(
         if k == steps {
             break;
         }
-        if let Err(stop) = plant.advance(u, dt) {
+        let res = plant.advance(u, dt);
+        events.extend(
+            plant
+                .events()
+                .iter()
+                .map(|&(t, kind)| PlantEvent { t, kind }),
+        );
+        if let Err(stop) = res {
             status = match stop {
                 PlantStop::Diverged => RunStatus::Diverged { t },
                 PlantStop::OutsidePartition => RunStatus::OutsidePartition { t },
                 PlantStop::StepSizeUnderflow | PlantStop::Budget => {
                     RunStatus::StepSizeUnderflow { t }
                 }
-                PlantStop::Chattering { .. } => RunStatus::StepSizeUnderflow { t },
+                PlantStop::Chattering { events } => RunStatus::Chattering { t, events },
             };
             break;
         }
@@ -541,6 +576,7 @@ pub fn run_sampled_with(
     RunEnd {
         status,
         crossings: Vec::new(),
+        events,
     }
 }
 
@@ -580,8 +616,10 @@ impl<const N: usize, B: Block<f64, N>> LoopController for Sampled<f64, N, B> {
         }
         let x = SVector::<f64, N>::from_column_slice(m);
         let out = self.step(r, &x, dt)?;
+        let mut buf = [0.0; MAX_PLANT_SIGNALS];
+        let np = plant.signals_for(out.u, &mut buf);
         let mut s = sample(t, r, &x, &out);
-        s.plant = plant.signals();
+        s.plant = &buf[..np];
         rec.record(&s);
         Ok(out.u)
     }
@@ -599,6 +637,8 @@ impl LoopController for dyn SampledController<f64> + '_ {
         let x = plant.measure();
         let o: ControlOutput<f64> = self.step(r, x, dt)?;
         let n = o.n;
+        let mut buf = [0.0; MAX_PLANT_SIGNALS];
+        let np = plant.signals_for(o.u, &mut buf);
         rec.record(&Sample {
             t,
             r,
@@ -621,7 +661,7 @@ impl LoopController for dyn SampledController<f64> + '_ {
                 b: *b,
                 xn_hat: *xn,
             }),
-            plant: plant.signals(),
+            plant: &buf[..np],
         });
         Ok(o.u)
     }

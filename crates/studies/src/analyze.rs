@@ -44,6 +44,7 @@ fn inputs(sc: &Scenario) -> Result<Vec<RegionInput>, AnalyzeError> {
         )));
     };
     let n = sc.n;
+    let plant = sc.pwl("analyze").map_err(AnalyzeError::Scenario)?;
     let mut out = Vec::new();
     for i in 0..sc.l {
         let (kp, ki) = match &sc.controller.pid {
@@ -54,8 +55,8 @@ fn inputs(sc: &Scenario) -> Result<Vec<RegionInput>, AnalyzeError> {
             am: sc.reference_model.a[i].clone(),
             bm: sc.reference_model.b[i].clone(),
             pm: m.region[i].p.clone(),
-            a: sc.plant.a[i].clone(),
-            b: sc.plant.b[i].clone(),
+            a: plant.a[i].clone(),
+            b: plant.b[i].clone(),
             kp: DMatrix::from_row_slice(1, n, &kp),
             ki: DMatrix::from_row_slice(1, n, &ki),
         });

@@ -139,6 +139,7 @@ fn edits_for(l: usize, kind: ControllerKind, key: &str, v: Value) -> Result<Vec<
         ControllerKind::Switch => &[("mrac", MRAC_KEYS), ("pid", PID_KEYS)],
         ControllerKind::Mrac => &[("mrac", MRAC_KEYS)],
         ControllerKind::Pid => &[("pid", PID_KEYS)],
+        ControllerKind::OpenLoop => &[],
     };
     for (section, keys) in order {
         if keys.contains(&key) {

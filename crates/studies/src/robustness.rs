@@ -7,13 +7,20 @@
 //! factor `1 + U(-spread, spread)`, drawn from a SplitMix64 stream seeded with `seed + k` for
 //! plant `k` (Steele, Lea & Flood, *Fast splittable pseudorandom number generators*, 2014), so a
 //! study is reproducible from its seed.
+//!
+//! For the nonlinear subsea actuator (`plant.kind = "subsea_actuator"`) the uncertain
+//! parameters are physical ones, [`ACTUATOR_PARAMETERS`] (`beta`, `f_c`, `m`, `gamma1`,
+//! `gamma2`), each scaled the same way and set in `[plant.parameters]` (the scenario resolved
+//! again). The controllers keep the nominal trim `u_trim` of N16: they do not know the
+//! perturbed plant's equilibrium; each perturbed plant starts at rest at its own.
 
 use serde::Serialize;
 
 use crate::compare::Variant;
-use pwlctl_sim::plant::PwlPlant;
+use pwlctl_sim::plant::{PlantModel, PwlPlant};
 use pwlctl_sim::runner;
 use pwlctl_sim::scenario::ScenarioError;
+use pwlctl_sim::scenario::{Edit, Scenario};
 use pwlctl_sim::solver::RunStatus;
 
 /// SplitMix64: a small, well-studied 64-bit generator (enough for drawing perturbations).
@@ -56,6 +63,39 @@ pub fn perturb(plant: &PwlPlant, spread: f64, rng: &mut SplitMix64) -> PwlPlant 
         b[n - 1] *= 1.0 + rng.uniform(-spread, spread);
     }
     p
+}
+
+/// The physical parameters of the subsea actuator a study perturbs (Table P names).
+pub const ACTUATOR_PARAMETERS: [&str; 5] = ["beta", "f_c", "m", "gamma1", "gamma2"];
+
+/// The subsea-actuator scenario `sc` with [`ACTUATOR_PARAMETERS`] scaled by the `factors`
+/// (one per parameter), keeping the nominal adapter (trim) of `sc`.
+///
+/// # Errors
+/// A [`ScenarioError`] when `sc`'s plant is not the subsea actuator or a perturbed value is
+/// refused.
+pub fn perturb_actuator(sc: &Scenario, factors: &[f64]) -> Result<Scenario, ScenarioError> {
+    let PlantModel::Actuator(a) = &sc.plant else {
+        return Err(sc.error("plant.kind", "not a subsea_actuator plant"));
+    };
+    let par = toml::Value::try_from(a.model.parameters())
+        .map_err(|e| sc.error("plant.parameters", e.to_string()))?;
+    let mut edits = Vec::new();
+    for (name, f) in ACTUATOR_PARAMETERS.iter().zip(factors) {
+        let v = par
+            .get(name)
+            .and_then(toml::Value::as_float)
+            .ok_or_else(|| sc.error(format!("plant.parameters.{name}"), "not a number"))?;
+        edits.push(Edit::Set(
+            format!("plant.parameters.{name}"),
+            toml::Value::Float(v * f),
+        ));
+    }
+    let mut out = sc.edited(&edits)?;
+    if let PlantModel::Actuator(b) = &mut out.plant {
+        b.adapter = a.adapter;
+    }
+    Ok(out)
 }
 
 /// One plant of a study: each variant's whole-run MSE (per state) and status.
@@ -120,19 +160,36 @@ pub fn study(
         .map(|k| -> Result<PlantResult, ScenarioError> {
             let mut rng = SplitMix64::new(seed.wrapping_add(k as u64));
             let base = variants.first().map(|v| &v.scenario.plant);
+            let factors: Vec<f64> = ACTUATOR_PARAMETERS
+                .iter()
+                .map(|_| 1.0 + rng.uniform(-spread, spread))
+                .collect();
             let plant = match base {
-                Some(p) => perturb(p, spread, &mut rng),
-                None => PwlPlant {
+                Some(PlantModel::Pwl(p)) => Some(perturb(p, spread, &mut rng)),
+                Some(PlantModel::Actuator(_)) => None,
+                None => Some(PwlPlant {
                     a: vec![],
                     b: vec![],
                     c: vec![],
-                },
+                }),
             };
             let mut mse = Vec::new();
             let mut failed = Vec::new();
             for v in variants {
-                let mut sc = v.scenario.clone();
-                sc.plant = plant.clone();
+                let sc = match (&plant, &v.scenario.plant) {
+                    (Some(p), PlantModel::Pwl(_)) => {
+                        let mut sc = v.scenario.clone();
+                        sc.plant = PlantModel::Pwl(p.clone());
+                        sc
+                    }
+                    (None, PlantModel::Actuator(_)) => perturb_actuator(&v.scenario, &factors)?,
+                    _ => {
+                        return Err(v.scenario.error(
+                            "plant.kind",
+                            "the variants of a study must share one plant kind",
+                        ));
+                    }
+                };
                 let r = runner::run(&sc, v.kind)?;
                 let ok = r.status == RunStatus::Completed;
                 let m = pwlctl_sim::metrics::metrics(&r.trace, &pwlctl_sim::metrics::Window::all())

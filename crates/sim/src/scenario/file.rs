@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use super::ScenarioError;
 use super::error::Ctx;
 use crate::metrics::Window;
-use crate::plant::{Hydraulic, Reading};
+use crate::plant::Reading;
 use crate::signal::AtBreak;
 
 fn inf() -> f64 {
@@ -62,6 +62,10 @@ pub enum PlantKind {
     Hydraulic,
     /// Matrices per region (`[[plant.region]]`).
     Matrices,
+    /// The nonlinear subsea gate-valve actuator (`pwlctl-actuator`): Table P parameters in
+    /// `[plant.parameters]` (SI), start in `[plant.initial]`, its stiff solver's options in
+    /// `[plant.solver]`; the controllers see the scaled `x1, x2` of N15 and produce `u_c` (N16).
+    SubseaActuator,
 }
 
 /// `[plant]`. Which keys apply depends on `kind` (checked by [`Scenario::from_file`]).
@@ -73,12 +77,57 @@ pub struct PlantSection {
     /// `hydraulic`: how eqs. (43)-(45) are read.
     #[serde(default)]
     pub reading: Option<Reading>,
-    /// `hydraulic`: Table 2 parameters (each defaults to the paper's value).
+    /// `hydraulic`: Table 2 parameters (each defaults to the paper's value); `subsea_actuator`:
+    /// Table P parameters (SI, each defaulting to Table P). Read by kind
+    /// ([`crate::plant::Hydraulic`] or [`pwlctl_actuator::Parameters`]), unknown keys rejected.
     #[serde(default)]
-    pub parameters: Option<Hydraulic>,
+    pub parameters: Option<toml::Table>,
     /// `matrices`: `[[plant.region]]` with `a`, `b`, optional `c`.
     #[serde(default)]
     pub region: Option<Vec<PlantRegion>>,
+    /// `subsea_actuator`: where the run starts (default: at rest at the equilibrium of x1 = 0).
+    #[serde(default)]
+    pub initial: Option<PlantInitial>,
+    /// `subsea_actuator`: options of its Radau IIA(5) integrator (defaults of §5.2).
+    #[serde(default)]
+    pub solver: Option<pwlctl_actuator::SolverOptions>,
+}
+
+/// `[plant.initial]` of a `subsea_actuator`: exactly one of `x1` (at rest at the equilibrium
+/// of the scaled position `x1`, the procedure L1-L3) or `state` (the physical state).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantInitial {
+    /// Start at rest at the equilibrium of this scaled position `x1 = (y - y_off)/L_s`.
+    #[serde(default)]
+    pub x1: Option<f64>,
+    /// Start at the physical state `[y (m), v (m/s), p (Pa gauge), xv (-)]`.
+    #[serde(default)]
+    pub state: Option<[f64; 4]>,
+}
+
+/// What an open-loop command is added to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OpenLoopBase {
+    /// The command is the plant's input itself (volts for the subsea actuator).
+    #[default]
+    Zero,
+    /// The command is added to the equilibrium command of the start position (subsea actuator
+    /// started with `plant.initial.x1`): a step of +0.2 V from the trim is `after = 0.2`.
+    Rest,
+}
+
+/// `[controller.open_loop]`: a command signal applied to the plant's input as it is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OpenLoopSection {
+    /// What the command is added to (default `zero`).
+    #[serde(default)]
+    pub base: OpenLoopBase,
+    /// The command: the keys of `[reference]` (kind `step`, `piecewise`, ...), in the plant's
+    /// input units (volts for the subsea actuator).
+    pub command: ReferenceSection,
 }
 
 /// `[[plant.region]]`.
@@ -174,18 +223,21 @@ pub enum ControllerKind {
     /// The PID/MRAC switch controller.
     #[default]
     Switch,
+    /// No feedback: `[controller.open_loop]`'s command signal applied to the plant's input.
+    OpenLoop,
 }
 
 impl ControllerKind {
-    /// Every kind.
+    /// Every feedback kind (the paper's three; [`Self::OpenLoop`] is not among them).
     pub const ALL: [Self; 3] = [Self::Pid, Self::Mrac, Self::Switch];
 
-    /// `pid`, `mrac` or `switch`.
+    /// `pid`, `mrac`, `switch` or `open_loop`.
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Pid => "pid",
             Self::Mrac => "mrac",
             Self::Switch => "switch",
+            Self::OpenLoop => "open_loop",
         }
     }
 }
@@ -197,7 +249,10 @@ impl std::str::FromStr for ControllerKind {
             "pid" => Ok(Self::Pid),
             "mrac" => Ok(Self::Mrac),
             "switch" => Ok(Self::Switch),
-            _ => Err(format!("unknown controller `{s}` (pid, mrac or switch)")),
+            "open_loop" => Ok(Self::OpenLoop),
+            _ => Err(format!(
+                "unknown controller `{s}` (pid, mrac, switch or open_loop)"
+            )),
         }
     }
 }
@@ -219,6 +274,9 @@ pub struct ControllerSection {
     /// on the criterion, so it is read key by key ([`super::keys::SwitchKey`]).
     #[serde(default)]
     pub switch: Option<toml::Table>,
+    /// `[controller.open_loop]` (needed by `open_loop`).
+    #[serde(default)]
+    pub open_loop: Option<OpenLoopSection>,
 }
 
 /// `[controller.pid]`.

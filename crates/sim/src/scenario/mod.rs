@@ -27,7 +27,7 @@ use pwlctl_core::refmodel::RefRegionSource;
 use pwlctl_core::switch::SwitchSpec;
 
 use crate::metrics::Window;
-use crate::plant::PwlPlant;
+use crate::plant::{PlantModel, PwlPlant};
 use crate::signal::Signal;
 
 pub(crate) mod error;
@@ -76,8 +76,8 @@ pub struct Scenario {
     pub n: usize,
     /// Number of regions.
     pub l: usize,
-    /// The plant.
-    pub plant: PwlPlant,
+    /// The plant: piecewise-linear matrices, or the nonlinear subsea actuator.
+    pub plant: PlantModel,
     /// Half-spaces per region: `(row, rhs)` meaning `row . x <= rhs`.
     pub regions: Vec<Vec<(Vec<f64>, f64)>>,
     /// The reference model.
@@ -119,6 +119,18 @@ pub struct ControllerSettings {
     pub switch: SwitchSpec<f64>,
     /// Whether the file has a `[controller.switch]` section.
     pub switch_given: bool,
+    /// `[controller.open_loop]`, if present.
+    pub open_loop: Option<OpenLoopSettings>,
+}
+
+/// `[controller.open_loop]`, resolved: the plant's input is `base + command(t)` at each sample
+/// (volts for the subsea actuator), held over the interval.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OpenLoopSettings {
+    /// The constant added to the command (0, or the equilibrium command of the start position).
+    pub base: f64,
+    /// The command signal.
+    pub command: Signal,
 }
 
 /// Row gains of one region (each of length `n`).
@@ -309,6 +321,7 @@ impl Scenario {
             ControllerKind::Pid => c.pid.is_some(),
             ControllerKind::Mrac => c.mrac.is_some(),
             ControllerKind::Switch => c.pid.is_some() && c.mrac.is_some(),
+            ControllerKind::OpenLoop => c.open_loop.is_some(),
         }
     }
 
@@ -325,6 +338,7 @@ impl Scenario {
             ControllerKind::Mrac | ControllerKind::Switch if c.mrac.is_none() => {
                 Some("controller.mrac")
             }
+            ControllerKind::OpenLoop if c.open_loop.is_none() => Some("controller.open_loop"),
             _ => None,
         };
         match missing {
@@ -351,7 +365,25 @@ impl Scenario {
                 crate::build::validate(self, kind)?;
             }
         }
-        Ok(())
+        crate::runner::check_solver(self)
+    }
+
+    /// The piecewise-linear plant, or an error naming `plant.kind` for the subsea actuator
+    /// (`what` says what needed the matrices, e.g. "analyze").
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] when the plant is not piecewise linear.
+    pub fn pwl(&self, what: &str) -> Result<&PwlPlant, ScenarioError> {
+        match &self.plant {
+            PlantModel::Pwl(p) => Ok(p),
+            PlantModel::Actuator(_) => Err(self.error(
+                "plant.kind",
+                format!(
+                    "{what} needs a piecewise-linear plant; `subsea_actuator` is nonlinear \
+                     (use `pwlctl linearize` to derive its PWL model)"
+                ),
+            )),
+        }
     }
 
     /// A [`ScenarioError`] for this scenario's file.

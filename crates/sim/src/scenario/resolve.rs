@@ -11,11 +11,11 @@ use super::file::*;
 use super::keys::{self, SwitchKey};
 use super::{
     ControllerSettings, MAX_HALFSPACES, MAX_REGIONS, MAX_STATES, MracRegionSettings, MracSettings,
-    PidRegionSettings, PidSettings, RefModelSettings, Scenario, ScenarioError, SimulationSettings,
-    SolverSettings,
+    OpenLoopSettings, PidRegionSettings, PidSettings, RefModelSettings, Scenario, ScenarioError,
+    SimulationSettings, SolverSettings,
 };
 use crate::metrics::Window;
-use crate::plant::{PwlPlant, Reading};
+use crate::plant::{ActuatorSettings, ActuatorStart, Hydraulic, PlantModel, PwlPlant, Reading};
 use crate::signal::Signal;
 use pwlctl_core::switch::{CriterionKind, EstimatorKind};
 
@@ -32,9 +32,26 @@ pub(super) fn resolve(
     let l = regions.len();
     let reference_model = reference_model(&ctx, &raw.reference_model, n, l)?;
     let plant = plant(&ctx, &raw.plant, n, l)?;
-    let controller = controller(&ctx, &raw.controller, n, l)?;
+    let controller = controller(&ctx, &raw.controller, n, l, &plant, base)?;
     let signal = signal(&ctx, &raw.reference, base)?;
     let simulation = simulation(&ctx, &raw.simulation, n)?;
+    if let PlantModel::Actuator(_) = plant {
+        // The scaled state is the plant's; the start is `[plant.initial]`.
+        if raw.simulation.x0.is_some() {
+            return Err(ctx.err(
+                "simulation.x0",
+                "not used by plant kind `subsea_actuator`: its start is `[plant.initial]` \
+                 (`x1` = at rest at that position, or `state` = [y, v, p, xv])",
+            ));
+        }
+        if raw.simulation.substeps.is_some() {
+            return Err(ctx.err(
+                "simulation.substeps",
+                "not used by plant kind `subsea_actuator`: its own implicit solver \
+                 (`[plant.solver]`) integrates each sample interval",
+            ));
+        }
+    }
     let windows = windows(&ctx, &raw.metrics)?;
     Ok(Scenario {
         file: file.to_string(),
@@ -157,13 +174,144 @@ fn reference_model(
     })
 }
 
-fn plant(ctx: &Ctx<'_>, pl: &PlantSection, n: usize, l: usize) -> Result<PwlPlant, ScenarioError> {
+/// `[plant.parameters]` as the kind's parameter type (unknown keys and wrong types named by
+/// their key path).
+fn parameters<T: serde::de::DeserializeOwned + Default>(
+    ctx: &Ctx<'_>,
+    t: Option<&toml::Table>,
+) -> Result<T, ScenarioError> {
+    let Some(t) = t else {
+        return Ok(T::default());
+    };
+    let v = toml::Value::Table(t.clone());
+    serde_path_to_error::deserialize(v).map_err(|e| {
+        let path = e.path().to_string();
+        let key = if path.is_empty() || path == "." {
+            "plant.parameters".to_string()
+        } else {
+            format!("plant.parameters.{path}")
+        };
+        let msg = e.inner().to_string();
+        ctx.err(key, msg.split_whitespace().collect::<Vec<_>>().join(" "))
+    })
+}
+
+/// `subsea_actuator`: Table P validated, the adapter, the start, the solver options.
+fn actuator(ctx: &Ctx<'_>, pl: &PlantSection, n: usize) -> Result<ActuatorSettings, ScenarioError> {
+    if n != 2 {
+        return Err(ctx.err(
+            "plant.kind",
+            format!(
+                "the subsea actuator's controllers see 2 scaled states (x1, x2); the scenario has {n}"
+            ),
+        ));
+    }
+    let par: pwlctl_actuator::Parameters = parameters(ctx, pl.parameters.as_ref())?;
+    let model = pwlctl_actuator::Model::new(par).map_err(|e| {
+        let name = match &e {
+            pwlctl_actuator::ParamError::NonFinite { name, .. }
+            | pwlctl_actuator::ParamError::NotPositive { name, .. }
+            | pwlctl_actuator::ParamError::Negative { name, .. }
+            | pwlctl_actuator::ParamError::Inconsistent { name, .. } => *name,
+        };
+        ctx.err(format!("plant.parameters.{name}"), e.to_string())
+    })?;
+    let adapter = pwlctl_actuator::Adapter::new(&model).map_err(|e| {
+        ctx.err(
+            "plant.parameters.y_off",
+            format!("no equilibrium at y_off, so no trim command u_trim (N16): {e}"),
+        )
+    })?;
+    let start = match &pl.initial {
+        None => ActuatorStart::Rest { x1: 0.0 },
+        Some(PlantInitial {
+            x1: Some(x1),
+            state: None,
+        }) => ActuatorStart::Rest {
+            x1: ctx.finite("plant.initial.x1", *x1)?,
+        },
+        Some(PlantInitial {
+            x1: None,
+            state: Some(z),
+        }) => {
+            for (j, name) in ["y", "v", "p", "xv"].iter().enumerate() {
+                ctx.finite(&format!("plant.initial.state[{j}]"), z[j])
+                    .map_err(|e| ScenarioError {
+                        reason: format!("{} ({name})", e.reason),
+                        ..e
+                    })?;
+            }
+            ActuatorStart::State(*z)
+        }
+        Some(PlantInitial { x1: Some(_), .. }) => {
+            return Err(ctx.err(
+                "plant.initial",
+                "give either `x1` (at rest at that position) or `state`, not both",
+            ));
+        }
+        Some(PlantInitial { .. }) => {
+            return Err(ctx.err(
+                "plant.initial",
+                "missing key: `x1` (at rest at that position) or `state` ([y, v, p, xv])",
+            ));
+        }
+    };
+    let u_rest = match start {
+        ActuatorStart::Rest { x1 } => Some(
+            pwlctl_actuator::linear::equilibrium(&model, model.position_of(x1))
+                .map_err(|e| {
+                    ctx.err(
+                        "plant.initial.x1",
+                        format!("no equilibrium at x1 = {x1}: {e}"),
+                    )
+                })?
+                .u0,
+        ),
+        ActuatorStart::State(_) => None,
+    };
+    let solver = pl.solver.clone().unwrap_or_default();
+    // The integrator checks its options when it is built: build one now so that a bad option
+    // is reported by the key that set it.
+    if let Err(e) = pwlctl_actuator::Integrator::new(model.clone(), solver.clone()) {
+        let key = match &e {
+            pwlctl_actuator::SolveError::BadOption { name, .. } => format!("plant.solver.{name}"),
+            _ => "plant.solver".to_string(),
+        };
+        return Err(ctx.err(key, e.to_string()));
+    }
+    Ok(ActuatorSettings {
+        model,
+        adapter,
+        start,
+        u_rest,
+        solver,
+    })
+}
+
+fn plant(
+    ctx: &Ctx<'_>,
+    pl: &PlantSection,
+    n: usize,
+    l: usize,
+) -> Result<PlantModel, ScenarioError> {
     let present = [
         ("reading", pl.reading.is_some()),
         ("parameters", pl.parameters.is_some()),
         ("region", pl.region.is_some()),
+        ("initial", pl.initial.is_some()),
+        ("solver", pl.solver.is_some()),
     ];
     let plant = match pl.kind {
+        PlantKind::SubseaActuator => {
+            ctx.keys(
+                "plant",
+                "subsea_actuator",
+                &[],
+                &["parameters", "initial", "solver"],
+                &present,
+            )?;
+            return Ok(PlantModel::Actuator(Box::new(actuator(ctx, pl, n)?)));
+        }
         PlantKind::Hydraulic => {
             ctx.keys(
                 "plant",
@@ -180,7 +328,7 @@ fn plant(ctx: &Ctx<'_>, pl: &PlantSection, n: usize, l: usize) -> Result<PwlPlan
                     ),
                 ));
             }
-            let p = pl.parameters.unwrap_or_default();
+            let p: Hydraulic = parameters(ctx, pl.parameters.as_ref())?;
             for (k, v) in [
                 ("k", p.k),
                 ("gamma", p.gamma[0]),
@@ -234,7 +382,7 @@ fn plant(ctx: &Ctx<'_>, pl: &PlantSection, n: usize, l: usize) -> Result<PwlPlan
             p
         }
     };
-    Ok(plant)
+    Ok(PlantModel::Pwl(plant))
 }
 
 fn controller(
@@ -242,6 +390,8 @@ fn controller(
     c: &ControllerSection,
     n: usize,
     l: usize,
+    plant: &PlantModel,
+    base: Option<&Path>,
 ) -> Result<ControllerSettings, ScenarioError> {
     Ok(ControllerSettings {
         kind: c.kind,
@@ -249,7 +399,37 @@ fn controller(
         mrac: c.mrac.as_ref().map(|m| mrac(ctx, m, n, l)).transpose()?,
         switch: switch(ctx, c.switch.as_ref(), n)?,
         switch_given: c.switch.is_some(),
+        open_loop: c
+            .open_loop
+            .as_ref()
+            .map(|o| open_loop(ctx, o, plant, base))
+            .transpose()?,
     })
+}
+
+fn open_loop(
+    ctx: &Ctx<'_>,
+    o: &OpenLoopSection,
+    plant: &PlantModel,
+    base: Option<&Path>,
+) -> Result<OpenLoopSettings, ScenarioError> {
+    let b = match (o.base, plant) {
+        (OpenLoopBase::Zero, _) => 0.0,
+        (OpenLoopBase::Rest, PlantModel::Actuator(a)) => a.u_rest.ok_or_else(|| {
+            ctx.err(
+                "controller.open_loop.base",
+                "`rest` needs a start at rest (`plant.initial.x1`), not a given state",
+            )
+        })?,
+        (OpenLoopBase::Rest, PlantModel::Pwl(_)) => {
+            return Err(ctx.err(
+                "controller.open_loop.base",
+                "`rest` is only defined for plant kind `subsea_actuator`",
+            ));
+        }
+    };
+    let command = signal_at(ctx, &o.command, base, "controller.open_loop.command")?;
+    Ok(OpenLoopSettings { base: b, command })
 }
 
 fn pid(ctx: &Ctx<'_>, p: &PidSection, n: usize, l: usize) -> Result<PidSettings, ScenarioError> {
@@ -495,6 +675,17 @@ fn signal(
     r: &ReferenceSection,
     base: Option<&Path>,
 ) -> Result<Signal, ScenarioError> {
+    signal_at(ctx, r, base, "reference")
+}
+
+/// A signal table at key path `at` (`reference`, `controller.open_loop.command`).
+fn signal_at(
+    ctx: &Ctx<'_>,
+    r: &ReferenceSection,
+    base: Option<&Path>,
+    at: &str,
+) -> Result<Signal, ScenarioError> {
+    let key = |k: &str| format!("{at}.{k}");
     use ReferenceKind as K;
     let present = [
         ("value", r.value.is_some()),
@@ -522,8 +713,8 @@ fn signal(
         K::Ramp => ("ramp", &["slope"], &["start", "offset"]),
         K::Csv => ("csv", &["path"], &[]),
     };
-    ctx.keys("reference", name, req, opt, &present)?;
-    let num = |k: &str, v: Option<f64>| ctx.finite(&format!("reference.{k}"), v.unwrap_or(0.0));
+    ctx.keys(at, name, req, opt, &present)?;
+    let num = |k: &str, v: Option<f64>| ctx.finite(&key(k), v.unwrap_or(0.0));
     let at_break = r.at_break.unwrap_or_default();
     Ok(match r.kind {
         K::Constant => Signal::Constant(num("value", r.value)?),
@@ -537,7 +728,7 @@ fn signal(
             let values = r.values.clone().unwrap_or_default();
             if values.len() != times.len() + 1 {
                 return Err(ctx.err(
-                    "reference.values",
+                    key("values"),
                     format!(
                         "needs one more value than breakpoints ({} times), found {}",
                         times.len(),
@@ -546,13 +737,13 @@ fn signal(
                 ));
             }
             for (k, v) in times.iter().enumerate() {
-                ctx.finite(&format!("reference.times[{k}]"), *v)?;
+                ctx.finite(&format!("{at}.times[{k}]"), *v)?;
             }
             for (k, v) in values.iter().enumerate() {
-                ctx.finite(&format!("reference.values[{k}]"), *v)?;
+                ctx.finite(&format!("{at}.values[{k}]"), *v)?;
             }
             if times.windows(2).any(|w| w[1] <= w[0]) {
-                return Err(ctx.err("reference.times", "breakpoints must be strictly increasing"));
+                return Err(ctx.err(key("times"), "breakpoints must be strictly increasing"));
             }
             Signal::Piecewise {
                 times,
@@ -563,7 +754,7 @@ fn signal(
         K::Square => {
             let period = num("period", r.period)?;
             if period.is_nan() || period <= 0.0 {
-                return Err(ctx.err("reference.period", format!("must be > 0, found {period}")));
+                return Err(ctx.err(key("period"), format!("must be > 0, found {period}")));
             }
             Signal::Square {
                 amplitude: num("amplitude", r.amplitude)?,
@@ -574,10 +765,7 @@ fn signal(
         K::Sine => {
             let frequency = num("frequency", r.frequency)?;
             if frequency < 0.0 {
-                return Err(ctx.err(
-                    "reference.frequency",
-                    format!("must be >= 0, found {frequency}"),
-                ));
+                return Err(ctx.err(key("frequency"), format!("must be >= 0, found {frequency}")));
             }
             Signal::Sine {
                 amplitude: num("amplitude", r.amplitude)?,
@@ -597,7 +785,7 @@ fn signal(
                 Some(b) if path.is_relative() => b.join(&path),
                 _ => path,
             };
-            let (t, r) = read_samples(&full).map_err(|e| ctx.err("reference.path", e))?;
+            let (t, r) = read_samples(&full).map_err(|e| ctx.err(key("path"), e))?;
             Signal::Samples { t, r }
         }
     })
