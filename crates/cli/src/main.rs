@@ -29,6 +29,7 @@ macro_rules! outln {
 
 mod analyze;
 mod figures;
+mod linearize;
 mod report;
 
 use std::path::{Path, PathBuf};
@@ -149,6 +150,21 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The PWL model of a subsea-actuator scenario: equilibrium and static map, the 4-state
+    /// Jacobian, R2 and D2 per region with offsets and DC gains, the matching gains (8).
+    Linearize {
+        /// The scenario file (TOML) with plant.kind = "subsea_actuator".
+        scenario: PathBuf,
+        /// Operating points x1, one per region (default: 0 and 0.25).
+        #[arg(long, num_args = 1.., allow_negative_numbers = true)]
+        at: Vec<f64>,
+        /// Print one JSON object instead of the report.
+        #[arg(long)]
+        json: bool,
+        /// Write a PWL scenario (the D2 model per region) to this file.
+        #[arg(long)]
+        write_scenario: Option<PathBuf>,
+    },
     /// Check a scenario file and report what it defines.
     Validate {
         /// The scenario file (TOML).
@@ -182,6 +198,12 @@ fn main() -> ExitCode {
             json,
         } => robustness(&scenario, &variants, plants, spread, seed, json),
         Command::Validate { scenario } => validate(&scenario),
+        Command::Linearize {
+            scenario,
+            at,
+            json,
+            write_scenario,
+        } => linearize::run(&scenario, &at, json, write_scenario.as_deref()),
     };
     match res {
         Ok(()) => ExitCode::SUCCESS,

@@ -507,3 +507,88 @@ impl SampledController<f64> for OpenLoop {
         self.k = 0;
     }
 }
+
+/// The `pid` controller in the sampled discretisation `rk4_euler_pid`: at each sample the
+/// core's discrete logic and output as in [`Sampled::step`], then its reference model advanced
+/// by RK4 (`x`, `r` held) and its integrator (and derivative filter) by forward Euler on the
+/// sampled error, `z_(k+1) = z_k + dt e_k` (the anti-windup rule applied at the sample).
+#[derive(Debug, Clone)]
+pub struct EulerPid<const N: usize> {
+    block: Pid<f64, N, L, H>,
+    cont: pwlctl_core::pid::PidState<f64, N, L>,
+    disc: <Pid<f64, N, L, H> as pwlctl_core::block::Block<f64, N>>::Disc,
+    prev_dt: f64,
+}
+
+impl<const N: usize> EulerPid<N> {
+    /// The controller at its initial state.
+    pub fn new(block: Pid<f64, N, L, H>) -> Self {
+        use pwlctl_core::block::Block;
+        let (cont, disc) = block.initial();
+        Self {
+            block,
+            cont,
+            disc,
+            prev_dt: 0.0,
+        }
+    }
+}
+
+impl<const N: usize> SampledController<f64> for EulerPid<N> {
+    fn states(&self) -> usize {
+        N
+    }
+
+    fn step(&mut self, r: f64, x: &[f64], dt: f64) -> Result<ControlOutput<f64>, ControlError> {
+        use pwlctl_core::block::{Block, Continuous};
+        if x.len() != N {
+            return Err(ControlError::Dimension {
+                expected: N,
+                found: x.len(),
+            });
+        }
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(ControlError::Step(StepError::BadTimeStep));
+        }
+        let xs = SVector::<f64, N>::from_column_slice(x);
+        let (mut cont, mut disc) = (self.cont.clone(), self.disc);
+        self.block
+            .sample(&mut cont, &mut disc, self.prev_dt, r, &xs)?;
+        let ev = self.block.eval(&cont, &disc, r, &xs);
+        let out = self.block.output(&cont, &disc, r, &xs, &ev);
+        let f = |c: &pwlctl_core::pid::PidState<f64, N, L>| {
+            self.block.derivative(c, &disc, r, &xs, &ev)
+        };
+        let k1 = f(&cont);
+        let mut s = cont.clone();
+        s.axpy(0.5 * dt, &k1);
+        let k2 = f(&s);
+        let mut s = cont.clone();
+        s.axpy(0.5 * dt, &k2);
+        let k3 = f(&s);
+        let mut s = cont.clone();
+        s.axpy(dt, &k3);
+        let k4 = f(&s);
+        let mut next = cont.clone();
+        next.axpy(dt / 6.0, &k1);
+        next.axpy(dt / 3.0, &k2);
+        next.axpy(dt / 3.0, &k3);
+        next.axpy(dt / 6.0, &k4);
+        // The PID law's own states by forward Euler on the rates at the sample.
+        next.pid = cont.pid.clone();
+        next.pid.axpy(dt, &k1.pid);
+        self.block.constrain(&mut next);
+        self.cont = next;
+        self.disc = disc;
+        self.prev_dt = dt;
+        Ok(ControlOutput::from_core(&out))
+    }
+
+    fn reset(&mut self) {
+        use pwlctl_core::block::Block;
+        let (cont, disc) = self.block.initial();
+        self.cont = cont;
+        self.disc = disc;
+        self.prev_dt = 0.0;
+    }
+}

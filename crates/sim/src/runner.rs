@@ -32,7 +32,10 @@ pub fn run(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioErr
             run_on(sc, kind, &mut plant)
         }
         (PlantModel::Pwl(_), ControllerKind::OpenLoop) => {
-            dispatch_n!(sc.n, open_loop_pwl(sc))
+            dispatch_n!(sc.n, open_loop_pwl(sc, kind))
+        }
+        (PlantModel::Pwl(_), ControllerKind::Pid) if euler_pid(sc) => {
+            dispatch_n!(sc.n, open_loop_pwl(sc, kind))
         }
         (PlantModel::Pwl(_), _) => dispatch_n!(sc.n, run_n(sc, kind)),
     }
@@ -45,8 +48,17 @@ pub fn run(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioErr
 /// # Errors
 /// A [`ScenarioError`] on `simulation.solver`.
 pub fn check_solver(sc: &Scenario) -> Result<(), ScenarioError> {
-    let sampled = matches!(sc.simulation.solver, SolverSettings::Sampled { .. });
-    if sampled {
+    if let SolverSettings::Sampled {
+        euler_pid_integrator,
+        ..
+    } = sc.simulation.solver
+    {
+        if euler_pid_integrator && sc.controller.kind != ControllerKind::Pid {
+            return Err(sc.error(
+                "simulation.method",
+                "`rk4_euler_pid` is a discretisation of the `pid` controller only",
+            ));
+        }
         return Ok(());
     }
     let name = sc.simulation.solver.name();
@@ -85,7 +97,9 @@ pub fn check_solver(sc: &Scenario) -> Result<(), ScenarioError> {
 pub fn solver(s: &SolverSettings) -> Solver {
     match *s {
         SolverSettings::JointRk4 => Solver::JointRk4,
-        SolverSettings::Sampled { method, substeps } => Solver::Sampled { method, substeps },
+        SolverSettings::Sampled {
+            method, substeps, ..
+        } => Solver::Sampled { method, substeps },
         SolverSettings::Adaptive { rtol, atol } => Solver::Adaptive { rtol, atol },
     }
 }
@@ -125,6 +139,11 @@ pub fn run_on(
             let m = method(sc);
             let ctl = build::controller::<f64, N>(sc, kind)?;
             Ok(match ctl {
+                Controller::Pid(c) if euler_pid(sc) => {
+                    let mut h = build::EulerPid::new(c);
+                    let ctl: &mut dyn SampledController<f64> = &mut h;
+                    run_sampled_with(ctl, plant, &sc.signal, sim.dt, sim.steps, trace)
+                }
                 Controller::Pid(c) => run_sampled_with(
                     &mut Sampled::new(c, m),
                     plant,
@@ -156,7 +175,22 @@ pub fn run_on(
     Ok(RunResult::new(trace, end))
 }
 
-fn open_loop_pwl<const N: usize>(sc: &Scenario) -> Result<RunResult, ScenarioError> {
+fn euler_pid(sc: &Scenario) -> bool {
+    matches!(
+        sc.simulation.solver,
+        SolverSettings::Sampled {
+            euler_pid_integrator: true,
+            ..
+        }
+    )
+}
+
+/// A PWL plant in the sampled loop with the controllers the joint solvers cannot run
+/// (`open_loop`, the `rk4_euler_pid` discretisation).
+fn open_loop_pwl<const N: usize>(
+    sc: &Scenario,
+    kind: ControllerKind,
+) -> Result<RunResult, ScenarioError> {
     let pwl = sc.pwl("the PWL plant")?;
     let substeps = match sc.simulation.solver {
         SolverSettings::Sampled { substeps, .. } => substeps,
@@ -168,7 +202,7 @@ fn open_loop_pwl<const N: usize>(sc: &Scenario) -> Result<RunResult, ScenarioErr
         x: SVector::from_fn(|i, _| sc.simulation.x0[i]),
         substeps,
     };
-    run_on(sc, ControllerKind::OpenLoop, &mut plant)
+    run_on(sc, kind, &mut plant)
 }
 
 fn run_n<const N: usize>(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioError> {

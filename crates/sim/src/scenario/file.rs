@@ -444,6 +444,20 @@ pub enum SolverName {
     Adaptive,
 }
 
+/// The sampled controller's discretisation, as written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MethodName {
+    /// Forward Euler on the controller's states.
+    Euler,
+    /// Classical RK4 on the controller's states (`x`, `r` held).
+    #[default]
+    Rk4,
+    /// The `pid` controller only: its reference model by RK4, its integrator by forward Euler on
+    /// the sampled error (`z += dt e_k`, what most firmware does).
+    Rk4EulerPid,
+}
+
 /// `[simulation]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -460,7 +474,7 @@ pub struct SimulationSection {
     pub x0: Option<Vec<f64>>,
     /// `sampled`: the controller's discretisation (default `rk4`).
     #[serde(default)]
-    pub method: Option<Method>,
+    pub method: Option<MethodName>,
     /// `sampled`: plant RK4 steps per sample (default 1).
     #[serde(default)]
     pub substeps: Option<usize>,
@@ -475,7 +489,10 @@ pub struct SimulationSection {
 impl SimulationSection {
     /// The sampled solver's discretisation.
     pub fn method(&self) -> Method {
-        self.method.unwrap_or_default()
+        match self.method.unwrap_or_default() {
+            MethodName::Euler => Method::Euler,
+            MethodName::Rk4 | MethodName::Rk4EulerPid => Method::Rk4,
+        }
     }
     /// The sampled solver's plant sub-steps per sample.
     pub fn substeps(&self) -> usize {

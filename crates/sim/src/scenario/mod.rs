@@ -200,6 +200,9 @@ pub enum SolverSettings {
     Sampled {
         /// The controller's discretisation.
         method: Method,
+        /// `method = "rk4_euler_pid"`: the PID's integrator by forward Euler on the sampled
+        /// error (its reference model by RK4, `method` is then `Rk4`).
+        euler_pid_integrator: bool,
         /// Plant RK4 steps per sample.
         substeps: usize,
     },

@@ -636,6 +636,7 @@ fn simulation(
             SolverName::JointRk4 => SolverSettings::JointRk4,
             SolverName::Sampled => SolverSettings::Sampled {
                 method: sim.method(),
+                euler_pid_integrator: sim.method == Some(MethodName::Rk4EulerPid),
                 substeps: sim.substeps(),
             },
             SolverName::Adaptive => SolverSettings::Adaptive {
