@@ -25,7 +25,7 @@ use crate::trace::Trace;
 /// not an error: see [`RunResult::status`].
 pub fn run(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioError> {
     sc.require(kind)?;
-    check_solver(sc)?;
+    check_solver_for(sc, kind)?;
     match (&sc.plant, kind) {
         (PlantModel::Actuator(a), _) => {
             let mut plant = a.sampled().map_err(|e| sc.error("plant.initial", e))?;
@@ -41,19 +41,27 @@ pub fn run(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioErr
     }
 }
 
-/// Refuses a solver that cannot integrate the scenario's plant: the joint semantics
-/// (`joint_rk4`, `adaptive`) for the subsea actuator, naming its fastest eigenvalue, and
-/// anything but `sampled` for an `open_loop` controller.
+/// Refuses a solver that cannot integrate the scenario's plant with the file's controller: the
+/// joint semantics (`joint_rk4`, `adaptive`) for the subsea actuator, naming its fastest
+/// eigenvalue, and anything but `sampled` for an `open_loop` controller.
 ///
 /// # Errors
-/// A [`ScenarioError`] on `simulation.solver`.
+/// A [`ScenarioError`] on `simulation.solver` (or `simulation.method`).
 pub fn check_solver(sc: &Scenario) -> Result<(), ScenarioError> {
+    check_solver_for(sc, sc.controller.kind)
+}
+
+/// [`check_solver`] for controller `kind`.
+///
+/// # Errors
+/// As [`check_solver`].
+pub fn check_solver_for(sc: &Scenario, kind: ControllerKind) -> Result<(), ScenarioError> {
     if let SolverSettings::Sampled {
         euler_pid_integrator,
         ..
     } = sc.simulation.solver
     {
-        if euler_pid_integrator && sc.controller.kind != ControllerKind::Pid {
+        if euler_pid_integrator && kind != ControllerKind::Pid {
             return Err(sc.error(
                 "simulation.method",
                 "`rk4_euler_pid` is a discretisation of the `pid` controller only",
@@ -85,7 +93,7 @@ pub fn check_solver(sc: &Scenario) -> Result<(), ScenarioError> {
                 ),
             ))
         }
-        PlantModel::Pwl(_) if sc.controller.kind == ControllerKind::OpenLoop => Err(sc.error(
+        PlantModel::Pwl(_) if kind == ControllerKind::OpenLoop => Err(sc.error(
             "simulation.solver",
             format!("`{name}`: an `open_loop` controller runs in the sampled loop only; use solver = \"sampled\""),
         )),

@@ -22,7 +22,7 @@ fn literal_reading_diverges_for_every_controller() {
     let sc = load("literal-case1");
     // a22 = -gamma_1 * 128 mu l_p/(pi d_p^4) (S - S2)(S - S1) with the numbers as printed:
     // 229 * 3.3247 * 48 = 3.6545e4 > 0, an open-loop growth rate of about 3.6e4 1/s.
-    assert!(sc.plant.a[0][(1, 1)] > 3.6e4);
+    assert!(sc.pwl("test").unwrap().a[0][(1, 1)] > 3.6e4);
     for kind in [
         ControllerKind::Pid,
         ControllerKind::Mrac,
@@ -41,7 +41,7 @@ fn literal_reading_diverges_for_every_controller() {
 fn si_reading_is_degenerate() {
     let sc = load("si-case1");
     // b2 = (S - S1) k_pv p_in / m = 8e-6 m^2: the input barely reaches the piston.
-    approx::assert_relative_eq!(sc.plant.b[0][1], 8e-6);
+    approx::assert_relative_eq!(sc.pwl("test").unwrap().b[0][1], 8e-6);
     for kind in [ControllerKind::Pid, ControllerKind::Mrac] {
         let r = run(&sc, kind).unwrap();
         assert_eq!(r.status, RunStatus::Completed, "{kind:?}");
