@@ -37,6 +37,7 @@ fn min_dwell(times: &[f64]) -> Option<f64> {
 }
 
 fn inputs(sc: &Scenario) -> Result<Vec<RegionInput>, AnalyzeError> {
+    let plant = sc.pwl("analyze").map_err(AnalyzeError::Scenario)?;
     let Some(m) = &sc.controller.mrac else {
         return Err(AnalyzeError::Scenario(sc.error(
             "controller.mrac",
@@ -44,7 +45,6 @@ fn inputs(sc: &Scenario) -> Result<Vec<RegionInput>, AnalyzeError> {
         )));
     };
     let n = sc.n;
-    let plant = sc.pwl("analyze").map_err(AnalyzeError::Scenario)?;
     let mut out = Vec::new();
     for i in 0..sc.l {
         let (kp, ki) = match &sc.controller.pid {
