@@ -551,7 +551,7 @@ impl<const N: usize> SampledController<f64> for EulerPid<N> {
             return Err(ControlError::Step(StepError::BadTimeStep));
         }
         let xs = SVector::<f64, N>::from_column_slice(x);
-        let (mut cont, mut disc) = (self.cont.clone(), self.disc);
+        let (mut cont, mut disc) = (self.cont, self.disc);
         self.block
             .sample(&mut cont, &mut disc, self.prev_dt, r, &xs)?;
         let ev = self.block.eval(&cont, &disc, r, &xs);
@@ -560,22 +560,22 @@ impl<const N: usize> SampledController<f64> for EulerPid<N> {
             self.block.derivative(c, &disc, r, &xs, &ev)
         };
         let k1 = f(&cont);
-        let mut s = cont.clone();
+        let mut s = cont;
         s.axpy(0.5 * dt, &k1);
         let k2 = f(&s);
-        let mut s = cont.clone();
+        let mut s = cont;
         s.axpy(0.5 * dt, &k2);
         let k3 = f(&s);
-        let mut s = cont.clone();
+        let mut s = cont;
         s.axpy(dt, &k3);
         let k4 = f(&s);
-        let mut next = cont.clone();
+        let mut next = cont;
         next.axpy(dt / 6.0, &k1);
         next.axpy(dt / 3.0, &k2);
         next.axpy(dt / 3.0, &k3);
         next.axpy(dt / 6.0, &k4);
         // The PID law's own states by forward Euler on the rates at the sample.
-        next.pid = cont.pid.clone();
+        next.pid = cont.pid;
         next.pid.axpy(dt, &k1.pid);
         self.block.constrain(&mut next);
         self.cont = next;
