@@ -246,6 +246,41 @@ fn report(sc: &Scenario, u_trim: f64, pts: &[Point]) -> String {
     s
 }
 
+/// Adds `shift` to a signal table written with the keys of `[reference]`.
+fn shift_signal(cmd: &mut toml::Table, shift: f64) -> Result<()> {
+    let add = |v: &mut toml::Value| {
+        if let Some(x) = v.as_float().or_else(|| v.as_integer().map(|i| i as f64)) {
+            *v = (x + shift).into();
+        }
+    };
+    let kind = cmd.get("kind").and_then(toml::Value::as_str).unwrap_or("");
+    match kind {
+        "constant" => cmd.get_mut("value").into_iter().for_each(add),
+        "step" => {
+            for k in ["before", "after"] {
+                cmd.get_mut(k).into_iter().for_each(add);
+            }
+        }
+        "piecewise" => {
+            if let Some(toml::Value::Array(vs)) = cmd.get_mut("values") {
+                vs.iter_mut().for_each(add);
+            }
+        }
+        "square" | "sine" | "ramp" => {
+            let o = cmd
+                .get("offset")
+                .and_then(toml::Value::as_float)
+                .unwrap_or(0.0);
+            cmd.insert("offset".into(), (o + shift).into());
+        }
+        other => bail!(
+            "controller.open_loop.command: cannot move a `{other}` command to the PWL model's \
+             input u_c = u - u_trim"
+        ),
+    }
+    Ok(())
+}
+
 fn rows(a21: f64, a22: f64) -> toml::Value {
     toml::Value::Array(vec![
         toml::Value::Array(vec![0.0.into(), 1.0.into()]),
@@ -258,7 +293,13 @@ fn rows(a21: f64, a22: f64) -> toml::Value {
 /// `[controller]` sections kept (an `open_loop` controller replaced by the switch), the §6.3
 /// PI and an MRAC section added where missing (the paper's `P_m` and `R = 1`, starting at the
 /// ideal gains of the matching condition (8) on D2).
-fn write_scenario(path: &Path, sc: &Scenario, pts: &[Point], out: &Path) -> Result<()> {
+fn write_scenario(
+    path: &Path,
+    sc: &Scenario,
+    pts: &[Point],
+    u_trim: f64,
+    out: &Path,
+) -> Result<()> {
     if pts.len() != sc.l {
         bail!(
             "--write-scenario needs one operating point per region ({} regions, {} --at points)",
@@ -298,20 +339,31 @@ fn write_scenario(path: &Path, sc: &Scenario, pts: &[Point], out: &Path) -> Resu
         .collect();
     plant.insert("region".into(), toml::Value::Array(regions));
     doc.insert("plant".into(), toml::Value::Table(plant));
+    let open_loop = sc.controller.kind == pwlctl_sim::scenario::ControllerKind::OpenLoop;
     if let Some(toml::Value::Table(sim)) = doc.get_mut("simulation") {
         for k in ["method", "substeps", "rtol", "atol"] {
             sim.remove(k);
         }
-        sim.insert("solver".into(), "joint_rk4".into());
+        // An open-loop command runs in the sampled loop; everything else as the paper.
+        sim.insert(
+            "solver".into(),
+            if open_loop { "sampled" } else { "joint_rk4" }.into(),
+        );
         sim.insert(
             "x0".into(),
             toml::Value::Array(vec![x1_start.into(), 0.0.into()]),
         );
     }
     if let Some(toml::Value::Table(ctl)) = doc.get_mut("controller") {
-        ctl.remove("open_loop");
-        if ctl.get("kind").and_then(toml::Value::as_str) == Some("open_loop") {
-            ctl.insert("kind".into(), "switch".into());
+        if let Some(toml::Value::Table(ol)) = ctl.get_mut("open_loop") {
+            // The PWL model's input is u_c = u - u_trim: a command in volts becomes
+            // base + command - u_trim.
+            let base = sc.controller.open_loop.as_ref().map_or(0.0, |o| o.base);
+            let shift = base - u_trim;
+            ol.insert("base".into(), "zero".into());
+            if let Some(toml::Value::Table(cmd)) = ol.get_mut("command") {
+                shift_signal(cmd, shift)?;
+            }
         }
         if !ctl.contains_key("pid") {
             let mut pid = toml::Table::new();
@@ -395,7 +447,7 @@ pub fn run(path: &Path, at: &[f64], json: bool, write: Option<&Path>) -> Result<
     let at = if at.is_empty() { &DEFAULT_AT[..] } else { at };
     let (u_trim, pts) = points(&sc, at)?;
     if let Some(out) = write {
-        write_scenario(path, &sc, &pts, out)?;
+        write_scenario(path, &sc, &pts, u_trim, out)?;
     }
     if json {
         outln!(
