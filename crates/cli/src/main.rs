@@ -441,6 +441,7 @@ fn validate(path: &Path) -> Result<()> {
         ("pid", c.pid.is_some()),
         ("mrac", c.mrac.is_some()),
         ("switch", c.switch_given),
+        ("open_loop", c.open_loop.is_some()),
     ] {
         if present {
             sections.push(name);
@@ -448,7 +449,7 @@ fn validate(path: &Path) -> Result<()> {
     }
     if sections.is_empty() {
         bail!(
-            "{}: controller: no controller section (pid, mrac or switch)",
+            "{}: controller: no controller section (pid, mrac, switch or open_loop)",
             sc.file
         );
     }
