@@ -147,6 +147,14 @@ pub fn run(dir: &Path, name: &str, kind: ControllerKind, r: &RunResult) -> Resul
         &format!("{name}: {k}, regions and stages"),
         tr,
     )?;
+    // The plant's own signals (the subsea actuator's physical states, contact mode and applied
+    // command; v is x2 of the states plot).
+    pwlctl_plot::plant(
+        &dir.join("plant"),
+        &format!("{name}: {k}, plant (SI)"),
+        &runs,
+        &["v"],
+    )?;
     Ok(())
 }
 

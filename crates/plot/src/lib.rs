@@ -202,6 +202,50 @@ pub fn control(
     Figure::new(title, run_legend(runs), vec![panel], (t0, t1)).render(stem)
 }
 
+/// Plots the plant's own signals of every run (the subsea actuator's `y, v, p, xv,
+/// contact_mode, u_volts`), one panel per signal the first run records, except those named in
+/// `skip`; a run that does not record a signal adds nothing to its panel. Nothing is written
+/// when no signal is left.
+///
+/// # Errors
+/// As [`control`].
+pub fn plant(
+    stem: &Path,
+    title: &str,
+    runs: &[(&str, &Trace)],
+    skip: &[&str],
+) -> Result<(), PlotError> {
+    check_runs(stem, runs)?;
+    let (t0, t1) = time_range(stem, runs, None)?;
+    let names: Vec<&str> = runs
+        .first()
+        .map(|(_, tr)| tr.plant_signals().to_vec())
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|n| !skip.contains(n))
+        .collect();
+    if names.is_empty() {
+        return Ok(());
+    }
+    let panels = names
+        .iter()
+        .map(|name| {
+            let series = runs
+                .iter()
+                .enumerate()
+                .map(|(k, (_, tr))| {
+                    let j = tr.plant_signals().iter().position(|s| s == name);
+                    Series::from_trace(tr, (t0, t1), PALETTE[k % PALETTE.len()], |s| {
+                        j.and_then(|j| s.plant.get(j).copied())
+                    })
+                })
+                .collect();
+            Panel::new((*name).to_string(), series)
+        })
+        .collect();
+    Figure::new(title, run_legend(runs), panels, (t0, t1)).render(stem)
+}
+
 /// Plots the timeline of one run: the plant region and the reference-model region (1-based)
 /// as step plots, and the stage (`pid` or `mrac`) of the plant's region, in three compact rows
 /// ([`TIMELINE_SIZE`]).
