@@ -57,6 +57,7 @@ pub mod exit {
 mod analyze;
 mod export_fmu;
 mod figures;
+mod linearize;
 mod output;
 mod report;
 mod run;
@@ -222,6 +223,21 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// The PWL model of a subsea-actuator scenario: equilibrium and static map, the 4-state
+    /// Jacobian, R2 and D2 per region with offsets and DC gains, the matching gains (8).
+    Linearize {
+        /// The scenario file (TOML) with plant.kind = "subsea_actuator".
+        scenario: PathBuf,
+        /// Operating points x1, one per region (default: 0 and 0.25).
+        #[arg(long, num_args = 1.., allow_negative_numbers = true)]
+        at: Vec<f64>,
+        /// Print one JSON object instead of the report.
+        #[arg(long)]
+        json: bool,
+        /// Write a PWL scenario (the D2 model per region) to this file.
+        #[arg(long)]
+        write_scenario: Option<PathBuf>,
+    },
     /// Check a scenario file and report what it defines.
     Validate {
         /// The scenario file (TOML).
@@ -286,6 +302,12 @@ fn main() -> ExitCode {
             library,
             out,
         } => export_fmu::run(&scenario, controller.map(Into::into), fmi, library, &out),
+        Command::Linearize {
+            scenario,
+            at,
+            json,
+            write_scenario,
+        } => linearize::run(&scenario, &at, json, write_scenario.as_deref()),
     };
     match res {
         Ok(()) => ExitCode::from(exit::code()),
@@ -397,6 +419,7 @@ fn validate(path: &Path) -> Result<()> {
         ("pid", c.pid.is_some()),
         ("mrac", c.mrac.is_some()),
         ("switch", c.switch_given),
+        ("open_loop", c.open_loop.is_some()),
     ] {
         if present {
             sections.push(name);
@@ -404,7 +427,7 @@ fn validate(path: &Path) -> Result<()> {
     }
     if sections.is_empty() {
         bail!(
-            "{}: controller: no controller section (pid, mrac or switch)",
+            "{}: controller: no controller section (pid, mrac, switch or open_loop)",
             sc.file
         );
     }

@@ -78,7 +78,8 @@ pub fn run(a: RunArgs) -> Result<()> {
     }
     let samples = sc.simulation.steps + 1;
     let every = a.decimate.unwrap_or_else(|| samples.div_ceil(KEEP).max(1));
-    let mut dec = Decimated::new(sc.n, every, samples, &[]);
+    let names = runner::plant_signals(&sc);
+    let mut dec = Decimated::new(sc.n, every, samples, names);
     let mut online = OnlineMetrics::new(sc.n, &sc.windows);
     let mut progress = Progress::new(samples);
     let trace_path = out.join("trace.csv");
@@ -89,7 +90,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     };
     let mut csv = file
         .as_ref()
-        .map(|f| CsvWriter::new(f.file(), sc.n, &extra, &[]));
+        .map(|f| CsvWriter::new(f.file(), sc.n, &extra, names));
     let end = runner::run_recorded(
         &sc,
         kind,
@@ -117,6 +118,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         "handovers": result.trace.handovers().iter()
             .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
         "crossings": result.crossings,
+        "events": result.events,
         "step_metrics_from": if every == 1 {
             "every sample".to_string()
         } else {

@@ -93,7 +93,9 @@ fn run_n<T: Scalar, const N: usize>(
 ) -> Result<LoopRun, ScenarioError> {
     let sim = &sc.simulation;
     let mut plant = PwlSampled {
-        plant: sc.plant.to_fixed::<N, { build::L }>(),
+        plant: sc
+            .pwl("processor-in-the-loop")?
+            .to_fixed::<N, { build::L }>(),
         partition: build::partition::<f64, N>(sc)?,
         x: SVector::<f64, N>::from_fn(|i, _| sim.x0[i]),
         substeps,

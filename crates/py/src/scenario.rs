@@ -10,7 +10,7 @@ use pyo3::types::{PyDict, PyList};
 use pwlctl_sim::metrics::{Window, metrics};
 use pwlctl_sim::runner;
 use pwlctl_sim::scenario::{ControllerKind, Scenario};
-use pwlctl_sim::solver::{RunResult, RunStatus};
+use pwlctl_sim::solver::RunResult;
 use pwlctl_sim::trace::{Signal, Trace};
 
 use crate::convert::{json_to_py, py_to_toml, toml_to_py};
@@ -342,7 +342,10 @@ impl PyScenario {
     /// (`x' = A_i x + b_i u + c_i` in region `i`).
     #[getter]
     fn plant<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let p = &self.inner.plant;
+        let p = self
+            .inner
+            .pwl("the `plant` property")
+            .map_err(|e| crate::scenario_error(py, &e))?;
         let d = PyDict::new(py);
         let a = PyList::empty(py);
         for m in &p.a {
@@ -554,12 +557,7 @@ impl PyRunResult {
     /// When the run ended early, the time of its last sample (s); `None` when completed.
     #[getter]
     fn status_t(&self) -> Option<f64> {
-        match self.result.status {
-            RunStatus::Completed => None,
-            RunStatus::Diverged { t }
-            | RunStatus::OutsidePartition { t }
-            | RunStatus::StepSizeUnderflow { t } => Some(t),
-        }
+        self.result.status.t()
     }
 
     /// The controller that ran.

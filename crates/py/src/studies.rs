@@ -651,12 +651,7 @@ impl Plan {
         match run() {
             Err(e) => r.error = e.to_string(),
             Ok((var, res)) => {
-                let (status, t) = match res.status {
-                    RunStatus::Completed => ("completed", None),
-                    RunStatus::Diverged { t } => ("diverged", Some(t)),
-                    RunStatus::OutsidePartition { t } => ("outside_partition", Some(t)),
-                    RunStatus::StepSizeUnderflow { t } => ("step_size_underflow", Some(t)),
-                };
+                let (status, t) = (res.status.name(), res.status.t());
                 r.status = status.into();
                 r.status_t = t;
                 r.handovers = res.trace.handovers();

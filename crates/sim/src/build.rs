@@ -458,3 +458,182 @@ pub fn sampled_controller<T: Real + Send>(
     }
     dispatch_n!(sc.n, go::<T>(sc, kind, method))
 }
+
+/// The `open_loop` controller: no feedback, the plant's input is `base + command(t_k)` held over
+/// each interval. It reports no reference model, tracking error or PID/MRAC outputs: those
+/// trace columns are NaN; `region` is the partition's region of the measured state.
+#[derive(Debug, Clone)]
+pub struct OpenLoop {
+    command: crate::signal::Signal,
+    base: f64,
+    offset: f64,
+    n: usize,
+    regions: Vec<Vec<(Vec<f64>, f64)>>,
+    k: usize,
+}
+
+impl OpenLoop {
+    /// The scenario's `[controller.open_loop]` for a plant whose input is `offset + u`
+    /// ([`crate::plant::SampledPlant::input_offset`]): the controller outputs
+    /// `base + command(t) - offset`, so that the plant applies `base + command(t)`.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming `controller.open_loop` when the section is missing.
+    pub fn new(sc: &Scenario, offset: f64) -> Result<Self, ScenarioError> {
+        sc.require(ControllerKind::OpenLoop)?;
+        let o = sc
+            .controller
+            .open_loop
+            .as_ref()
+            .ok_or_else(|| sc.error("controller.open_loop", "missing section"))?;
+        Ok(Self {
+            command: o.command.clone(),
+            base: o.base,
+            offset,
+            n: sc.n,
+            regions: sc.regions.clone(),
+            k: 0,
+        })
+    }
+
+    fn region_of(&self, x: &[f64]) -> usize {
+        self.regions
+            .iter()
+            .position(|hs| {
+                hs.iter()
+                    .all(|(row, rhs)| row.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() <= *rhs)
+            })
+            .map_or(0, |i| i + 1)
+    }
+}
+
+impl SampledController<f64> for OpenLoop {
+    fn states(&self) -> usize {
+        self.n
+    }
+
+    fn step(&mut self, _r: f64, x: &[f64], dt: f64) -> Result<ControlOutput<f64>, ControlError> {
+        if x.len() != self.n {
+            return Err(ControlError::Dimension {
+                expected: self.n,
+                found: x.len(),
+            });
+        }
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(ControlError::Step(StepError::BadTimeStep));
+        }
+        if let Some(index) = x.iter().position(|v| !v.is_finite()) {
+            return Err(ControlError::Step(StepError::NonFiniteState { index }));
+        }
+        let t = self.k as f64 * dt;
+        self.k += 1;
+        let nan = [f64::NAN; MAX_STATES];
+        let region = self.region_of(x);
+        Ok(ControlOutput {
+            n: self.n,
+            u: self.base + self.command.value(t) - self.offset,
+            u_pid: f64::NAN,
+            u_mrac: f64::NAN,
+            region,
+            ref_region: region,
+            stage: Stage::Pid,
+            handover: false,
+            criterion: None,
+            blend: 0.0,
+            xm: nan,
+            e: nan,
+            params: None,
+            x_hat: None,
+            ident: None,
+        })
+    }
+
+    fn reset(&mut self) {
+        self.k = 0;
+    }
+}
+
+/// The `pid` controller in the sampled discretisation `rk4_euler_pid`: at each sample the
+/// core's discrete logic and output as in [`Sampled::step`], then its reference model advanced
+/// by RK4 (`x`, `r` held) and its integrator (and derivative filter) by forward Euler on the
+/// sampled error, `z_(k+1) = z_k + dt e_k` (the anti-windup rule applied at the sample).
+#[derive(Debug, Clone)]
+pub struct EulerPid<const N: usize> {
+    block: Pid<f64, N, L, H>,
+    cont: pwlctl_core::pid::PidState<f64, N, L>,
+    disc: <Pid<f64, N, L, H> as pwlctl_core::block::Block<f64, N>>::Disc,
+    prev_dt: f64,
+}
+
+impl<const N: usize> EulerPid<N> {
+    /// The controller at its initial state.
+    pub fn new(block: Pid<f64, N, L, H>) -> Self {
+        use pwlctl_core::block::Block;
+        let (cont, disc) = block.initial();
+        Self {
+            block,
+            cont,
+            disc,
+            prev_dt: 0.0,
+        }
+    }
+}
+
+impl<const N: usize> SampledController<f64> for EulerPid<N> {
+    fn states(&self) -> usize {
+        N
+    }
+
+    fn step(&mut self, r: f64, x: &[f64], dt: f64) -> Result<ControlOutput<f64>, ControlError> {
+        use pwlctl_core::block::{Block, Continuous};
+        if x.len() != N {
+            return Err(ControlError::Dimension {
+                expected: N,
+                found: x.len(),
+            });
+        }
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(ControlError::Step(StepError::BadTimeStep));
+        }
+        let xs = SVector::<f64, N>::from_column_slice(x);
+        let (mut cont, mut disc) = (self.cont, self.disc);
+        self.block
+            .sample(&mut cont, &mut disc, self.prev_dt, r, &xs)?;
+        let ev = self.block.eval(&cont, &disc, r, &xs);
+        let out = self.block.output(&cont, &disc, r, &xs, &ev);
+        let f = |c: &pwlctl_core::pid::PidState<f64, N, L>| {
+            self.block.derivative(c, &disc, r, &xs, &ev)
+        };
+        let k1 = f(&cont);
+        let mut s = cont;
+        s.axpy(0.5 * dt, &k1);
+        let k2 = f(&s);
+        let mut s = cont;
+        s.axpy(0.5 * dt, &k2);
+        let k3 = f(&s);
+        let mut s = cont;
+        s.axpy(dt, &k3);
+        let k4 = f(&s);
+        let mut next = cont;
+        next.axpy(dt / 6.0, &k1);
+        next.axpy(dt / 3.0, &k2);
+        next.axpy(dt / 3.0, &k3);
+        next.axpy(dt / 6.0, &k4);
+        // The PID law's own states by forward Euler on the rates at the sample.
+        next.pid = cont.pid;
+        next.pid.axpy(dt, &k1.pid);
+        self.block.constrain(&mut next);
+        self.cont = next;
+        self.disc = disc;
+        self.prev_dt = dt;
+        Ok(ControlOutput::from_core(&out))
+    }
+
+    fn reset(&mut self) {
+        use pwlctl_core::block::Block;
+        let (cont, disc) = self.block.initial();
+        self.cont = cont;
+        self.disc = disc;
+        self.prev_dt = 0.0;
+    }
+}

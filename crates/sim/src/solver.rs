@@ -21,7 +21,7 @@ use pwlctl_core::block::{Block, Continuous, Method, Sampled};
 use pwlctl_core::region::Partition;
 
 use crate::build::{ControlError, ControlOutput, SampledController};
-use crate::plant::{BLOWUP, FixedPlant, PlantStop, PwlSampled, SampledPlant};
+use crate::plant::{BLOWUP, FixedPlant, MAX_PLANT_SIGNALS, PlantStop, PwlSampled, SampledPlant};
 use crate::signal::Signal;
 use crate::trace::{Ident, Recorder, Sample, Trace};
 
@@ -62,11 +62,53 @@ pub enum RunStatus {
         /// Time (s).
         t: f64,
     },
-    /// The adaptive solver's step size fell below its floor (a stiff or chattering system).
+    /// The adaptive solver's step size fell below its floor (a stiff or chattering system),
+    /// or a plant's own solver failed (step size underflow or step budget used up).
     StepSizeUnderflow {
         /// Time (s).
         t: f64,
     },
+    /// A plant located more events than its guard allows in one sample interval (end-stop
+    /// chattering: more than 200 for the subsea actuator, §5.3 of its specification).
+    Chattering {
+        /// Start of the interval (s).
+        t: f64,
+        /// Events located in it.
+        events: usize,
+    },
+}
+
+impl RunStatus {
+    /// The status as named in `summary.json` and `runs.csv` (`completed`, `diverged`, ...).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Completed => "completed",
+            Self::Diverged { .. } => "diverged",
+            Self::OutsidePartition { .. } => "outside_partition",
+            Self::StepSizeUnderflow { .. } => "step_size_underflow",
+            Self::Chattering { .. } => "chattering",
+        }
+    }
+
+    /// When the run ended early, the time of its last sample (s); `None` when it completed.
+    pub fn t(&self) -> Option<f64> {
+        match *self {
+            Self::Completed => None,
+            Self::Diverged { t }
+            | Self::OutsidePartition { t }
+            | Self::StepSizeUnderflow { t }
+            | Self::Chattering { t, .. } => Some(t),
+        }
+    }
+}
+
+/// An event a plant located between samples (end-stop contacts, sharp-law region changes).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PlantEvent {
+    /// Time (s).
+    pub t: f64,
+    /// What happened (`close_impact`, `open_separation`, `region_up`, ...).
+    pub kind: &'static str,
 }
 
 /// A plant region change located by the adaptive solver.
@@ -91,6 +133,8 @@ pub struct RunEnd {
     pub refusal: Option<ControlError>,
     /// Plant region crossings located between samples (adaptive solver only).
     pub crossings: Vec<Crossing>,
+    /// Events a plant located between samples (the subsea actuator's contacts), in order.
+    pub events: Vec<PlantEvent>,
 }
 
 /// The result of a run recorded in memory.
@@ -102,6 +146,8 @@ pub struct RunResult {
     pub status: RunStatus,
     /// Plant region crossings located between samples (adaptive solver only).
     pub crossings: Vec<Crossing>,
+    /// Events a plant located between samples (the subsea actuator's contacts), in order.
+    pub events: Vec<PlantEvent>,
 }
 
 impl RunResult {
@@ -111,6 +157,7 @@ impl RunResult {
             trace,
             status: end.status,
             crossings: end.crossings,
+            events: end.events,
         }
     }
 }
@@ -339,6 +386,7 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         status,
         crossings,
         refusal: None,
+        events: Vec::new(),
     }
 }
 
@@ -515,6 +563,7 @@ pub fn run_sampled_with(
 ) -> RunEnd {
     let mut status = RunStatus::Completed;
     let mut refusal = None;
+    let mut events = Vec::new();
     for k in 0..=steps {
         let t = k as f64 * dt;
         // The sampled controller reads r at the sample instant, like everything else it reads.
@@ -536,14 +585,21 @@ pub fn run_sampled_with(
         if k == steps {
             break;
         }
-        if let Err(stop) = plant.advance(u, dt) {
+        let res = plant.advance(u, dt);
+        events.extend(
+            plant
+                .events()
+                .iter()
+                .map(|&(t, kind)| PlantEvent { t, kind }),
+        );
+        if let Err(stop) = res {
             status = match stop {
                 PlantStop::Diverged => RunStatus::Diverged { t },
                 PlantStop::OutsidePartition => RunStatus::OutsidePartition { t },
                 PlantStop::StepSizeUnderflow | PlantStop::Budget => {
                     RunStatus::StepSizeUnderflow { t }
                 }
-                PlantStop::Chattering { .. } => RunStatus::StepSizeUnderflow { t },
+                PlantStop::Chattering { events } => RunStatus::Chattering { t, events },
             };
             break;
         }
@@ -552,6 +608,7 @@ pub fn run_sampled_with(
         status,
         crossings: Vec::new(),
         refusal,
+        events,
     }
 }
 
@@ -591,8 +648,10 @@ impl<const N: usize, B: Block<f64, N>> LoopController for Sampled<f64, N, B> {
         }
         let x = SVector::<f64, N>::from_column_slice(m);
         let out = self.step(r, &x, dt)?;
+        let mut buf = [0.0; MAX_PLANT_SIGNALS];
+        let np = plant.signals_for(out.u, &mut buf);
         let mut s = sample(t, r, &x, &out);
-        s.plant = plant.signals();
+        s.plant = &buf[..np];
         rec.record(&s);
         Ok(out.u)
     }
@@ -633,6 +692,8 @@ impl<T: pwlctl_core::Real> LoopController for dyn SampledController<T> + '_ {
             .as_ref()
             .map(|(a, b, xn)| (arr(a), back(*b), back(*xn)));
         let u = back(o.u);
+        let mut buf = [0.0; MAX_PLANT_SIGNALS];
+        let np = plant.signals_for(u, &mut buf);
         rec.record(&Sample {
             t,
             r,
@@ -655,7 +716,7 @@ impl<T: pwlctl_core::Real> LoopController for dyn SampledController<T> + '_ {
                 b: *b,
                 xn_hat: *xn,
             }),
-            plant: plant.signals(),
+            plant: &buf[..np],
         });
         Ok(u)
     }

@@ -37,6 +37,7 @@ fn min_dwell(times: &[f64]) -> Option<f64> {
 }
 
 fn inputs(sc: &Scenario) -> Result<Vec<RegionInput>, AnalyzeError> {
+    let plant = sc.pwl("analyze").map_err(AnalyzeError::Scenario)?;
     let Some(m) = &sc.controller.mrac else {
         return Err(AnalyzeError::Scenario(sc.error(
             "controller.mrac",
@@ -54,8 +55,8 @@ fn inputs(sc: &Scenario) -> Result<Vec<RegionInput>, AnalyzeError> {
             am: sc.reference_model.a[i].clone(),
             bm: sc.reference_model.b[i].clone(),
             pm: m.region[i].p.clone(),
-            a: sc.plant.a[i].clone(),
-            b: sc.plant.b[i].clone(),
+            a: plant.a[i].clone(),
+            b: plant.b[i].clone(),
             kp: DMatrix::from_row_slice(1, n, &kp),
             ki: DMatrix::from_row_slice(1, n, &ki),
         });

@@ -447,12 +447,12 @@ fn old_study(
     let mut results = Vec::new();
     for k in 0..plants {
         let mut rng = SplitMix64::new(seed.wrapping_add(k as u64));
-        let plant = old_perturb(&variants[0].scenario.plant, spread, &mut rng);
+        let plant = old_perturb(variants[0].scenario.pwl("test").unwrap(), spread, &mut rng);
         let mut mse = Vec::new();
         let mut failed = Vec::new();
         for v in variants {
             let mut sc = v.scenario.clone();
-            sc.plant = plant.clone();
+            sc.plant = pwlctl_sim::plant::PlantModel::Pwl(plant.clone());
             let r = runner::run(&sc, v.kind).unwrap();
             let ok = r.status == RunStatus::Completed;
             let m = metrics(&r.trace, &Window::all())

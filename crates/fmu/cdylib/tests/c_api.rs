@@ -96,7 +96,10 @@ fn closed_loop<B: Block<f64, 2>>(b: B, sc: &Scenario) -> (Vec<Input>, Vec<Out>) 
         inputs.push((r, [x[0], x[1]]));
         outs.push((o.u, o.region as i32 + 1, stage));
         // The plant of the region the controller classified x into.
-        let (a, bb) = (&sc.plant.a[o.region], &sc.plant.b[o.region]);
+        let (a, bb) = (
+            &sc.pwl("test").unwrap().a[o.region],
+            &sc.pwl("test").unwrap().b[o.region],
+        );
         let f = |x: &nalgebra::Vector2<f64>| {
             nalgebra::Vector2::new(
                 a[(0, 0)] * x[0] + a[(0, 1)] * x[1] + bb[0] * o.u,
@@ -790,7 +793,10 @@ fn pid_gains_are_tunable_between_steps_with_the_cores_bumpless_retune() {
         let o = s.step(r, &x, dt).unwrap();
         inputs.push((r, [x[0], x[1]]));
         want.push(o.u);
-        let (a, b) = (&sc.plant.a[o.region], &sc.plant.b[o.region]);
+        let (a, b) = (
+            &sc.pwl("test").unwrap().a[o.region],
+            &sc.pwl("test").unwrap().b[o.region],
+        );
         let f = |x: &nalgebra::Vector2<f64>| {
             nalgebra::Vector2::new(
                 a[(0, 0)] * x[0] + a[(0, 1)] * x[1] + b[0] * o.u,

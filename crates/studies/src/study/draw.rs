@@ -71,8 +71,10 @@ pub fn columns(st: &Study) -> Vec<String> {
         match &p.target {
             Target::Keys(k) => out.extend(k.iter().cloned()),
             Target::PlantLastRow => {
-                let (_, vals) = perturb_last_row(&st.base.plant, 0.0, &mut SplitMix64::new(0));
-                out.extend(vals.into_iter().map(|(k, _)| k));
+                if let Ok(pwl) = st.base.pwl("the plant's last row") {
+                    let (_, vals) = perturb_last_row(pwl, 0.0, &mut SplitMix64::new(0));
+                    out.extend(vals.into_iter().map(|(k, _)| k));
+                }
             }
         }
     }

@@ -35,12 +35,7 @@ pub fn value_cell(v: &Value) -> String {
 }
 
 fn status_of(s: &RunStatus) -> (&'static str, Option<f64>) {
-    match *s {
-        RunStatus::Completed => ("completed", None),
-        RunStatus::Diverged { t } => ("diverged", Some(t)),
-        RunStatus::OutsidePartition { t } => ("outside_partition", Some(t)),
-        RunStatus::StepSizeUnderflow { t } => ("step_size_underflow", Some(t)),
-    }
+    (s.name(), s.t())
 }
 
 impl Study {
@@ -84,8 +79,9 @@ impl Study {
         let mut cells: Vec<String> = pv.edits.iter().map(|(_, v)| value_cell(v)).collect();
         let mut sc = v.scenario.with_overrides(&pv.edits)?;
         if let Some(frac) = pv.last_row {
-            let (plant, vals) = perturb_last_row(&sc.plant, frac, &mut rng);
-            sc.plant = plant;
+            let pwl = sc.pwl("a perturbation of the plant matrices (`matrix = \"last_row\"`)")?;
+            let (plant, vals) = perturb_last_row(pwl, frac, &mut rng);
+            sc.plant = pwlctl_sim::plant::PlantModel::Pwl(plant);
             cells.extend(vals.iter().map(|(_, x)| Num(*x).to_string()));
         }
         Ok((sc, v.kind, cells))
@@ -112,9 +108,10 @@ impl Study {
         ));
         if pv.last_row.is_some() {
             let row = |v: &[f64]| Value::Array(v.iter().copied().map(Value::Float).collect());
-            let regions = (0..sc.plant.a.len())
+            let pwl = sc.pwl("the export of a perturbed plant")?;
+            let regions = (0..pwl.a.len())
                 .map(|r| {
-                    let a = &sc.plant.a[r];
+                    let a = &pwl.a[r];
                     let mut t = toml::Table::new();
                     t.insert(
                         "a".into(),
@@ -124,8 +121,8 @@ impl Study {
                                 .collect(),
                         ),
                     );
-                    t.insert("b".into(), row(sc.plant.b[r].as_slice()));
-                    t.insert("c".into(), row(sc.plant.c[r].as_slice()));
+                    t.insert("b".into(), row(pwl.b[r].as_slice()));
+                    t.insert("c".into(), row(pwl.c[r].as_slice()));
                     Value::Table(t)
                 })
                 .collect();
