@@ -151,6 +151,10 @@ pub fn status_text(st: &RunStatus) -> String {
         RunStatus::Diverged { t } => format!("diverged at t = {} s", secs(*t)),
         RunStatus::OutsidePartition { t } => format!("left every region at t = {} s", secs(*t)),
         RunStatus::StepSizeUnderflow { t } => format!("step size underflow at t = {} s", secs(*t)),
+        RunStatus::BudgetExhausted { t, steps } => format!(
+            "step budget of {steps} steps exhausted at t = {} s",
+            secs(*t)
+        ),
     }
 }
 
@@ -161,6 +165,12 @@ pub fn divergence_hint(sc: &Scenario, st: &RunStatus) -> String {
         RunStatus::OutsidePartition { .. } => {
             "The plant state reached a point that no region covers: the partition has a gap there \
              (regions are closed half-spaces H x <= h; check [regions])."
+                .into()
+        }
+        RunStatus::BudgetExhausted { .. } => {
+            "The adaptive solver used its step budget (simulation.max_steps): the system is stiff \
+             or chatters on a region boundary; raise max_steps, loosen rtol/atol, or use the \
+             joint_rk4 solver."
                 .into()
         }
         RunStatus::StepSizeUnderflow { .. } => {

@@ -95,6 +95,23 @@ pub trait Block<T: Real, const N: usize> {
 
     /// Puts the continuous state back inside its constraints (projection bounds) after a step.
     fn constrain(&self, _cont: &mut Self::Cont) {}
+
+    /// The event function of the discrete state between samples: `<= 0` while the regions the
+    /// last [`Block::sample`] decided still hold at `(cont, x)`, `> 0` once the plant state or
+    /// the reference model has left its region (the largest margin of the two). A solver that
+    /// locates events finds where it crosses zero and calls [`Block::sample`] there. The default
+    /// (a block without regions) never fires.
+    fn event_margin(&self, _cont: &Self::Cont, _disc: &Self::Disc, _x: &SVector<T, N>) -> T {
+        -T::one()
+    }
+
+    /// Whether the discrete state needs [`Block::sample`] at the next sample instant even when
+    /// no region changes (a test that runs at samples, a blend that advances at samples). An
+    /// event-locating solver stops its steps at samples only while this holds. The default is
+    /// the safe `true`.
+    fn needs_samples(&self, _disc: &Self::Disc) -> bool {
+        true
+    }
 }
 
 impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
@@ -142,6 +159,12 @@ impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
     }
     fn constrain(&self, cont: &mut Self::Cont) {
         (*self).constrain(cont)
+    }
+    fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {
+        (*self).event_margin(cont, disc, x)
+    }
+    fn needs_samples(&self, disc: &Self::Disc) -> bool {
+        (*self).needs_samples(disc)
     }
 }
 

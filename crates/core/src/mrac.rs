@@ -510,4 +510,13 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
     fn constrain(&self, cont: &mut Self::Cont) {
         self.law.constrain(&mut cont.params);
     }
+
+    fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {
+        crate::shared::region_margin(&self.rm, disc, x, &cont.xm)
+    }
+
+    /// An MRAC's discrete state is its regions only: events suffice.
+    fn needs_samples(&self, _disc: &Self::Disc) -> bool {
+        false
+    }
 }

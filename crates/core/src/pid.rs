@@ -562,4 +562,13 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Pi
     ) -> Output<T, N> {
         pid_output(&eval.parts, disc, eval.e, cont.xm)
     }
+
+    fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {
+        crate::shared::region_margin(&self.rm, disc, x, &cont.xm)
+    }
+
+    /// A PID's discrete state is its regions only: events suffice.
+    fn needs_samples(&self, _disc: &Self::Disc) -> bool {
+        false
+    }
 }

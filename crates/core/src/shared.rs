@@ -20,6 +20,23 @@ pub struct RegionState {
     pub started: bool,
 }
 
+/// The event margin of the regions in `regions` (see `Block::event_margin`): the largest of the
+/// plant region's margin at `x` and the reference-model region's margin at `xm`.
+#[inline]
+pub(crate) fn region_margin<T: Real, const N: usize, const L: usize, const H: usize>(
+    rm: &ReferenceModel<T, N, L, H>,
+    regions: &RegionState,
+    x: &SVector<T, N>,
+    xm: &SVector<T, N>,
+) -> T {
+    let rs = rm.partition().regions();
+    let mp = rs.get(regions.region).map_or(T::one(), |r| r.margin(x));
+    let mm = rs
+        .get(regions.ref_region)
+        .map_or(T::one(), |r| r.margin(xm));
+    if mp > mm { mp } else { mm }
+}
+
 /// Fills the fields every controller's output shares.
 #[inline]
 pub(crate) fn pid_output<T: Real, const N: usize>(

@@ -38,7 +38,17 @@ pub fn solver(s: &SolverSettings) -> Solver {
     match *s {
         SolverSettings::JointRk4 => Solver::JointRk4,
         SolverSettings::Sampled { method, substeps } => Solver::Sampled { method, substeps },
-        SolverSettings::Adaptive { rtol, atol } => Solver::Adaptive { rtol, atol },
+        SolverSettings::Adaptive {
+            rtol,
+            atol,
+            switching,
+            max_steps,
+        } => Solver::Adaptive {
+            rtol,
+            atol,
+            switching,
+            max_steps,
+        },
     }
 }
 

@@ -84,6 +84,39 @@ impl Signal {
         self.eval(t, true)
     }
 
+    /// Whether the signal is constant between its breakpoints ([`Signal::next_break`]), so
+    /// that a solver may hold `r(t+)` over a step that ends at the next breakpoint.
+    pub fn piecewise_constant(&self) -> bool {
+        matches!(
+            self,
+            Self::Constant(_) | Self::Piecewise { .. } | Self::Square { .. }
+        )
+    }
+
+    /// The first instant after `t` (strictly) where the signal jumps or its slope changes
+    /// (a piecewise breakpoint, a square edge, a ramp's start, a sample time of `Samples`),
+    /// or `None` when there is none.
+    pub fn next_break(&self, t: f64) -> Option<f64> {
+        let first_after = |ts: &[f64]| ts.iter().copied().find(|&b| b > t);
+        match self {
+            Self::Constant(_) | Self::Sine { .. } => None,
+            Self::Piecewise { times, .. } => first_after(times),
+            Self::Samples { t: ts, .. } => first_after(ts),
+            Self::Ramp { start, .. } => (*start > t).then_some(*start),
+            Self::Square { period, .. } => {
+                let half = 0.5 * period;
+                if !(half > 0.0 && half.is_finite()) {
+                    return None;
+                }
+                let mut b = ((t / half).floor() + 1.0) * half;
+                if b <= t {
+                    b += half;
+                }
+                Some(b)
+            }
+        }
+    }
+
     fn eval(&self, t: f64, after: bool) -> f64 {
         match self {
             Self::Constant(v) => *v,

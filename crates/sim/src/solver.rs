@@ -25,6 +25,36 @@ use crate::plant::{BLOWUP, FixedPlant, PlantStop, PwlSampled, SampledPlant};
 use crate::signal::Signal;
 use crate::trace::{Ident, Recorder, Sample, Trace};
 
+mod located;
+
+/// Where the adaptive solver changes the controller's regions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Switching {
+    /// The plant's region changes at the located crossing; the controller's discrete logic
+    /// (its regions, the reference model's region, `P_i`) runs at the samples only.
+    #[default]
+    Sampled,
+    /// Every region change (the plant's, the controller's view of the plant, the reference
+    /// model's) is located as an event and the controller's discrete logic runs there; steps
+    /// span samples and stop at one only where discrete logic needs it; the trace is read from
+    /// the dense output.
+    Located,
+}
+
+impl Switching {
+    /// The name used in scenario files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Sampled => "sampled",
+            Self::Located => "located",
+        }
+    }
+}
+
+/// The default step budget of the adaptive solver (`simulation.max_steps`).
+pub const DEFAULT_MAX_STEPS: u64 = 10_000_000;
+
 /// How plant and controller are integrated.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Solver {
@@ -43,6 +73,10 @@ pub enum Solver {
         rtol: f64,
         /// Absolute tolerance.
         atol: f64,
+        /// Which region changes are located.
+        switching: Switching,
+        /// The most DP steps (accepted, rejected and location trials) a run may take.
+        max_steps: u64,
     },
 }
 
@@ -66,6 +100,13 @@ pub enum RunStatus {
     StepSizeUnderflow {
         /// Time (s).
         t: f64,
+    },
+    /// The adaptive solver used its step budget (`simulation.max_steps`) before the horizon.
+    BudgetExhausted {
+        /// Time reached (s).
+        t: f64,
+        /// Steps taken.
+        steps: u64,
     },
 }
 
@@ -130,12 +171,12 @@ pub struct RunSpec<'a, const N: usize, const L: usize, const H: usize> {
     pub solver: Solver,
 }
 
-fn finite<const N: usize>(x: &SVector<f64, N>) -> bool {
+pub(crate) fn finite<const N: usize>(x: &SVector<f64, N>) -> bool {
     x.iter().all(|v| v.is_finite() && v.abs() < BLOWUP)
 }
 
 /// The sample the recorders see, borrowed from the output of the core's controller.
-fn sample<'a, const N: usize>(
+pub(crate) fn sample<'a, const N: usize>(
     t: f64,
     r: f64,
     x: &'a SVector<f64, N>,
@@ -185,7 +226,18 @@ pub fn run_with<B: Block<f64, N>, const N: usize, const L: usize, const H: usize
 ) -> RunEnd {
     match spec.solver {
         Solver::JointRk4 => run_joint(block, spec, None, rec),
-        Solver::Adaptive { rtol, atol } => run_joint(block, spec, Some((rtol, atol)), rec),
+        Solver::Adaptive {
+            rtol,
+            atol,
+            switching: Switching::Sampled,
+            max_steps,
+        } => run_joint(block, spec, Some((rtol, atol, max_steps)), rec),
+        Solver::Adaptive {
+            rtol,
+            atol,
+            switching: Switching::Located,
+            max_steps,
+        } => located::run_located(block, spec, rtol, atol, max_steps, rec),
         Solver::Sampled { method, substeps } => {
             let mut plant = PwlSampled {
                 plant: spec.plant,
@@ -202,9 +254,10 @@ pub fn run_with<B: Block<f64, N>, const N: usize, const L: usize, const H: usize
 fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
     block: &B,
     spec: &RunSpec<'_, N, L, H>,
-    adaptive: Option<(f64, f64)>,
+    adaptive: Option<(f64, f64, u64)>,
     rec: &mut impl Recorder,
 ) -> RunEnd {
+    let mut used: u64 = 0;
     let (mut cont, mut disc) = block.initial();
     let mut x = spec.x0;
     let mut crossings = Vec::new();
@@ -265,12 +318,20 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                 cont.axpy(h / 3.0, &k3c);
                 cont.axpy(h / 6.0, &k4c);
             }
-            Some((rtol, atol)) => {
+            Some((rtol, atol, max_steps)) => {
                 let t_end = t + spec.dt;
                 let mut tc = t;
                 let mut guard = 0usize;
                 while tc < t_end - 1e-15 * t_end.abs().max(1.0) {
                     guard += 1;
+                    used += 1;
+                    if used > max_steps {
+                        status = RunStatus::BudgetExhausted {
+                            t: tc,
+                            steps: used - 1,
+                        };
+                        break;
+                    }
                     if guard > 1_000_000 || h_next < 1e-14 {
                         status = RunStatus::StepSizeUnderflow { t: tc };
                         break;
@@ -346,6 +407,48 @@ fn axpy_joint<C: Continuous<f64>, const N: usize>(
     (x + dx * h, c2)
 }
 
+/// The Dormand-Prince 5(4) tableau below the first stage: row `i` gives stage `i + 2`; the last
+/// row is also the 5th-order solution (FSAL).
+const A: [[f64; 6]; 6] = [
+    [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+    [
+        19372.0 / 6561.0,
+        -25360.0 / 2187.0,
+        64448.0 / 6561.0,
+        -212.0 / 729.0,
+        0.0,
+        0.0,
+    ],
+    [
+        9017.0 / 3168.0,
+        -355.0 / 33.0,
+        46732.0 / 5247.0,
+        49.0 / 176.0,
+        -5103.0 / 18656.0,
+        0.0,
+    ],
+    [
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+    ],
+];
+/// The error weights: 5th-order minus 4th-order solution, per stage.
+const E: [f64; 7] = [
+    71.0 / 57600.0,
+    0.0,
+    -71.0 / 16695.0,
+    71.0 / 1920.0,
+    -17253.0 / 339200.0,
+    22.0 / 525.0,
+    -1.0 / 40.0,
+];
+
 /// One Dormand-Prince 5(4) step (Hairer, Norsett & Wanner, *Solving ODEs I*, II.5) of the joint
 /// system; returns the 5th-order solution and the scaled error norm of the plant state (the
 /// controller states are integrated with the same step, error-controlled through the plant).
@@ -359,44 +462,6 @@ fn dp45<C: Continuous<f64>, const N: usize>(
     rtol: f64,
     atol: f64,
 ) -> (SVector<f64, N>, C, f64) {
-    const A: [[f64; 6]; 6] = [
-        [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
-        [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
-        [
-            19372.0 / 6561.0,
-            -25360.0 / 2187.0,
-            64448.0 / 6561.0,
-            -212.0 / 729.0,
-            0.0,
-            0.0,
-        ],
-        [
-            9017.0 / 3168.0,
-            -355.0 / 33.0,
-            46732.0 / 5247.0,
-            49.0 / 176.0,
-            -5103.0 / 18656.0,
-            0.0,
-        ],
-        [
-            35.0 / 384.0,
-            0.0,
-            500.0 / 1113.0,
-            125.0 / 192.0,
-            -2187.0 / 6784.0,
-            11.0 / 84.0,
-        ],
-    ];
-    const E: [f64; 7] = [
-        71.0 / 57600.0,
-        0.0,
-        -71.0 / 16695.0,
-        71.0 / 1920.0,
-        -17253.0 / 339200.0,
-        22.0 / 525.0,
-        -1.0 / 40.0,
-    ];
     let mut kx: Vec<SVector<f64, N>> = Vec::with_capacity(7);
     let mut kc: Vec<C> = Vec::with_capacity(7);
     let (a, b) = f(x, c, ip);

@@ -7,7 +7,7 @@ use pwlctl_core::refmodel::{RefRegionSource, ReferenceModel};
 use pwlctl_core::region::Partition;
 use pwlctl_sim::plant::FixedPlant;
 use pwlctl_sim::signal::Signal;
-use pwlctl_sim::solver::{RunSpec, Solver, run};
+use pwlctl_sim::solver::{DEFAULT_MAX_STEPS, RunSpec, Solver, Switching, run};
 
 /// A PID with zero gains: `u = 0`, so the plant runs open loop (its reference model is inert).
 fn zero_pid1() -> Pid<f64, 1, 2, 1> {
@@ -60,6 +60,8 @@ fn adaptive_solver_locates_the_analytic_crossing() {
         Solver::Adaptive {
             rtol: 1e-12,
             atol: 1e-14,
+            switching: Switching::Sampled,
+            max_steps: DEFAULT_MAX_STEPS,
         },
         0.1,
         20,
@@ -156,6 +158,8 @@ fn adaptive_agrees_with_small_step_rk4_without_crossings() {
         Solver::Adaptive {
             rtol: 1e-12,
             atol: 1e-14,
+            switching: Switching::Sampled,
+            max_steps: DEFAULT_MAX_STEPS,
         },
         0.05,
         5.0,

@@ -508,4 +508,16 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         self.mrac.constrain(&mut cont.mrac);
         cont.ident.constrain(&self.spec.criterion);
     }
+
+    fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {
+        crate::shared::region_margin(&self.rm, &disc.regions, x, &cont.xm)
+    }
+
+    /// The hand-over test runs at samples while the plant's region is in its PID stage, and the
+    /// blend weight advances at samples until it reaches 1; in the MRAC stage with the blend
+    /// done, only region changes (events) touch the discrete state.
+    fn needs_samples(&self, disc: &Self::Disc) -> bool {
+        let i = disc.regions.region;
+        disc.stage.get(i).is_none_or(|s| *s == Stage::Pid) || disc.blend < T::one()
+    }
 }

@@ -412,6 +412,12 @@ pub struct SimulationSection {
     /// `adaptive`: absolute tolerance (default 1e-12).
     #[serde(default)]
     pub atol: Option<f64>,
+    /// `adaptive`: which region changes are located (default `sampled`).
+    #[serde(default)]
+    pub switching: Option<crate::solver::Switching>,
+    /// `adaptive`: the step budget of a run (default 1e7).
+    #[serde(default)]
+    pub max_steps: Option<u64>,
 }
 
 impl SimulationSection {

@@ -197,6 +197,10 @@ pub enum SolverSettings {
         rtol: f64,
         /// Absolute tolerance.
         atol: f64,
+        /// Which region changes are located.
+        switching: crate::solver::Switching,
+        /// The step budget of a run.
+        max_steps: u64,
     },
 }
 

@@ -422,6 +422,8 @@ fn simulation(
         ("substeps", sim.substeps.is_some()),
         ("rtol", sim.rtol.is_some()),
         ("atol", sim.atol.is_some()),
+        ("switching", sim.switching.is_some()),
+        ("max_steps", sim.max_steps.is_some()),
     ];
     match sim.solver {
         SolverName::JointRk4 => ctx.keys("simulation", "joint_rk4", &[], &[], &spresent)?,
@@ -432,9 +434,16 @@ fn simulation(
             &["method", "substeps"],
             &spresent,
         )?,
-        SolverName::Adaptive => {
-            ctx.keys("simulation", "adaptive", &[], &["rtol", "atol"], &spresent)?
-        }
+        SolverName::Adaptive => ctx.keys(
+            "simulation",
+            "adaptive",
+            &[],
+            &["rtol", "atol", "switching", "max_steps"],
+            &spresent,
+        )?,
+    }
+    if sim.max_steps == Some(0) {
+        return Err(ctx.err("simulation.max_steps", "must be >= 1"));
     }
     if sim.substeps() == 0 {
         return Err(ctx.err("simulation.substeps", "must be >= 1"));
@@ -461,6 +470,8 @@ fn simulation(
             SolverName::Adaptive => SolverSettings::Adaptive {
                 rtol: sim.rtol(),
                 atol: sim.atol(),
+                switching: sim.switching.unwrap_or_default(),
+                max_steps: sim.max_steps.unwrap_or(crate::solver::DEFAULT_MAX_STEPS),
             },
         },
         dt: sim.dt,
