@@ -334,7 +334,8 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
         r: T,
     ) -> MracCont<T, N, L> {
         let mut d = MracCont::zero();
-        if e.norm() <= self.spec.dead_zone && self.spec.dead_zone > T::zero() {
+        // The dead zone first: without one (the usual case) no norm is computed.
+        if self.spec.dead_zone > T::zero() && e.norm() <= self.spec.dead_zone {
             return d;
         }
         let k = self.set(region);

@@ -7,7 +7,8 @@
 //! * `joint_rk4_online`: the same run with the metrics computed as it goes (`OnlineMetrics`, no
 //!   trace kept), what a study needing only the metrics can do;
 //! * `adaptive_sampled_1e-6`: the adaptive solver, reference model and `P_i` switched at samples;
-//! * `adaptive_located_1e-6` / `_1e-10`: every region change located, steps spanning samples.
+//! * `adaptive_located_1e-6` / `_1e-7` / `_1e-10` (atol = rtol / 1000): every region change
+//!   located, steps spanning samples (`_1e-7` is at least as accurate as SciPy RK45 at 1e-6).
 //!
 //! Run: `cargo bench -p pwlctl-sim --bench per_simulation -- --quick` (criterion's report is in
 //! CPU seconds per run).
@@ -97,6 +98,7 @@ fn per_simulation(c: &mut Criterion) {
     for (name, sc) in [
         ("adaptive_sampled_1e-6", adaptive(1e-6, Switching::Sampled)),
         ("adaptive_located_1e-6", adaptive(1e-6, Switching::Located)),
+        ("adaptive_located_1e-7", adaptive(1e-7, Switching::Located)),
         (
             "adaptive_located_1e-10",
             adaptive(1e-10, Switching::Located),

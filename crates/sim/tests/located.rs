@@ -99,3 +99,37 @@ fn step_budget_ends_the_run_with_its_status() {
     // The samples recorded before the budget ran out are in the trace, in order.
     assert!(res.trace.len() < 4001);
 }
+
+#[test]
+fn located_adaptive_at_rtol_1e_7_is_at_least_as_accurate_as_scipy() {
+    // SciPy's RK45 with events at rtol 1e-6, atol 1e-9 (bench/peers/peers_scipy.py of the peers
+    // branch) gave MSE 1.0623359441e-3 / 4.5594193872e-3: 2.4e-7 / 1.0e-7 off the reference.
+    // At the same rtol 1e-6 the located DP 5(4) is 2.3e-7 / 2.3e-7 off (its error control
+    // reads the plant state only), not better in x2; at rtol 1e-7 it is, and the benchmark
+    // (benches/per_simulation.rs, `adaptive_located_1e-7`) times that setting.
+    const SCIPY_REL: [f64; 2] = [2.4e-7, 1.0e-7];
+    let mut sc = scenario("peers-located.toml");
+    sc.simulation.solver = SolverSettings::Adaptive {
+        rtol: 1e-7,
+        atol: 1e-10,
+        switching: Switching::Located,
+        max_steps: pwlctl_sim::solver::DEFAULT_MAX_STEPS,
+    };
+    let res = run(&sc, ControllerKind::Mrac).unwrap();
+    assert_eq!(res.status, RunStatus::Completed);
+    let m = metrics(&res.trace, &sc.windows[0]).unwrap();
+    for j in 0..2 {
+        let rel = (m.mse[j] / REF_MSE[j] - 1.0).abs();
+        eprintln!(
+            "rtol 1e-7: MSE x{} {:.10e}, rel. {rel:.1e}",
+            j + 1,
+            m.mse[j]
+        );
+        assert!(
+            rel <= SCIPY_REL[j],
+            "x{}: {rel:e} > SciPy's {:e}",
+            j + 1,
+            SCIPY_REL[j]
+        );
+    }
+}
