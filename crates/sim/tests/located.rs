@@ -48,8 +48,8 @@ fn located_adaptive_reaches_the_dop853_reference() {
         (m.mse[0] / REF_MSE[0] - 1.0).abs(),
         (m.mse[1] / REF_MSE[1] - 1.0).abs()
     );
-    for j in 0..2 {
-        assert_relative_eq!(m.mse[j], REF_MSE[j], max_relative = MSE_RTOL);
+    for (got, want) in m.mse.iter().zip(REF_MSE) {
+        assert_relative_eq!(*got, want, max_relative = MSE_RTOL);
     }
     // The plant crosses x1 = 0.1 (located, not at a sample).
     assert!(!res.crossings.is_empty());
@@ -132,4 +132,85 @@ fn located_adaptive_at_rtol_1e_7_is_at_least_as_accurate_as_scipy() {
             SCIPY_REL[j]
         );
     }
+}
+
+fn text_with(sim: &str) -> String {
+    let file =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/peers/peers-located.toml");
+    let text = std::fs::read_to_string(file).unwrap();
+    let at = text.find("[simulation]").unwrap();
+    format!("{}[simulation]\n{sim}\n", &text[..at])
+}
+
+#[test]
+fn switching_and_budget_keys_are_refused_outside_adaptive_and_checked() {
+    let bad = [
+        (
+            "solver = \"joint_rk4\"\ndt = 0.01\nt_end = 1.0\nswitching = \"located\"",
+            "simulation.switching",
+        ),
+        (
+            "solver = \"sampled\"\ndt = 0.01\nt_end = 1.0\nmax_steps = 10",
+            "simulation.max_steps",
+        ),
+        (
+            "solver = \"adaptive\"\ndt = 0.01\nt_end = 1.0\nmax_steps = 0",
+            "simulation.max_steps",
+        ),
+    ];
+    for (sim, key) in bad {
+        let err = Scenario::from_text(&text_with(sim), "t.toml", None).unwrap_err();
+        assert_eq!(err.key, key, "{err:?}");
+    }
+    let err = Scenario::from_text(
+        &text_with("solver = \"adaptive\"\ndt = 0.01\nt_end = 1.0\nswitching = \"everywhere\""),
+        "t.toml",
+        None,
+    )
+    .unwrap_err();
+    assert!(
+        err.reason.contains("everywhere") || err.key.contains("switching"),
+        "{err:?}"
+    );
+    let ok = Scenario::from_text(
+        &text_with("solver = \"adaptive\"\ndt = 0.01\nt_end = 1.0"),
+        "t.toml",
+        None,
+    )
+    .unwrap();
+    assert!(matches!(
+        ok.simulation.solver,
+        SolverSettings::Adaptive {
+            switching: Switching::Sampled,
+            max_steps: pwlctl_sim::solver::DEFAULT_MAX_STEPS,
+            ..
+        }
+    ));
+}
+
+#[test]
+fn located_switch_controller_runs_every_sample() {
+    // The switch controller needs samples while a region is in its PID stage: the located solver
+    // stops there, and reads the others from its dense output; every sample time is k dt.
+    let file = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples/switching/eq45-case1-identifier.toml");
+    let mut sc = Scenario::load(&file).unwrap();
+    sc.simulation.solver = SolverSettings::Adaptive {
+        rtol: 1e-8,
+        atol: 1e-11,
+        switching: Switching::Located,
+        max_steps: pwlctl_sim::solver::DEFAULT_MAX_STEPS,
+    };
+    let res = run(&sc, ControllerKind::Switch).unwrap();
+    assert_eq!(res.status, RunStatus::Completed);
+    assert_eq!(res.trace.len(), sc.simulation.steps + 1);
+    let dt = sc.simulation.dt;
+    for (k, t) in res.trace.t().iter().enumerate() {
+        assert!(
+            (t - k as f64 * dt).abs() <= 1e-12 * t.max(1.0),
+            "sample {k} at {t}"
+        );
+    }
+    // The identifier criterion hands over in this scenario (docs/switching.md).
+    assert!(!res.trace.handovers().is_empty());
 }
