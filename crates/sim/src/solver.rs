@@ -305,7 +305,16 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         match adaptive {
             None => {
                 let h = spec.dt;
-                let (k1x, k1c) = f(&x, &cont, ip);
+                // The first stage is the evaluation of the record when r did not jump at t_k
+                // (the same pure function of the same arguments: bit-identical, one less).
+                let (k1x, k1c) = if r.to_bits() == r_k.to_bits() {
+                    (
+                        spec.plant.derivative(ip, &x, block.u(&ev)),
+                        block.derivative(&cont, &disc, r, &x, &ev),
+                    )
+                } else {
+                    f(&x, &cont, ip)
+                };
                 let (x2, c2) = axpy_joint(&x, &cont, h / 2.0, &k1x, &k1c);
                 let (k2x, k2c) = f(&x2, &c2, ip);
                 let (x3, c3) = axpy_joint(&x, &cont, h / 2.0, &k2x, &k2c);
