@@ -12,7 +12,9 @@
 //!   plant region changes at the located boundary crossing instead of at the next sample (the
 //!   controller's discrete logic still runs at the samples). Crossings are located by
 //!   re-stepping from the step's start to the time where the region's margin is zero
-//!   (Illinois regula falsi on the step size, to `1e-13` s).
+//!   (Illinois regula falsi on the step size, to `1e-13` s). With [`Switching::Located`] every
+//!   region change (the plant's and the controller's, [`Block::event_margin`]) is located, steps
+//!   span samples and the trace is read from the dense output (module `located`).
 //!
 //! The logged `u(t_k)` and `r(t_k)` use the state and `r` at `t_k`.
 
