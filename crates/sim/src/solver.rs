@@ -265,9 +265,10 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
     let mut crossings = Vec::new();
     let mut status = RunStatus::Completed;
     let mut h_next = spec.dt;
+    let mut held = HeldSignal::new(spec.signal);
     for k in 0..=spec.steps {
         let t = k as f64 * spec.dt;
-        let r_k = spec.signal.value(t);
+        let (r_k, r) = held.at(spec.signal, t);
         let Some(mut ip) = spec.partition.classify(&x) else {
             status = RunStatus::OutsidePartition { t };
             break;
@@ -296,7 +297,6 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         if k == spec.steps {
             break;
         }
-        let r = spec.signal.value_after(t);
         let f = |x: &SVector<f64, N>, c: &B::Cont, ip: usize| {
             let ev = block.eval(c, &disc, r, x);
             (
@@ -404,6 +404,37 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         }
     }
     RunEnd { status, crossings }
+}
+
+/// `(r(t), r(t+))` at increasing sample times, evaluated once per piece of a constant or
+/// piecewise-constant signal: for `t_prev < t < b` (`b` the first breakpoint after `t_prev`) both
+/// equal `r(t_prev+)` (no breakpoint lies in `(t_prev, t]`), so the values are the signal's own,
+/// bit for bit; any other signal is evaluated at every sample.
+struct HeldSignal {
+    /// `Some((b, r))`: `r(t) = r(t+) = r` for every `t` after the last evaluation and before `b`.
+    piece: Option<(f64, f64)>,
+    cacheable: bool,
+}
+
+impl HeldSignal {
+    fn new(sig: &Signal) -> Self {
+        Self {
+            piece: None,
+            cacheable: matches!(sig, Signal::Constant(_) | Signal::Piecewise { .. }),
+        }
+    }
+
+    #[inline]
+    fn at(&mut self, sig: &Signal, t: f64) -> (f64, f64) {
+        if let Some((_, r)) = self.piece.filter(|&(b, _)| t < b) {
+            return (r, r);
+        }
+        let (now, after) = (sig.value(t), sig.value_after(t));
+        if self.cacheable {
+            self.piece = Some((sig.next_break(t).unwrap_or(f64::INFINITY), after));
+        }
+        (now, after)
+    }
 }
 
 fn axpy_joint<C: Continuous<f64>, const N: usize>(
@@ -700,5 +731,38 @@ impl LoopController for dyn SampledController<f64> + '_ {
             plant: plant.signals(),
         });
         Ok(o.u)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+    use crate::signal::AtBreak;
+
+    /// The held values are the signal's own, bit for bit, at every sample of a grid whose
+    /// samples fall on, just before and just after the breakpoints, for both breakpoint values.
+    #[test]
+    fn held_signal_equals_the_signal_bitwise() {
+        for at_break in [AtBreak::Left, AtBreak::Right] {
+            let sig = Signal::Piecewise {
+                times: vec![0.2, 0.2 + 1e-15, 0.5, 0.73],
+                values: vec![1.0, -1.0, 2.0, 3.0, -0.5],
+                at_break,
+            };
+            for dt in [0.01, 0.1, 0.03] {
+                let mut held = HeldSignal::new(&sig);
+                for k in 0..100 {
+                    let t = k as f64 * dt;
+                    let (a, b) = held.at(&sig, t);
+                    assert_eq!(a.to_bits(), sig.value(t).to_bits(), "{at_break:?} t = {t}");
+                    assert_eq!(
+                        b.to_bits(),
+                        sig.value_after(t).to_bits(),
+                        "{at_break:?} t = {t}"
+                    );
+                }
+            }
+        }
     }
 }
