@@ -155,6 +155,10 @@ pub fn status_text(st: &RunStatus) -> String {
             "chattered ({events} plant events in the interval from t = {} s)",
             secs(*t)
         ),
+        RunStatus::BudgetExhausted { t, steps } => format!(
+            "step budget of {steps} steps exhausted at t = {} s",
+            secs(*t)
+        ),
     }
 }
 
@@ -170,6 +174,12 @@ pub fn divergence_hint(sc: &Scenario, st: &RunStatus) -> String {
         RunStatus::Chattering { .. } => {
             "The plant bounced on an end stop more often than its guard allows in one sample \
              interval (plant.solver.max_events); check the stop damping zeta_c or the command."
+                .into()
+        }
+        RunStatus::BudgetExhausted { .. } => {
+            "The adaptive solver used its step budget (simulation.max_steps): the system is stiff \
+             or chatters on a region boundary; raise max_steps, loosen rtol/atol, or use the \
+             joint_rk4 solver."
                 .into()
         }
         RunStatus::StepSizeUnderflow { .. } => {

@@ -334,7 +334,8 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
         r: T,
     ) -> MracCont<T, N, L> {
         let mut d = MracCont::zero();
-        if e.norm() <= self.spec.dead_zone && self.spec.dead_zone > T::zero() {
+        // The dead zone first: without one (the usual case) no norm is computed.
+        if self.spec.dead_zone > T::zero() && e.norm() <= self.spec.dead_zone {
             return d;
         }
         let k = self.set(region);
@@ -509,5 +510,14 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
 
     fn constrain(&self, cont: &mut Self::Cont) {
         self.law.constrain(&mut cont.params);
+    }
+
+    fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {
+        crate::shared::region_margin(&self.rm, disc, x, &cont.xm)
+    }
+
+    /// An MRAC's discrete state is its regions only: events suffice.
+    fn needs_samples(&self, _disc: &Self::Disc) -> bool {
+        false
     }
 }

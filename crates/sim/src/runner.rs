@@ -131,7 +131,17 @@ pub fn solver(s: &SolverSettings) -> Solver {
         SolverSettings::Sampled {
             method, substeps, ..
         } => Solver::Sampled { method, substeps },
-        SolverSettings::Adaptive { rtol, atol } => Solver::Adaptive { rtol, atol },
+        SolverSettings::Adaptive {
+            rtol,
+            atol,
+            switching,
+            max_steps,
+        } => Solver::Adaptive {
+            rtol,
+            atol,
+            switching,
+            max_steps,
+        },
     }
 }
 

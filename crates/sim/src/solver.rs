@@ -12,7 +12,9 @@
 //!   plant region changes at the located boundary crossing instead of at the next sample (the
 //!   controller's discrete logic still runs at the samples). Crossings are located by
 //!   re-stepping from the step's start to the time where the region's margin is zero
-//!   (Illinois regula falsi on the step size, to `1e-13` s).
+//!   (Illinois regula falsi on the step size, to `1e-13` s). With [`Switching::Located`] every
+//!   region change (the plant's and the controller's, [`Block::event_margin`]) is located, steps
+//!   span samples and the trace is read from the dense output (module `located`).
 //!
 //! The logged `u(t_k)` and `r(t_k)` use the state and `r` at `t_k`.
 
@@ -24,6 +26,36 @@ use crate::build::{ControlError, ControlOutput, SampledController};
 use crate::plant::{BLOWUP, FixedPlant, MAX_PLANT_SIGNALS, PlantStop, PwlSampled, SampledPlant};
 use crate::signal::Signal;
 use crate::trace::{Ident, Recorder, Sample, Trace};
+
+mod located;
+
+/// Where the adaptive solver changes the controller's regions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Switching {
+    /// The plant's region changes at the located crossing; the controller's discrete logic
+    /// (its regions, the reference model's region, `P_i`) runs at the samples only.
+    #[default]
+    Sampled,
+    /// Every region change (the plant's, the controller's view of the plant, the reference
+    /// model's) is located as an event and the controller's discrete logic runs there; steps
+    /// span samples and stop at one only where discrete logic needs it; the trace is read from
+    /// the dense output.
+    Located,
+}
+
+impl Switching {
+    /// The name used in scenario files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Sampled => "sampled",
+            Self::Located => "located",
+        }
+    }
+}
+
+/// The default step budget of the adaptive solver (`simulation.max_steps`).
+pub const DEFAULT_MAX_STEPS: u64 = 10_000_000;
 
 /// How plant and controller are integrated.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,6 +75,10 @@ pub enum Solver {
         rtol: f64,
         /// Absolute tolerance.
         atol: f64,
+        /// Which region changes are located.
+        switching: Switching,
+        /// The most DP steps (accepted, rejected and location trials) a run may take.
+        max_steps: u64,
     },
 }
 
@@ -76,6 +112,13 @@ pub enum RunStatus {
         /// Events located in it.
         events: usize,
     },
+    /// The adaptive solver used its step budget (`simulation.max_steps`) before the horizon.
+    BudgetExhausted {
+        /// Time reached (s).
+        t: f64,
+        /// Steps taken.
+        steps: u64,
+    },
 }
 
 impl RunStatus {
@@ -87,6 +130,7 @@ impl RunStatus {
             Self::OutsidePartition { .. } => "outside_partition",
             Self::StepSizeUnderflow { .. } => "step_size_underflow",
             Self::Chattering { .. } => "chattering",
+            Self::BudgetExhausted { .. } => "budget_exhausted",
         }
     }
 
@@ -97,7 +141,8 @@ impl RunStatus {
             Self::Diverged { t }
             | Self::OutsidePartition { t }
             | Self::StepSizeUnderflow { t }
-            | Self::Chattering { t, .. } => Some(t),
+            | Self::Chattering { t, .. }
+            | Self::BudgetExhausted { t, .. } => Some(t),
         }
     }
 }
@@ -181,12 +226,12 @@ pub struct RunSpec<'a, const N: usize, const L: usize, const H: usize> {
     pub solver: Solver,
 }
 
-fn finite<const N: usize>(x: &SVector<f64, N>) -> bool {
+pub(crate) fn finite<const N: usize>(x: &SVector<f64, N>) -> bool {
     x.iter().all(|v| v.is_finite() && v.abs() < BLOWUP)
 }
 
 /// The sample the recorders see, borrowed from the output of the core's controller.
-fn sample<'a, const N: usize>(
+pub(crate) fn sample<'a, const N: usize>(
     t: f64,
     r: f64,
     x: &'a SVector<f64, N>,
@@ -236,7 +281,18 @@ pub fn run_with<B: Block<f64, N>, const N: usize, const L: usize, const H: usize
 ) -> RunEnd {
     match spec.solver {
         Solver::JointRk4 => run_joint(block, spec, None, rec),
-        Solver::Adaptive { rtol, atol } => run_joint(block, spec, Some((rtol, atol)), rec),
+        Solver::Adaptive {
+            rtol,
+            atol,
+            switching: Switching::Sampled,
+            max_steps,
+        } => run_joint(block, spec, Some((rtol, atol, max_steps)), rec),
+        Solver::Adaptive {
+            rtol,
+            atol,
+            switching: Switching::Located,
+            max_steps,
+        } => located::run_located(block, spec, rtol, atol, max_steps, rec),
         Solver::Sampled { method, substeps } => {
             let mut plant = PwlSampled {
                 plant: spec.plant,
@@ -253,17 +309,19 @@ pub fn run_with<B: Block<f64, N>, const N: usize, const L: usize, const H: usize
 fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
     block: &B,
     spec: &RunSpec<'_, N, L, H>,
-    adaptive: Option<(f64, f64)>,
+    adaptive: Option<(f64, f64, u64)>,
     rec: &mut impl Recorder,
 ) -> RunEnd {
+    let mut used: u64 = 0;
     let (mut cont, mut disc) = block.initial();
     let mut x = spec.x0;
     let mut crossings = Vec::new();
     let mut status = RunStatus::Completed;
     let mut h_next = spec.dt;
+    let mut held = HeldSignal::new(spec.signal);
     for k in 0..=spec.steps {
         let t = k as f64 * spec.dt;
-        let r_k = spec.signal.value(t);
+        let (r_k, r) = held.at(spec.signal, t);
         let Some(mut ip) = spec.partition.classify(&x) else {
             status = RunStatus::OutsidePartition { t };
             break;
@@ -292,7 +350,6 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         if k == spec.steps {
             break;
         }
-        let r = spec.signal.value_after(t);
         let f = |x: &SVector<f64, N>, c: &B::Cont, ip: usize| {
             let ev = block.eval(c, &disc, r, x);
             (
@@ -303,7 +360,16 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         match adaptive {
             None => {
                 let h = spec.dt;
-                let (k1x, k1c) = f(&x, &cont, ip);
+                // The first stage is the evaluation of the record when r did not jump at t_k
+                // (the same pure function of the same arguments: bit-identical, one less).
+                let (k1x, k1c) = if r.to_bits() == r_k.to_bits() {
+                    (
+                        spec.plant.derivative(ip, &x, block.u(&ev)),
+                        block.derivative(&cont, &disc, r, &x, &ev),
+                    )
+                } else {
+                    f(&x, &cont, ip)
+                };
                 let (x2, c2) = axpy_joint(&x, &cont, h / 2.0, &k1x, &k1c);
                 let (k2x, k2c) = f(&x2, &c2, ip);
                 let (x3, c3) = axpy_joint(&x, &cont, h / 2.0, &k2x, &k2c);
@@ -316,12 +382,20 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                 cont.axpy(h / 3.0, &k3c);
                 cont.axpy(h / 6.0, &k4c);
             }
-            Some((rtol, atol)) => {
+            Some((rtol, atol, max_steps)) => {
                 let t_end = t + spec.dt;
                 let mut tc = t;
                 let mut guard = 0usize;
                 while tc < t_end - 1e-15 * t_end.abs().max(1.0) {
                     guard += 1;
+                    used += 1;
+                    if used > max_steps {
+                        status = RunStatus::BudgetExhausted {
+                            t: tc,
+                            steps: used - 1,
+                        };
+                        break;
+                    }
                     if guard > 1_000_000 || h_next < 1e-14 {
                         status = RunStatus::StepSizeUnderflow { t: tc };
                         break;
@@ -390,6 +464,37 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
     }
 }
 
+/// `(r(t), r(t+))` at increasing sample times, evaluated once per piece of a constant or
+/// piecewise-constant signal: for `t_prev < t < b` (`b` the first breakpoint after `t_prev`) both
+/// equal `r(t_prev+)` (no breakpoint lies in `(t_prev, t]`), so the values are the signal's own,
+/// bit for bit; any other signal is evaluated at every sample.
+struct HeldSignal {
+    /// `Some((b, r))`: `r(t) = r(t+) = r` for every `t` after the last evaluation and before `b`.
+    piece: Option<(f64, f64)>,
+    cacheable: bool,
+}
+
+impl HeldSignal {
+    fn new(sig: &Signal) -> Self {
+        Self {
+            piece: None,
+            cacheable: matches!(sig, Signal::Constant(_) | Signal::Piecewise { .. }),
+        }
+    }
+
+    #[inline]
+    fn at(&mut self, sig: &Signal, t: f64) -> (f64, f64) {
+        if let Some((_, r)) = self.piece.filter(|&(b, _)| t < b) {
+            return (r, r);
+        }
+        let (now, after) = (sig.value(t), sig.value_after(t));
+        if self.cacheable {
+            self.piece = Some((sig.next_break(t).unwrap_or(f64::INFINITY), after));
+        }
+        (now, after)
+    }
+}
+
 fn axpy_joint<C: Continuous<f64>, const N: usize>(
     x: &SVector<f64, N>,
     c: &C,
@@ -401,6 +506,48 @@ fn axpy_joint<C: Continuous<f64>, const N: usize>(
     c2.axpy(h, dc);
     (x + dx * h, c2)
 }
+
+/// The Dormand-Prince 5(4) tableau below the first stage: row `i` gives stage `i + 2`; the last
+/// row is also the 5th-order solution (FSAL).
+const A: [[f64; 6]; 6] = [
+    [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+    [
+        19372.0 / 6561.0,
+        -25360.0 / 2187.0,
+        64448.0 / 6561.0,
+        -212.0 / 729.0,
+        0.0,
+        0.0,
+    ],
+    [
+        9017.0 / 3168.0,
+        -355.0 / 33.0,
+        46732.0 / 5247.0,
+        49.0 / 176.0,
+        -5103.0 / 18656.0,
+        0.0,
+    ],
+    [
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+    ],
+];
+/// The error weights: 5th-order minus 4th-order solution, per stage.
+const E: [f64; 7] = [
+    71.0 / 57600.0,
+    0.0,
+    -71.0 / 16695.0,
+    71.0 / 1920.0,
+    -17253.0 / 339200.0,
+    22.0 / 525.0,
+    -1.0 / 40.0,
+];
 
 /// One Dormand-Prince 5(4) step (Hairer, Norsett & Wanner, *Solving ODEs I*, II.5) of the joint
 /// system; returns the 5th-order solution and the scaled error norm of the plant state (the
@@ -415,44 +562,6 @@ fn dp45<C: Continuous<f64>, const N: usize>(
     rtol: f64,
     atol: f64,
 ) -> (SVector<f64, N>, C, f64) {
-    const A: [[f64; 6]; 6] = [
-        [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
-        [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
-        [
-            19372.0 / 6561.0,
-            -25360.0 / 2187.0,
-            64448.0 / 6561.0,
-            -212.0 / 729.0,
-            0.0,
-            0.0,
-        ],
-        [
-            9017.0 / 3168.0,
-            -355.0 / 33.0,
-            46732.0 / 5247.0,
-            49.0 / 176.0,
-            -5103.0 / 18656.0,
-            0.0,
-        ],
-        [
-            35.0 / 384.0,
-            0.0,
-            500.0 / 1113.0,
-            125.0 / 192.0,
-            -2187.0 / 6784.0,
-            11.0 / 84.0,
-        ],
-    ];
-    const E: [f64; 7] = [
-        71.0 / 57600.0,
-        0.0,
-        -71.0 / 16695.0,
-        71.0 / 1920.0,
-        -17253.0 / 339200.0,
-        22.0 / 525.0,
-        -1.0 / 40.0,
-    ];
     let mut kx: Vec<SVector<f64, N>> = Vec::with_capacity(7);
     let mut kc: Vec<C> = Vec::with_capacity(7);
     let (a, b) = f(x, c, ip);
@@ -719,5 +828,38 @@ impl<T: pwlctl_core::Real> LoopController for dyn SampledController<T> + '_ {
             plant: &buf[..np],
         });
         Ok(u)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+    use crate::signal::AtBreak;
+
+    /// The held values are the signal's own, bit for bit, at every sample of a grid whose
+    /// samples fall on, just before and just after the breakpoints, for both breakpoint values.
+    #[test]
+    fn held_signal_equals_the_signal_bitwise() {
+        for at_break in [AtBreak::Left, AtBreak::Right] {
+            let sig = Signal::Piecewise {
+                times: vec![0.2, 0.2 + 1e-15, 0.5, 0.73],
+                values: vec![1.0, -1.0, 2.0, 3.0, -0.5],
+                at_break,
+            };
+            for dt in [0.01, 0.1, 0.03] {
+                let mut held = HeldSignal::new(&sig);
+                for k in 0..100 {
+                    let t = k as f64 * dt;
+                    let (a, b) = held.at(&sig, t);
+                    assert_eq!(a.to_bits(), sig.value(t).to_bits(), "{at_break:?} t = {t}");
+                    assert_eq!(
+                        b.to_bits(),
+                        sig.value_after(t).to_bits(),
+                        "{at_break:?} t = {t}"
+                    );
+                }
+            }
+        }
     }
 }
