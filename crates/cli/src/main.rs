@@ -30,8 +30,8 @@ macro_rules! outln {
     }};
 }
 
-/// Exit statuses (documented in README.md): 0 when everything completed, [`ENDED_EARLY`] when a
-/// run diverged or left its partition (its files are still written), [`CHECK_FAILED`] for an
+/// Exit statuses (documented in README.md): 0 when everything completed, [`exit::ENDED_EARLY`] when a
+/// run diverged or left its partition (its files are still written), [`exit::CHECK_FAILED`] for an
 /// `analyze` with a `[FAIL]` verdict, 1 for errors, 2 for usage errors (clap).
 pub mod exit {
     use std::sync::atomic::{AtomicU8, Ordering};

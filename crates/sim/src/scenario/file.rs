@@ -1,6 +1,6 @@
 //! The file as written: serde types of every section (unknown keys rejected, plain defaults
 //! filled in) and the TOML parser. Nothing outside the scenario module reads these types; the
-//! resolution step ([`super::resolve`]) turns them into the typed [`super::Scenario`].
+//! resolution step (`resolve`) turns them into the typed [`super::Scenario`].
 
 use std::path::PathBuf;
 
@@ -68,7 +68,7 @@ pub enum PlantKind {
     SubseaActuator,
 }
 
-/// `[plant]`. Which keys apply depends on `kind` (checked by [`Scenario::from_file`]).
+/// `[plant]`. Which keys apply depends on `kind` (checked when it is resolved).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSection {

@@ -6,7 +6,7 @@
 //! Adding a switch setting: a field in the core's `SwitchSpec` (with its validation and a
 //! `Param`), one variant here (its name in [`SwitchKey::name`], who uses it in
 //! [`SwitchKey::used_by`], how it sets the spec in [`SwitchKey::apply`]), the `Param` arm in
-//! [`super::error`], and a line in `docs/scenario-format.md`.
+//! `error`, and a line in `docs/scenario-format.md`.
 
 use pwlctl_core::switch::{Criterion, CriterionKind, EstimatorKind, Rls, SwitchSpec};
 use toml::Value;

@@ -3,15 +3,15 @@
 //!
 //! Three layers, each depending only on the one before it:
 //!
-//! * [`file`]: the file as written (serde types, unknown keys rejected) and the TOML parser;
-//! * [`resolve`]: turns a file into a [`Scenario`]: every value validated (dimensions, finite and
+//! * [`file`](mod@file): the file as written (serde types, unknown keys rejected) and the TOML parser;
+//! * `resolve`: turns a file into a [`Scenario`]: every value validated (dimensions, finite and
 //!   physical values, kind-dependent keys) and defaulted **once**, into typed settings: the
 //!   plant, the partition, the reference model, the controller settings (the switch's already as
 //!   the core's [`SwitchSpec`]), the signal, the solver and the windows;
 //! * [`crate::build`] (outside this module) turns a `Scenario` into plants and controllers, once
 //!   per run; the core's own validation (`try_new`: Hurwitz reference models, positive definite
 //!   `P`, ...) happens there, and its typed errors are mapped back to key paths
-//!   ([`error::config_key`]).
+//!   (`error::config_key`).
 //!
 //! Nothing outside this module reads the file types. Overrides (`compare` variants, studies) are
 //! applied to the file and go through the same resolution ([`Scenario::with_overrides`]).
