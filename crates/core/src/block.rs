@@ -20,6 +20,26 @@
 //!
 //! Step functions never allocate or panic; invalid measurements are refused with a
 //! [`StepError`] and leave the state unchanged.
+//!
+//! # Faults
+//!
+//! [`Sampled::step`] never returns `Ok` with a non-finite `u`, for any input, and never leaves a
+//! non-finite continuous state (so adaptive parameters stay finite and inside their projection
+//! bounds):
+//!
+//! * a NaN or infinite `r` or `x`, an input beyond the optional bound
+//!   ([`Sampled::with_input_bound`]), a state in no region or a bad `dt` is refused with `Err`
+//!   and the state is unchanged (as before);
+//! * a control law that overflows for finite inputs (`u` not finite) is refused with
+//!   `Err(StepError::NonFiniteOutput)`, the state unchanged;
+//! * an advance of the state over the period that is not finite (an overflowing derivative, a
+//!   huge `dt`) is refused: the step is `Ok` with its valid `u`, the continuous state is held at
+//!   its value after the discrete logic, and [`Output::fault`] is
+//!   `Some(StepError::NonFiniteUpdate)`.
+//!
+//! Firmware that must always apply a command calls [`Sampled::step_or_hold`]: on an error it
+//! returns the last valid command (or a configured safe value, [`FaultPolicy`]) with the error
+//! in [`Output::fault`].
 
 use nalgebra::SVector;
 
@@ -31,6 +51,10 @@ use crate::{ConfigError, Output, Real, StepError, c};
 pub trait Continuous<T>: Clone {
     /// `self += a * d`, entry by entry.
     fn axpy(&mut self, a: T, d: &Self);
+
+    /// Whether every entry is finite (neither NaN nor infinite): the guard [`Sampled::step`]
+    /// applies to each update, refusing one that is not.
+    fn is_finite(&self) -> bool;
 }
 
 /// A controller as a continuous-time block with discrete logic.
@@ -185,6 +209,16 @@ impl Method {
     }
 }
 
+/// What [`Sampled::step_or_hold`] applies when a sample is refused.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum FaultPolicy<T> {
+    /// Hold the last valid command (0 before the first valid sample).
+    #[default]
+    Hold,
+    /// Apply this safe value.
+    Safe(T),
+}
+
 /// The sampled-data form of a controller: what firmware calls once per period.
 #[derive(Debug, Clone)]
 pub struct Sampled<T: Real, const N: usize, B: Block<T, N>> {
@@ -198,6 +232,12 @@ pub struct Sampled<T: Real, const N: usize, B: Block<T, N>> {
     /// The measurement of the last sample (what a bumpless retune matches the output at).
     last_x: SVector<T, N>,
     method: Method,
+    /// Inputs with `|r|` or `|x_i|` above it are refused (`+inf`: no bound).
+    input_bound: T,
+    /// What `step_or_hold` applies on a refused sample.
+    policy: FaultPolicy<T>,
+    /// The last valid output (what `step_or_hold` holds).
+    last_out: Output<T, N>,
 }
 
 impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
@@ -212,6 +252,49 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
             samples: 0,
             last_x: SVector::zeros(),
             method,
+            input_bound: crate::inf::<T>(),
+            policy: FaultPolicy::Hold,
+            last_out: Output::zero(),
+        }
+    }
+
+    /// Refuses (with [`StepError::InputOutOfRange`]) every sample with `|r|` or a `|x_i|` above
+    /// `bound`: the range a sensor can really report, so that an absurd finite reading (say
+    /// `x1 = 1e20`) does not reach the adaptive laws. A NaN or non-positive `bound` is ignored
+    /// (no bound), as is `+inf` (the default).
+    pub fn with_input_bound(mut self, bound: T) -> Self {
+        self.input_bound = if bound > T::zero() {
+            bound
+        } else {
+            crate::inf::<T>()
+        };
+        self
+    }
+
+    /// What [`Self::step_or_hold`] applies on a refused sample.
+    pub fn with_fault_policy(mut self, policy: FaultPolicy<T>) -> Self {
+        self.policy = policy;
+        self
+    }
+
+    /// [`Self::step`], always with a command: on an error the output is the last valid one
+    /// (zero before the first) with `u` the last valid command ([`FaultPolicy::Hold`]) or the
+    /// safe value ([`FaultPolicy::Safe`]), `saturated` false and the error in
+    /// [`Output::fault`]; the controller state is unchanged. A non-finite safe value is replaced
+    /// by 0, so `u` is always finite.
+    pub fn step_or_hold(&mut self, r: T, x: &SVector<T, N>, dt: T) -> Output<T, N> {
+        match self.step(r, x, dt) {
+            Ok(out) => out,
+            Err(e) => {
+                let mut out = self.last_out;
+                out.u = match self.policy {
+                    FaultPolicy::Hold => self.last_out.u,
+                    FaultPolicy::Safe(v) if v.is_finite() => v,
+                    FaultPolicy::Safe(_) => T::zero(),
+                };
+                out.fault = Some(e);
+                out
+            }
         }
     }
 
@@ -220,8 +303,11 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
     /// state over `dt` seconds with `u`, `x` and `r` held.
     ///
     /// # Errors
-    /// [`StepError::BadTimeStep`] for a non-positive or non-finite `dt`, and the errors of
-    /// [`Block::sample`]. The state is unchanged on error.
+    /// [`StepError::BadTimeStep`] for a non-positive or non-finite `dt`,
+    /// [`StepError::InputOutOfRange`] beyond [`Self::with_input_bound`], the errors of
+    /// [`Block::sample`], and [`StepError::NonFiniteOutput`] when the control law overflows. The
+    /// state is unchanged on error. A non-finite update is refused without an error (see the
+    /// module's *Faults*).
     pub fn step(&mut self, r: T, x: &SVector<T, N>, dt: T) -> Result<Output<T, N>, StepError> {
         self.step_observed(r, x, dt, |_, _, _| {})
     }
@@ -241,40 +327,65 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
         if !crate::positive_finite(dt) {
             return Err(StepError::BadTimeStep);
         }
+        check_inputs(r, x)?;
+        if self.input_bound < crate::inf::<T>() {
+            if r.abs() > self.input_bound {
+                return Err(StepError::InputOutOfRange { index: None });
+            }
+            if let Some(i) = x.iter().position(|v| v.abs() > self.input_bound) {
+                return Err(StepError::InputOutOfRange { index: Some(i) });
+            }
+        }
+        // The discrete logic works on copies: a sample refused after it leaves nothing behind.
+        let mut cont = self.cont.clone();
+        let mut disc = self.disc.clone();
         self.block
-            .sample(&mut self.cont, &mut self.disc, self.prev_dt, r, x)?;
-        let ev = self.block.eval(&self.cont, &self.disc, r, x);
-        let out = self.block.output(&self.cont, &self.disc, r, x, &ev);
-        observe(&self.cont, &self.disc, &out);
-        let f = |c: &B::Cont| self.block.derivative(c, &self.disc, r, x, &ev);
+            .sample(&mut cont, &mut disc, self.prev_dt, r, x)?;
+        let ev = self.block.eval(&cont, &disc, r, x);
+        let mut out = self.block.output(&cont, &disc, r, x, &ev);
+        if !out.u.is_finite() || !cont.is_finite() {
+            return Err(StepError::NonFiniteOutput);
+        }
+        observe(&cont, &disc, &out);
+        let f = |c: &B::Cont| self.block.derivative(c, &disc, r, x, &ev);
+        let start = cont.clone();
         match self.method {
             Method::Euler => {
-                let k1 = f(&self.cont);
-                self.cont.axpy(dt, &k1);
+                let k1 = f(&cont);
+                cont.axpy(dt, &k1);
             }
             Method::Rk4 => {
                 let half = dt * c::<T>(0.5);
-                let k1 = f(&self.cont);
-                let mut s = self.cont.clone();
+                let k1 = f(&cont);
+                let mut s = cont.clone();
                 s.axpy(half, &k1);
                 let k2 = f(&s);
-                let mut s = self.cont.clone();
+                let mut s = cont.clone();
                 s.axpy(half, &k2);
                 let k3 = f(&s);
-                let mut s = self.cont.clone();
+                let mut s = cont.clone();
                 s.axpy(dt, &k3);
                 let k4 = f(&s);
                 let sixth = dt / c::<T>(6.0);
-                self.cont.axpy(sixth, &k1);
-                self.cont.axpy(sixth * c::<T>(2.0), &k2);
-                self.cont.axpy(sixth * c::<T>(2.0), &k3);
-                self.cont.axpy(sixth, &k4);
+                cont.axpy(sixth, &k1);
+                cont.axpy(sixth * c::<T>(2.0), &k2);
+                cont.axpy(sixth * c::<T>(2.0), &k3);
+                cont.axpy(sixth, &k4);
             }
         }
-        self.block.constrain(&mut self.cont);
+        self.block.constrain(&mut cont);
+        if cont.is_finite() {
+            self.cont = cont;
+        } else {
+            // Refused: the state after the discrete logic (finite, inside its bounds) is kept.
+            self.cont = start;
+            out.fault = Some(StepError::NonFiniteUpdate);
+        }
+        self.disc = disc;
         self.prev_dt = dt;
         self.samples = self.samples.saturating_add(1);
         self.last_x = *x;
+        self.last_out = out;
         Ok(out)
     }
 
@@ -286,6 +397,7 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
         self.prev_dt = T::zero();
         self.samples = 0;
         self.last_x = SVector::zeros();
+        self.last_out = Output::zero();
     }
 
     /// The controller configuration.

@@ -241,6 +241,9 @@ pub enum ConfigError {
         /// The parameter.
         param: Param,
     },
+    /// The state dimension `N` is zero: a controller needs at least one state (the reference
+    /// model `A_m` would be 0 x 0, and `x_n` would not exist).
+    NoStates,
 }
 
 impl ConfigError {
@@ -250,7 +253,7 @@ impl ConfigError {
             Self::RegionCount { .. } => Param::Regions,
             Self::TooManyHalfSpaces { .. } | Self::ZeroHalfSpace { .. } => Param::HalfSpace,
             Self::StateIndex { .. } => Param::Threshold,
-            Self::NotHurwitz { .. } => Param::RefA,
+            Self::NotHurwitz { .. } | Self::NoStates => Param::RefA,
             Self::DerivativeNeedsFilter { .. } => Param::Kd,
             Self::BumplessImpossible => Param::Ki,
             Self::NonFinite { param, .. }
@@ -282,6 +285,7 @@ impl ConfigError {
             | Self::Negative { .. }
             | Self::BoundsOrder { .. }
             | Self::BumplessImpossible
+            | Self::NoStates
             | Self::OutOfRange { .. }
             | Self::Incompatible { .. } => None,
         }
@@ -356,6 +360,10 @@ impl fmt::Display for ConfigError {
             Self::BumplessImpossible => {
                 write!(f, "bumpless transfer needs a non-zero integral gain")
             }
+            Self::NoStates => write!(
+                f,
+                "the state dimension is 0: a controller needs at least one state"
+            ),
             Self::OutOfRange { param } => match param {
                 Param::B0 => write!(f, "b0 must exceed b_min"),
                 Param::PMax => write!(f, "p_max must be at least p0"),
@@ -400,6 +408,18 @@ pub enum StepError {
     ReferenceOutsidePartition,
     /// The sample period `dt` is not finite and positive.
     BadTimeStep,
+    /// A finite input beyond the bound set by [`crate::block::Sampled::with_input_bound`].
+    InputOutOfRange {
+        /// Index of the offending state component (from 0), `None` for the reference `r`.
+        index: Option<usize>,
+    },
+    /// The control law gave a non-finite `u` (or the discrete logic a non-finite state) for
+    /// finite inputs: an overflow, e.g. `k_p e` with `|e|` near the largest float.
+    NonFiniteOutput,
+    /// The advance of the controller state over the period was not finite (an overflowing
+    /// derivative or a huge `dt`): the update was refused and the continuous state held. Only
+    /// ever in [`crate::Output::fault`] of an `Ok` output, whose `u` is valid.
+    NonFiniteUpdate,
 }
 
 impl fmt::Display for StepError {
@@ -414,6 +434,16 @@ impl fmt::Display for StepError {
                 write!(f, "reference-model state lies in no region")
             }
             Self::BadTimeStep => write!(f, "time step dt must be finite and > 0"),
+            Self::InputOutOfRange { index: None } => {
+                write!(f, "reference r is beyond the input bound")
+            }
+            Self::InputOutOfRange { index: Some(i) } => {
+                write!(f, "measured state x{} is beyond the input bound", i + 1)
+            }
+            Self::NonFiniteOutput => write!(f, "control law overflowed: u is not finite"),
+            Self::NonFiniteUpdate => {
+                write!(f, "controller state update was not finite and was refused")
+            }
         }
     }
 }
@@ -446,6 +476,7 @@ mod tests {
             ConfigError::BumplessImpossible => "bumpless_impossible",
             ConfigError::Incompatible { .. } => "incompatible_settings",
             ConfigError::OutOfRange { .. } => "identifier_settings",
+            ConfigError::NoStates => "zero_states_rejected (tests/faults.rs)",
         }
     }
 

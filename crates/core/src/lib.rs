@@ -113,7 +113,7 @@ pub(crate) fn inf<T: Real>() -> T {
 /// Everything a user of the controllers needs, in one import.
 pub mod prelude {
     pub use crate::Real;
-    pub use crate::block::{Block, Method, Sampled};
+    pub use crate::block::{Block, FaultPolicy, Method, Sampled};
     pub use crate::error::{ConfigError, Param, StepError};
     pub use crate::mrac::{Mrac, MracSpec, ParamSharing};
     pub use crate::output::{IdentEstimate, Output, Stage};

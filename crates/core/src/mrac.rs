@@ -173,6 +173,10 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for MracCont<T, N, L
             *k += a * *dk;
         }
     }
+    fn is_finite(&self) -> bool {
+        self.f.iter().all(|f| f.iter().all(|v| v.is_finite()))
+            && self.k.iter().all(|v| v.is_finite())
+    }
 }
 
 impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
@@ -385,6 +389,9 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for MracState<T, N, 
     fn axpy(&mut self, a: T, d: &Self) {
         self.xm.axpy(a, &d.xm, T::one());
         self.params.axpy(a, &d.params);
+    }
+    fn is_finite(&self) -> bool {
+        self.xm.iter().all(|v| v.is_finite()) && self.params.is_finite()
     }
 }
 

@@ -3,7 +3,7 @@
 
 use nalgebra::{RowSVector, SVector};
 
-use crate::Real;
+use crate::{Real, StepError};
 
 /// The stage of a region in the switch controller (a PID or an MRAC controller is always in its
 /// own stage).
@@ -77,6 +77,11 @@ pub struct Output<T: Real, const N: usize> {
     /// The identifier's estimate for the plant's region (`None` unless the identifier criterion
     /// runs).
     pub ident: Option<IdentEstimate<T, N>>,
+    /// The fault of this sample, if any: `Some(StepError::NonFiniteUpdate)` when the output is
+    /// valid but the controller state was not advanced (the update was not finite); from
+    /// [`crate::block::Sampled::step_or_hold`], the error that made it hold (`u` is then the held or
+    /// safe command, the other fields those of the last valid output). `None` otherwise.
+    pub fault: Option<StepError>,
 }
 
 /// The identifier's estimate of the plant's last row `x_n' = a x + b u` in one region, with its
@@ -115,6 +120,7 @@ impl<T: Real, const N: usize> Output<T, N> {
             xm: SVector::zeros(),
             params: None,
             ident: None,
+            fault: None,
         }
     }
 }

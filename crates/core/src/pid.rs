@@ -285,6 +285,10 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for PidCont<T, N, L>
         }
         self.w.axpy(a, &d.w, T::one());
     }
+    fn is_finite(&self) -> bool {
+        self.z.iter().all(|z| z.iter().all(|v| v.is_finite()))
+            && self.w.iter().all(|v| v.is_finite())
+    }
 }
 
 /// The parts of a PID output.
@@ -434,6 +438,9 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for PidState<T, N, L
     fn axpy(&mut self, a: T, d: &Self) {
         self.xm.axpy(a, &d.xm, T::one());
         self.pid.axpy(a, &d.pid);
+    }
+    fn is_finite(&self) -> bool {
+        self.xm.iter().all(|v| v.is_finite()) && self.pid.is_finite()
     }
 }
 

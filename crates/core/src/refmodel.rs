@@ -112,7 +112,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, 
     /// count are ignored.
     ///
     /// # Errors
-    /// [`ConfigError::NonFinite`] for a non-finite `A_m` or `b_m`, [`ConfigError::NotHurwitz`]
+    /// [`ConfigError::NoStates`] for `N = 0`, [`ConfigError::NonFinite`] for a non-finite `A_m`
+    /// or `b_m`, [`ConfigError::NotHurwitz`]
     /// for an `A_mi` with an eigenvalue in the closed right half-plane.
     pub fn try_new(
         partition: Partition<T, N, L, H>,
@@ -120,6 +121,16 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, 
         b: [SVector<T, N>; L],
         source: RefRegionSource,
     ) -> Result<Self, ConfigError> {
+        if N == 0 {
+            return Err(ConfigError::NoStates);
+        }
+        // `Partition::single` for a capacity `L = 0` claims one region it cannot hold.
+        if partition.count() == 0 || partition.count() > L {
+            return Err(ConfigError::RegionCount {
+                requested: partition.count(),
+                capacity: L,
+            });
+        }
         for i in 0..partition.count() {
             if a[i].iter().any(|v| !v.is_finite()) {
                 return Err(ConfigError::NonFinite {

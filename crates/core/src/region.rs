@@ -140,9 +140,13 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Partition<T, N, L,
     /// A partition from the first `count` of `regions`.
     ///
     /// # Errors
-    /// [`ConfigError::RegionCount`] unless `1 <= count <= L`; [`ConfigError::ZeroHalfSpace`] for a
+    /// [`ConfigError::NoStates`] for `N = 0`; [`ConfigError::RegionCount`] unless
+    /// `1 <= count <= L`; [`ConfigError::ZeroHalfSpace`] for a
     /// zero row with a finite bound.
     pub fn try_new(regions: [Region<T, N, H>; L], count: usize) -> Result<Self, ConfigError> {
+        if N == 0 {
+            return Err(ConfigError::NoStates);
+        }
         if count == 0 || count > L {
             return Err(ConfigError::RegionCount {
                 requested: count,

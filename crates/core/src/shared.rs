@@ -48,6 +48,7 @@ pub(crate) fn pid_output<T: Real, const N: usize>(
         xm,
         params: None,
         ident: None,
+        fault: None,
     }
 }
 

@@ -977,6 +977,12 @@ impl Output {
             Some(StepError::StateOutsidePartition) => (3, 0),
             Some(StepError::ReferenceOutsidePartition) => (4, 0),
             Some(StepError::BadTimeStep) => (5, 0),
+            // 255 stands for the reference (`index: None`).
+            Some(StepError::InputOutOfRange { index }) => {
+                (6, index.map_or(255, |i| i.min(254) as u8))
+            }
+            Some(StepError::NonFiniteOutput) => (7, 0),
+            Some(StepError::NonFiniteUpdate) => (8, 0),
         };
         w.u8(status);
         w.u8(idx);
@@ -1016,6 +1022,11 @@ impl Output {
             3 => Some(StepError::StateOutsidePartition),
             4 => Some(StepError::ReferenceOutsidePartition),
             5 => Some(StepError::BadTimeStep),
+            6 => Some(StepError::InputOutOfRange {
+                index: (idx != 255).then_some(usize::from(idx)),
+            }),
+            7 => Some(StepError::NonFiniteOutput),
+            8 => Some(StepError::NonFiniteUpdate),
             _ => return Err(DecodeError::BadTag(field::KIND)),
         };
         let region = r.u8()?;

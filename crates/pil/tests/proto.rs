@@ -117,6 +117,10 @@ fn outputs_round_trip() {
         StepError::StateOutsidePartition,
         StepError::ReferenceOutsidePartition,
         StepError::BadTimeStep,
+        StepError::InputOutOfRange { index: None },
+        StepError::InputOutOfRange { index: Some(1) },
+        StepError::NonFiniteOutput,
+        StepError::NonFiniteUpdate,
     ] {
         let o = Output {
             error: Some(e),

@@ -297,9 +297,9 @@ fn step_corpus_gives_no_panic_and_no_non_finite_u() {
 /// enough that the control law overflows (e.g. `x2 = -1.7e38` in `f32`, `r = f64::MAX` in
 /// MRAC), or when a huge `dt` drives the controller state to infinity. The minimised inputs the
 /// fuzzer found are in `fuzz/known-failures/step/`; un-ignore once the core refuses such
-/// samples (or saturates) instead of returning a non-finite `u`.
+/// samples (or saturates) instead of returning a non-finite `u`. Fixed: the core refuses such
+/// samples with `StepError::NonFiniteOutput` and refuses non-finite updates.
 #[test]
-#[ignore = "issue 14: Sampled::step returns Ok with a non-finite u on overflowing inputs"]
 fn issue14_known_step_failures() {
     let known = files("known-failures/step");
     assert!(!known.is_empty());
@@ -320,7 +320,6 @@ fn issue14_known_step_failures() {
 /// `f64::MAX = 1.8e308`), all inputs finite and `dt = 0.01` valid. The step must not be `Ok`
 /// with that `u`.
 #[test]
-#[ignore = "issue 14: Sampled::step returns Ok with a non-finite u on overflowing inputs"]
 fn issue14_pid_overflow_by_hand() {
     let mut ctl = Sampled::new(presets::<f64>().pid, Method::Rk4);
     if let Ok(out) = ctl.step(0.0, &Vector2::new(-1e308, 0.0), 0.01) {

@@ -220,6 +220,12 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for SwitchCont<T, N,
         self.mrac.axpy(a, &d.mrac);
         self.ident.axpy(a, &d.ident);
     }
+    fn is_finite(&self) -> bool {
+        self.xm.iter().all(|v| v.is_finite())
+            && self.pid.is_finite()
+            && self.mrac.is_finite()
+            && self.ident.is_finite()
+    }
 }
 
 /// One evaluation of a [`Switch`] (its [`Block::Eval`]).

@@ -119,6 +119,15 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, 
             *x += a * *dx;
         }
     }
+    fn is_finite(&self) -> bool {
+        let fin = |v: &T| v.is_finite();
+        self.xn_hat.is_finite()
+            && self.a.iter().all(|a| a.iter().all(fin))
+            && self.b.iter().all(fin)
+            && self.paa.iter().all(|p| p.iter().all(fin))
+            && self.pab.iter().all(|p| p.iter().all(fin))
+            && self.pbb.iter().all(fin)
+    }
 }
 
 impl<T: Real, const N: usize, const L: usize> IdentCont<T, N, L> {
