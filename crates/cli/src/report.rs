@@ -151,6 +151,9 @@ pub fn status_text(st: &RunStatus) -> String {
         RunStatus::Diverged { t } => format!("diverged at t = {} s", secs(*t)),
         RunStatus::OutsidePartition { t } => format!("left every region at t = {} s", secs(*t)),
         RunStatus::StepSizeUnderflow { t } => format!("step size underflow at t = {} s", secs(*t)),
+        RunStatus::NonFinite { t, what } => {
+            format!("{what} became non-finite after t = {} s", secs(*t))
+        }
     }
 }
 
@@ -166,6 +169,13 @@ pub fn divergence_hint(sc: &Scenario, st: &RunStatus) -> String {
         RunStatus::StepSizeUnderflow { .. } => {
             "The adaptive solver could not find a step: the system is very stiff or chatters on a \
              region boundary; try looser rtol/atol or the joint_rk4 solver."
+                .into()
+        }
+        RunStatus::NonFinite { .. } => {
+            "The plant stayed finite but the controller's own state did not: an adaptation gain \
+             (gamma_f, gamma_k, the identifier's gamma) or an integral gain too large for the \
+             number range, or projection bounds too wide to catch it; try smaller gains or \
+             tighter [mrac] bounds."
                 .into()
         }
         RunStatus::Diverged { .. } => {

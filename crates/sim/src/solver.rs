@@ -67,6 +67,47 @@ pub enum RunStatus {
         /// Time (s).
         t: f64,
     },
+    /// A continuous state of the controller other than `x_m` (adaptive parameters, PID
+    /// integrator or derivative filter, identifier) or its control `u` became NaN or infinite
+    /// while the plant and `x_m` stayed finite; `what` names it.
+    NonFinite {
+        /// Time of the last finite sample (s).
+        t: f64,
+        /// What became non-finite (`"adaptive parameters F, K"`, `"PID integrator"`, ...).
+        what: &'static str,
+    },
+}
+
+/// What in a controller's output (or its whole continuous state, `cont_finite`) is NaN or
+/// infinite, first in the order the control law uses them; `None` when everything is finite.
+pub fn non_finite_part<const N: usize>(
+    out: &pwlctl_core::Output<f64, N>,
+    cont_finite: bool,
+) -> Option<&'static str> {
+    let fin = |v: f64| v.is_finite();
+    if let Some((f, k)) = &out.params
+        && !(f.iter().all(|v| fin(*v)) && fin(*k))
+    {
+        return Some("adaptive parameters F, K");
+    }
+    if !fin(out.u_i) {
+        return Some("PID integrator");
+    }
+    if !fin(out.u_d) {
+        return Some("PID derivative filter");
+    }
+    if let Some(id) = &out.ident
+        && !(id.a.iter().all(|v| fin(*v)) && fin(id.b) && fin(id.xn_hat))
+    {
+        return Some("identifier estimate");
+    }
+    if !fin(out.u) {
+        return Some("control u");
+    }
+    if !cont_finite {
+        return Some("controller state (a parameter or integrator of another region)");
+    }
+    None
 }
 
 /// A plant region change located by the adaptive solver.
@@ -241,6 +282,15 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             };
             break;
         }
+        // Every other continuous state is watched too (issue 14: F, K NaN in a run that
+        // "completed"): the run ends at the last sample where all of it was finite.
+        if let Some(what) = non_finite_part(&out, cont.is_finite()) {
+            status = RunStatus::NonFinite {
+                t: k.saturating_sub(1) as f64 * spec.dt,
+                what,
+            };
+            break;
+        }
         rec.record(&sample(t, r_k, &x, &out));
         if k == spec.steps {
             break;
@@ -330,6 +380,19 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             }
         }
         block.constrain(&mut cont);
+        // A controller state that went NaN or infinite in this step while the plant stayed
+        // finite is named; when both went in the same step the plant's divergence is reported
+        // (which dragged the other along cannot be told from the end of the step: a diverging
+        // plant overflows the parameters, growing like e x^T, as a NaN parameter does x).
+        if !cont.is_finite() && finite(&x) {
+            let ev = block.eval(&cont, &disc, r, &x);
+            let out = block.output(&cont, &disc, r, &x, &ev);
+            status = RunStatus::NonFinite {
+                t,
+                what: non_finite_part(&out, false).unwrap_or("controller state"),
+            };
+            break;
+        }
         if !finite(&x) {
             status = RunStatus::Diverged { t };
             break;
@@ -528,6 +591,18 @@ pub fn run_sampled_with(
                         pwlctl_core::StepError::StateOutsidePartition
                         | pwlctl_core::StepError::ReferenceOutsidePartition,
                     ) => RunStatus::OutsidePartition { t },
+                    ControlError::Step(pwlctl_core::StepError::NonFiniteOutput) => {
+                        RunStatus::NonFinite {
+                            t,
+                            what: "control u",
+                        }
+                    }
+                    ControlError::Step(pwlctl_core::StepError::NonFiniteUpdate) => {
+                        RunStatus::NonFinite {
+                            t,
+                            what: "controller state update (refused by the controller)",
+                        }
+                    }
                     _ => RunStatus::Diverged { t },
                 };
                 break;
@@ -594,6 +669,11 @@ impl<const N: usize, B: Block<f64, N>> LoopController for Sampled<f64, N, B> {
         let mut s = sample(t, r, &x, &out);
         s.plant = plant.signals();
         rec.record(&s);
+        // The core held its state instead of a non-finite update: the sample is valid and
+        // recorded, and the run ends here with the refusal named.
+        if let Some(e) = out.fault {
+            return Err(ControlError::Step(e));
+        }
         Ok(out.u)
     }
 }

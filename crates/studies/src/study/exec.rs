@@ -40,6 +40,7 @@ fn status_of(s: &RunStatus) -> (&'static str, Option<f64>) {
         RunStatus::Diverged { t } => ("diverged", Some(t)),
         RunStatus::OutsidePartition { t } => ("outside_partition", Some(t)),
         RunStatus::StepSizeUnderflow { t } => ("step_size_underflow", Some(t)),
+        RunStatus::NonFinite { t, .. } => ("non_finite", Some(t)),
     }
 }
 
