@@ -7,6 +7,7 @@
 //! ([`runner`]).
 
 pub mod build;
+pub mod faults;
 pub mod metrics;
 pub mod plant;
 pub mod runner;
