@@ -98,6 +98,17 @@ impl FaultSettings {
     }
 }
 
+/// The trace signal names of the true measurement of an `n`-state plant without signals of its
+/// own, as [`Faulty`] reports them (`x1_true`, ...; at most 8).
+pub fn true_names(n: usize) -> &'static [&'static str] {
+    &TRUE_NAMES[..n.min(TRUE_NAMES.len())]
+}
+
+/// Names of the true measurement in the trace of a plant without signals of its own.
+const TRUE_NAMES: [&str; 8] = [
+    "x1_true", "x2_true", "x3_true", "x4_true", "x5_true", "x6_true", "x7_true", "x8_true",
+];
+
 /// SplitMix64 (Steele, Lea and Flood 2014): a small, well-mixed, seedable stream.
 #[derive(Debug, Clone)]
 struct SplitMix64(u64);
@@ -204,12 +215,25 @@ impl SampledPlant for Faulty<'_> {
         &self.seen
     }
 
+    /// The wrapped plant's own signals; a plant without any (a PWL plant) reports its true
+    /// measurement as `x1_true`, `x2_true`, ... so that the trace shows both what the
+    /// controller saw (`x`) and what the plant did.
     fn signal_names(&self) -> &'static [&'static str] {
-        self.inner.signal_names()
+        let own = self.inner.signal_names();
+        if own.is_empty() {
+            &TRUE_NAMES[..self.inner.states().min(TRUE_NAMES.len())]
+        } else {
+            own
+        }
     }
 
     fn signals(&self) -> &[f64] {
-        self.inner.signals()
+        if self.inner.signal_names().is_empty() {
+            let m = self.inner.measure();
+            &m[..m.len().min(TRUE_NAMES.len())]
+        } else {
+            self.inner.signals()
+        }
     }
 
     fn advance(&mut self, u: f64, dt: f64) -> Result<(), PlantStop> {

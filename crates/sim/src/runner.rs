@@ -4,9 +4,11 @@
 use nalgebra::SVector;
 
 use crate::build::{self, Controller, dispatch_n};
+use crate::plant::PwlSampled;
 use crate::scenario::{ControllerKind, Scenario, ScenarioError, SolverSettings};
-use crate::solver::{RunEnd, RunResult, RunSpec, Solver, run_with};
+use crate::solver::{RunEnd, RunResult, RunSpec, Solver, run_sampled_with, run_with};
 use crate::trace::{Recorder, Trace};
+use pwlctl_core::block::{Block, Sampled};
 
 /// Runs controller `kind` on the scenario.
 ///
@@ -14,7 +16,13 @@ use crate::trace::{Recorder, Trace};
 /// A [`ScenarioError`] when the scenario lacks the sections `kind` needs or its settings are
 /// invalid. A run that diverges is not an error: see [`RunResult::status`].
 pub fn run(sc: &Scenario, kind: ControllerKind) -> Result<RunResult, ScenarioError> {
-    let mut trace = Trace::with_capacity(sc.n, sc.simulation.steps + 1, &[]);
+    // A PWL plant behind simulated faults records its true measurement beside the seen one.
+    let names = if sc.faults.is_some() {
+        crate::faults::true_names(sc.n)
+    } else {
+        &[]
+    };
+    let mut trace = Trace::with_capacity(sc.n, sc.simulation.steps + 1, names);
     let end = run_recorded(sc, kind, &mut trace)?;
     Ok(RunResult::new(trace, end))
 }
@@ -76,9 +84,49 @@ fn run_sized<const N: usize, const L: usize, const H: usize>(
         steps: sim.steps,
         solver: solver(&sim.solver),
     };
+    if let (Some(faults), Solver::Sampled { method, substeps }) = (&sc.faults, spec.solver) {
+        return match &ctl {
+            Controller::Pid(c) => run_faulty(sc, c, &spec, method, substeps, faults, rec),
+            Controller::Mrac(c) => run_faulty(sc, c, &spec, method, substeps, faults, rec),
+            Controller::Switch(c) => run_faulty(sc, c, &spec, method, substeps, faults, rec),
+        };
+    }
     Ok(match &ctl {
         Controller::Pid(c) => run_with(c, &spec, &mut &mut *rec),
         Controller::Mrac(c) => run_with(c, &spec, &mut &mut *rec),
         Controller::Switch(c) => run_with(c, &spec, &mut &mut *rec),
     })
+}
+
+/// The sampled loop with the scenario's plant behind the [`crate::faults::Faulty`] wrapper.
+fn run_faulty<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
+    sc: &Scenario,
+    block: &B,
+    spec: &RunSpec<'_, N, L, H>,
+    method: pwlctl_core::block::Method,
+    substeps: usize,
+    faults: &crate::faults::FaultSettings,
+    rec: &mut dyn Recorder,
+) -> Result<RunEnd, ScenarioError> {
+    let mut plant = PwlSampled {
+        plant: spec.plant,
+        partition: spec.partition,
+        x: spec.x0,
+        substeps,
+    };
+    let mut faulty =
+        crate::faults::Faulty::new(&mut plant, faults.clone()).map_err(|e| ScenarioError {
+            file: sc.file.clone(),
+            key: format!("faults.{}", e.key),
+            reason: e.reason,
+        })?;
+    let mut ctl = Sampled::new(block, method);
+    Ok(run_sampled_with(
+        &mut ctl,
+        &mut faulty,
+        spec.signal,
+        spec.dt,
+        spec.steps,
+        &mut &mut *rec,
+    ))
 }

@@ -51,6 +51,37 @@ pub struct ScenarioFile {
     /// Metric windows.
     #[serde(default)]
     pub metrics: MetricsSection,
+    /// Simulated sensor and actuator faults (sampled solver only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub faults: Option<FaultsSection>,
+}
+
+/// `[faults]`: simulated sensor and actuator faults ([`crate::faults`]). Every key is optional
+/// and defaults to "no fault".
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultsSection {
+    /// Seed of the noise and dropout draws.
+    #[serde(default)]
+    pub seed: u64,
+    /// Standard deviation of the measurement noise per state.
+    #[serde(default)]
+    pub noise: Vec<f64>,
+    /// Measurement bias per state.
+    #[serde(default)]
+    pub bias: Vec<f64>,
+    /// Quantisation step per state.
+    #[serde(default)]
+    pub quantum: Vec<f64>,
+    /// Probability that a sample is lost (the last one held).
+    #[serde(default)]
+    pub dropout: f64,
+    /// Measurement delay in whole samples.
+    #[serde(default)]
+    pub delay: usize,
+    /// Largest rate of change of the command (input units per second).
+    #[serde(default)]
+    pub rate_limit: Option<f64>,
 }
 
 /// Plant kinds.

@@ -90,6 +90,8 @@ pub struct Scenario {
     pub simulation: SimulationSettings,
     /// Metric windows (the first is always `all`).
     pub windows: Vec<Window>,
+    /// Simulated faults (`[faults]`; sampled solver only).
+    pub faults: Option<crate::faults::FaultSettings>,
     /// The file as written, kept only to apply overrides to it.
     source: file::ScenarioFile,
 }

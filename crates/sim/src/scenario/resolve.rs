@@ -36,6 +36,7 @@ pub(super) fn resolve(
     let signal = signal(&ctx, &raw.reference, base)?;
     let simulation = simulation(&ctx, &raw.simulation, n)?;
     let windows = windows(&ctx, &raw.metrics)?;
+    let faults = faults(&ctx, raw.faults.as_ref(), n, &simulation)?;
     Ok(Scenario {
         file: file.to_string(),
         name: raw.name.clone().unwrap_or_else(|| stem.to_string()),
@@ -50,8 +51,39 @@ pub(super) fn resolve(
         signal,
         simulation,
         windows,
+        faults,
         source: raw,
     })
+}
+
+/// `[faults]`, checked against the state dimension; only the sampled solver runs them.
+fn faults(
+    ctx: &Ctx<'_>,
+    raw: Option<&FaultsSection>,
+    n: usize,
+    sim: &SimulationSettings,
+) -> Result<Option<crate::faults::FaultSettings>, ScenarioError> {
+    let Some(f) = raw else {
+        return Ok(None);
+    };
+    if !matches!(sim.solver, SolverSettings::Sampled { .. }) {
+        return Err(ctx.err(
+            "faults",
+            "simulated faults need simulation.solver = \"sampled\"",
+        ));
+    }
+    let s = crate::faults::FaultSettings {
+        seed: f.seed,
+        noise: f.noise.clone(),
+        bias: f.bias.clone(),
+        quantum: f.quantum.clone(),
+        dropout: f.dropout,
+        delay: f.delay,
+        rate_limit: f.rate_limit.unwrap_or(f64::INFINITY),
+    };
+    s.validate(n)
+        .map_err(|e| ctx.err(format!("faults.{}", e.key), e.reason))?;
+    Ok(Some(s))
 }
 
 /// The state dimension, from the first reference-model region.
