@@ -65,6 +65,7 @@ pub(crate) fn pid_output<T: Real, const N: usize>(
         xm,
         params: None,
         ident: None,
+        fault: None,
     }
 }
 

@@ -9,13 +9,13 @@
 //! controller runs in the sampled loop on either plant.
 
 use nalgebra::SVector;
-use pwlctl_core::block::Sampled;
 
 use crate::build::{self, Controller, OpenLoop, SampledController, dispatch_n};
 use crate::plant::{PlantModel, PwlSampled, SampledPlant};
 use crate::scenario::{ControllerKind, Scenario, ScenarioError, SolverSettings};
 use crate::solver::{RunEnd, RunResult, RunSpec, Solver, run_sampled_with, run_with};
 use crate::trace::{Recorder, Trace};
+use pwlctl_core::block::{Block, Sampled};
 
 /// Runs controller `kind` on the scenario.
 ///
@@ -60,6 +60,8 @@ pub fn run_recorded(
 pub fn plant_signals(sc: &Scenario) -> &'static [&'static str] {
     match &sc.plant {
         PlantModel::Actuator(_) => &crate::plant::ACTUATOR_SIGNALS,
+        // A PWL plant behind simulated faults records its true measurement beside the seen one.
+        PlantModel::Pwl(_) if sc.faults.is_some() => crate::faults::true_names(sc.n),
         PlantModel::Pwl(_) => &[],
     }
 }
@@ -296,9 +298,49 @@ fn run_sized<const N: usize, const L: usize, const H: usize>(
         steps: sim.steps,
         solver: solver(&sim.solver),
     };
+    if let (Some(faults), Solver::Sampled { method, substeps }) = (&sc.faults, spec.solver) {
+        return match &ctl {
+            Controller::Pid(c) => run_faulty(sc, c, &spec, method, substeps, faults, rec),
+            Controller::Mrac(c) => run_faulty(sc, c, &spec, method, substeps, faults, rec),
+            Controller::Switch(c) => run_faulty(sc, c, &spec, method, substeps, faults, rec),
+        };
+    }
     Ok(match &ctl {
         Controller::Pid(c) => run_with(c, &spec, &mut &mut *rec),
         Controller::Mrac(c) => run_with(c, &spec, &mut &mut *rec),
         Controller::Switch(c) => run_with(c, &spec, &mut &mut *rec),
     })
+}
+
+/// The sampled loop with the scenario's plant behind the [`crate::faults::Faulty`] wrapper.
+fn run_faulty<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
+    sc: &Scenario,
+    block: &B,
+    spec: &RunSpec<'_, N, L, H>,
+    method: pwlctl_core::block::Method,
+    substeps: usize,
+    faults: &crate::faults::FaultSettings,
+    rec: &mut dyn Recorder,
+) -> Result<RunEnd, ScenarioError> {
+    let mut plant = PwlSampled {
+        plant: spec.plant,
+        partition: spec.partition,
+        x: spec.x0,
+        substeps,
+    };
+    let mut faulty =
+        crate::faults::Faulty::new(&mut plant, faults.clone()).map_err(|e| ScenarioError {
+            file: sc.file.clone(),
+            key: format!("faults.{}", e.key),
+            reason: e.reason,
+        })?;
+    let mut ctl = Sampled::new(block, method);
+    Ok(run_sampled_with(
+        &mut ctl,
+        &mut faulty,
+        spec.signal,
+        spec.dt,
+        spec.steps,
+        &mut &mut *rec,
+    ))
 }
