@@ -418,6 +418,9 @@ pub(crate) fn summary(sc: &Scenario, kind: ControllerKind, r: &RunResult) -> ser
         "handovers": r.trace.handovers().iter()
             .map(|(t, reg)| serde_json::json!({"t": t, "region": reg})).collect::<Vec<_>>(),
         "crossings": r.crossings,
+        "events": r.events,
+        // Python keeps every sample of a run, so every metric uses every sample.
+        "step_metrics_from": "every sample",
         "metrics": windows,
     })
 }

@@ -132,6 +132,10 @@ def test_compare_robustness_analyze_equal_cli(cli, tmp_path):
         cli("robustness", rel, *args, "--plants", "6", "--seed", "3", "--json").stdout
     )
     assert_tree_close(pwlctl.robustness(sc, variants, plants=6, seed=3), doc, CLI_REL)
-    doc = json.loads(cli("analyze", rel, "--json").stdout)
+    # `pwlctl analyze` exits 4 when a check fails (README, "Exit statuses"): this scenario's run
+    # does not meet Theorem 10's dwell condition.
+    out = cli("analyze", rel, "--json", check=False)
+    assert out.returncode in (0, 4), out.stderr
+    doc = json.loads(out.stdout)
     unchecked = pwlctl.Scenario.from_file(rel, check=False)
     assert_tree_close(pwlctl.analyze(unchecked), doc, CLI_REL)
