@@ -40,6 +40,7 @@ pub use error::ScenarioError;
 pub use file::ControllerKind;
 pub use keys::SwitchKey;
 pub use pwlctl_core::switch::{CriterionKind, EstimatorKind};
+pub use resolve::check_name;
 
 /// The most states the runner dispatches to (`n = 1..=MAX_STATES`).
 pub const MAX_STATES: usize = 8;
@@ -259,11 +260,14 @@ impl Scenario {
     /// A [`ScenarioError`] for an unreadable file or any problem [`Self::from_text`] reports.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-            file: file.clone(),
-            key: "-".into(),
-            reason: format!("cannot read the file: {e}"),
-        })?;
+        let text =
+            crate::input::read_text_bare(path, crate::input::MAX_TEXT_BYTES).map_err(|e| {
+                ScenarioError {
+                    file: file.clone(),
+                    key: "-".into(),
+                    reason: format!("cannot read the file: {e}"),
+                }
+            })?;
         let raw = file::parse_file(&text, &file)?;
         let stem = path
             .file_stem()

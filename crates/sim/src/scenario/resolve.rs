@@ -56,7 +56,10 @@ pub(super) fn resolve(
     let faults = faults(&ctx, raw.faults.as_ref(), n, &simulation)?;
     Ok(Scenario {
         file: file.to_string(),
-        name: raw.name.clone().unwrap_or_else(|| stem.to_string()),
+        name: match &raw.name {
+            Some(name) => check_name(name).map_err(|e| ctx.err("name", e))?,
+            None => stem.to_string(),
+        },
         description: raw.description.clone(),
         dir: base.map(Path::to_path_buf),
         n,
@@ -71,6 +74,37 @@ pub(super) fn resolve(
         faults,
         source: raw,
     })
+}
+
+/// A scenario's or a study's `name`, which names its default output folder
+/// (`out/run/<name>-<controller>`, `out/compare/<name>`, `out/sweep/<name>`): refused when it
+/// could name a folder elsewhere (a path separator, `..`), is empty, starts with `.` (a hidden
+/// file) or holds a control character.
+///
+/// # Errors
+/// What is wrong with the name, quoting it.
+pub fn check_name(name: &str) -> Result<String, String> {
+    let bad = if name.trim().is_empty() {
+        Some("is empty")
+    } else if name.contains(['/', '\\']) {
+        Some("contains a path separator (`/` or `\\`)")
+    } else if name.contains("..") {
+        Some("contains `..`")
+    } else if name.starts_with('.') {
+        Some("starts with `.`")
+    } else if name.chars().any(char::is_control) {
+        Some("contains a control character")
+    } else {
+        None
+    };
+    match bad {
+        Some(why) => Err(format!(
+            "`{}` {why}: the name becomes the default output folder \
+             (out/run/<name>-<controller>, out/compare/<name>), so it must be one plain folder name",
+            name.escape_debug()
+        )),
+        None => Ok(name.to_string()),
+    }
 }
 
 /// `[faults]`, checked against the state dimension; only the sampled solver runs them.
@@ -835,10 +869,12 @@ fn signal_at(
     })
 }
 
-/// Reads `t,r` samples from a CSV file with a header naming the columns `t` and `r`.
+/// Reads `t,r` samples from a CSV file with a header naming the columns `t` and `r`: a regular
+/// file of at most [`crate::input::MAX_CSV_BYTES`] (a FIFO or a device is refused before it is
+/// opened).
 fn read_samples(path: &Path) -> Result<(Vec<f64>, Vec<f64>), String> {
-    let mut rdr =
-        csv::Reader::from_path(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let bytes = crate::input::read_limited(path, crate::input::MAX_CSV_BYTES)?;
+    let mut rdr = csv::Reader::from_reader(bytes.as_slice());
     let headers = rdr
         .headers()
         .map_err(|e| format!("{}: {e}", path.display()))?

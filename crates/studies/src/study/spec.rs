@@ -398,11 +398,12 @@ impl Study {
     /// A [`ScenarioError`] naming the study file (or the scenario file) and the key.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-            file: file.clone(),
-            key: "-".into(),
-            reason: format!("cannot read the file: {e}"),
-        })?;
+        let text = pwlctl_sim::input::read_text_bare(path, pwlctl_sim::input::MAX_TEXT_BYTES)
+            .map_err(|e| ScenarioError {
+                file: file.clone(),
+                key: "-".into(),
+                reason: format!("cannot read the file: {e}"),
+            })?;
         let stem = path
             .file_stem()
             .map_or_else(|| "study".into(), |s| s.to_string_lossy().into_owned());
@@ -431,10 +432,11 @@ impl Study {
             ));
         }
         let name = match t.get("name") {
-            Some(v) => v
-                .as_str()
-                .ok_or_else(|| ctx.err("name", "must be a string"))?
-                .to_string(),
+            Some(v) => pwlctl_sim::scenario::check_name(
+                v.as_str()
+                    .ok_or_else(|| ctx.err("name", "must be a string"))?,
+            )
+            .map_err(|e| ctx.err("name", e))?,
             None => stem.to_string(),
         };
         let sc_rel = t
@@ -448,7 +450,9 @@ impl Study {
         };
         let base = Scenario::load(&scenario_path)?;
         base.check()?;
-        let sc_text = std::fs::read_to_string(&scenario_path).unwrap_or_default();
+        let sc_text =
+            pwlctl_sim::input::read_text_bare(&scenario_path, pwlctl_sim::input::MAX_TEXT_BYTES)
+                .unwrap_or_default();
         let labels: Vec<String> = t
             .get("variants")
             .ok_or_else(|| ctx.err("variants", "missing: the controller variants (compare syntax)"))?
