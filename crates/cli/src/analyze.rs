@@ -66,8 +66,12 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "Analysis of {} ({} states, {} regions)",
-        sc.file, sc.n, sc.l
+        "Analysis of {} ({} state{}, {} region{})",
+        sc.file,
+        sc.n,
+        crate::output::plural(sc.n),
+        sc.l,
+        crate::output::plural(sc.l)
     );
     for r in &an.regions {
         let _ = writeln!(s, "\nRegion {}", r.index);

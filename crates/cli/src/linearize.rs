@@ -435,7 +435,7 @@ fn write_scenario(
     }
     head.push_str("\n# states x1 = (y - y_off)/L_s, x2 = v/L_s, input u_c = u - u_trim (volts).\n");
     let body = toml::to_string(&doc).context("cannot write the scenario as TOML")?;
-    std::fs::write(out, head + &body).with_context(|| format!("cannot write {}", out.display()))?;
+    crate::output::write_atomic(out, (head + &body).as_bytes())?;
     // The written file must load as a scenario.
     Scenario::load(out)?.check()?;
     Ok(())

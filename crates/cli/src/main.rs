@@ -72,13 +72,33 @@ use pwlctl_sim::scenario::{ControllerKind, Scenario};
 use pwlctl_studies::reproduce::{PRESETS, paper_tables, run_preset, tables};
 
 /// Adaptive switched control of piecewise-linear systems: the PID / MRAC switch controller of
-/// Zuo et al. (2017) and a workbench around it.
+/// Zuo et al. (2017) and a workbench around it: reproduce, run, compare, robustness, sweep,
+/// analyze, linearize, export-fmu, validate.
 #[derive(Parser)]
-#[command(name = "pwlctl", version, about, long_about = None)]
+#[command(name = "pwlctl", version, about = ABOUT, long_about = None, after_help = TOP_EXAMPLES)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
 }
+
+/// The summary line of `pwlctl --help`: what pwlctl is and every command.
+const ABOUT: &str = "pwlctl: adaptive switched control of piecewise-linear systems. Commands: \
+reproduce, run, compare, robustness, sweep, analyze, linearize, export-fmu, validate";
+
+/// The examples of `pwlctl --help`.
+const TOP_EXAMPLES: &str = "\
+Examples:
+  pwlctl reproduce                                  the paper's tables and figures (out/reproduce)
+  pwlctl validate examples/paper/eq43-case1.toml    what a scenario defines
+  pwlctl run examples/paper/eq43-case1.toml -c mrac -o out/mrac
+  pwlctl compare examples/switching/eq45-case1-identifier.toml -c pid -c mrac -c switch
+  pwlctl robustness examples/switching/eq45-case1-identifier.toml -c pid -c switch -n 100
+  pwlctl sweep examples/studies/eq43-switch-eps-R.toml -o out/sweep
+
+Output folders: every command that writes a folder records its files in .pwlctl-manifest.json;
+a rerun into the folder removes its earlier files that it does not write again, and refuses to
+replace a file pwlctl did not write unless given --force. Exit statuses: 0 completed, 3 a run
+ended early, 4 a check failed, 1 an error, 2 a usage error.";
 
 #[derive(Clone, Copy, ValueEnum)]
 enum PresetArg {
@@ -107,27 +127,42 @@ impl From<ControllerArg> for ControllerKind {
 #[derive(Subcommand)]
 enum Command {
     /// Reproduce the paper's Tables 3-5 and Figures 7-15 for the presets.
+    #[command(after_help = "Examples:
+  pwlctl reproduce
+  pwlctl reproduce --preset eq45 -o out/eq45 --json")]
     Reproduce {
         /// Which preset (plant reading) to run.
-        #[arg(long, value_enum, default_value = "all")]
+        #[arg(short, long, value_enum, default_value = "all")]
         preset: PresetArg,
         /// Output folder for traces, figures and tables.json.
-        #[arg(long, default_value = "out/reproduce")]
+        #[arg(short, long, default_value = "out/reproduce")]
         out: PathBuf,
         /// Print the tables as JSON on stdout, nothing else (the files are written as well).
         #[arg(long)]
         json: bool,
+        /// Overwrite files in the output folder that pwlctl did not write.
+        #[arg(short, long)]
+        force: bool,
     },
     /// Run one scenario and write trace.csv, summary.json and plots.
+    #[command(after_help = "Examples:
+  pwlctl run examples/paper/eq43-case1.toml
+  pwlctl run examples/paper/eq43-case1.toml -c switch:identifier -o out/ident
+  pwlctl run examples/paper/eq43-case1.toml -c mrac:R=10 --json --no-trace
+  pwlctl run examples/studies/eq43-switch-eps-R.toml --index 3")]
     Run {
         /// The scenario file (TOML).
         scenario: PathBuf,
-        /// Override the scenario's controller.
-        #[arg(long, value_enum)]
-        controller: Option<ControllerArg>,
+        /// The controller instead of the scenario's: a variant as for `compare` (pid, mrac,
+        /// switch, switch:<criterion>, with overrides: mrac:R=10).
+        #[arg(short, long, value_name = "VARIANT")]
+        controller: Option<String>,
         /// Output folder (default: out/run/<name>-<controller>).
-        #[arg(long)]
+        #[arg(short, long)]
         out: Option<PathBuf>,
+        /// Overwrite files in the output folder that pwlctl did not write.
+        #[arg(short, long)]
+        force: bool,
         /// Print summary.json on stdout instead of the table (the files are written as well).
         #[arg(long)]
         json: bool,
@@ -155,34 +190,54 @@ enum Command {
         export_scenario: Option<PathBuf>,
     },
     /// Run a scenario with several controller variants and compare them side by side.
+    #[command(after_help = "Examples:
+  pwlctl compare examples/switching/eq45-case1-identifier.toml -c pid -c mrac -c switch
+  pwlctl compare examples/paper/eq43-case1.toml -c mrac -c mrac:R=10 -c switch:residual")]
     Compare {
         /// The scenario file (TOML).
         scenario: PathBuf,
         /// A variant: pid, mrac, switch, switch:<criterion>, with overrides (mrac:R=10,
-        /// switch:identifier:t_hold=0.2). Repeat for each.
-        #[arg(long = "controller", required = true)]
+        /// switch:identifier:t_hold=0.2). Repeat for each (each once).
+        #[arg(
+            short = 'c',
+            long = "controller",
+            value_name = "VARIANT",
+            required = true
+        )]
         variants: Vec<String>,
         /// Output folder for traces, compare.json and the overlay plot (default:
         /// out/compare/<name>).
-        #[arg(long)]
+        #[arg(short, long)]
         out: Option<PathBuf>,
+        /// Overwrite files in the output folder that pwlctl did not write.
+        #[arg(short, long)]
+        force: bool,
         /// Print the comparison as JSON on stdout (the files are written as well).
         #[arg(long)]
         json: bool,
     },
     /// Run controller variants on plants perturbed around the scenario's and count where each
     /// wins and where it diverges.
+    #[command(after_help = "Examples:
+  pwlctl robustness examples/switching/eq45-case1-identifier.toml -c pid -c mrac -c switch
+  pwlctl robustness examples/paper/eq43-case1.toml -c mrac -c switch -n 50 --spread 0.1 -o out/rob")]
     Robustness {
         /// The scenario file (TOML).
         scenario: PathBuf,
         /// A variant, as for `compare`. Repeat for each.
-        #[arg(long = "controller", required = true)]
+        #[arg(
+            short = 'c',
+            long = "controller",
+            value_name = "VARIANT",
+            required = true
+        )]
         variants: Vec<String>,
         /// Number of perturbed plants.
-        #[arg(long, default_value_t = 100)]
+        #[arg(short = 'n', long, default_value_t = 100)]
         plants: usize,
-        /// Relative spread: each uncertain parameter is scaled by 1 + U(-spread, spread).
-        #[arg(long, default_value_t = 0.2)]
+        /// Relative spread in [0, 1): each uncertain parameter is scaled by
+        /// 1 + U(-spread, spread).
+        #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
         spread: f64,
         /// Seed of the perturbations (plant k uses seed + k).
         #[arg(long, default_value_t = 1)]
@@ -191,13 +246,24 @@ enum Command {
         #[arg(long)]
         json: bool,
         /// Also write runs.csv, study.json and the figures of `sweep` to this folder.
-        #[arg(long)]
+        #[arg(short, long)]
         out: Option<PathBuf>,
+        /// Overwrite files in the output folder that pwlctl did not write.
+        #[arg(short, long)]
+        force: bool,
     },
     /// Run a study: a parameter sweep or Monte Carlo over scenario keys (docs/studies.md).
+    #[command(after_help = "Examples:
+  pwlctl sweep examples/studies/eq43-switch-eps-R.toml -o out/sweep
+  pwlctl sweep examples/studies/eq43-switch-eps-R.toml --shard 0/4 -o out/s0
+  pwlctl sweep --merge out/s0 out/s1 out/s2 out/s3 -o out/sweep
+  pwlctl sweep examples/studies/eq43-switch-eps-R.toml --rerun 7")]
     Sweep(sweep::SweepArgs),
     /// Stability and design analysis of a scenario (Lyapunov pairs, matching conditions,
     /// exponential bounds, Theorem 10's dwell time).
+    #[command(after_help = "Examples:
+  pwlctl analyze examples/paper/eq43-case1.toml
+  pwlctl analyze examples/paper/eq45-case1.toml --json")]
     Analyze {
         /// The scenario file (TOML).
         scenario: PathBuf,
@@ -207,11 +273,14 @@ enum Command {
     },
     /// Export the scenario's controller as an FMI co-simulation unit (.fmu) for Simulink,
     /// OpenModelica, FMPy and other importers.
+    #[command(after_help = "Examples:
+  pwlctl export-fmu examples/paper/eq43-case1.toml -c switch -o switch.fmu
+  pwlctl export-fmu examples/paper/eq43-case1.toml --fmi 2 -o switch-fmi2.fmu")]
     ExportFmu {
         /// The scenario file (TOML).
         scenario: PathBuf,
         /// The controller (default: the scenario's).
-        #[arg(long, value_enum)]
+        #[arg(short, long, value_enum)]
         controller: Option<ControllerArg>,
         /// FMI version.
         #[arg(long, value_enum, default_value = "3")]
@@ -220,11 +289,14 @@ enum Command {
         #[arg(long)]
         library: Option<PathBuf>,
         /// The .fmu to write.
-        #[arg(long)]
+        #[arg(short, long)]
         out: PathBuf,
     },
     /// The PWL model of a subsea-actuator scenario: equilibrium and static map, the 4-state
     /// Jacobian, R2 and D2 per region with offsets and DC gains, the matching gains (8).
+    #[command(after_help = "Examples:
+  pwlctl linearize examples/actuator/case1-pi.toml
+  pwlctl linearize examples/actuator/case1-pi.toml --at 0 0.3 --write-scenario pwl.toml")]
     Linearize {
         /// The scenario file (TOML) with plant.kind = "subsea_actuator".
         scenario: PathBuf,
@@ -239,6 +311,8 @@ enum Command {
         write_scenario: Option<PathBuf>,
     },
     /// Check a scenario file and report what it defines.
+    #[command(after_help = "Example:
+  pwlctl validate examples/paper/eq43-case1.toml")]
     Validate {
         /// The scenario file (TOML).
         scenario: PathBuf,
@@ -248,15 +322,21 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let res = match cli.command {
-        Command::Reproduce { preset, out, json } => reproduce(preset, &out, json),
+        Command::Reproduce {
+            preset,
+            out,
+            json,
+            force,
+        } => reproduce(preset, &out, json, force),
         Command::Run {
             scenario,
             out,
             json,
             index: Some(i),
             export_scenario,
+            force,
             ..
-        } => sweep::rerun(&scenario, i, out, export_scenario.as_deref(), json),
+        } => sweep::rerun(&scenario, i, out, export_scenario.as_deref(), json, force),
         Command::Run {
             scenario,
             controller,
@@ -266,23 +346,26 @@ fn main() -> ExitCode {
             decimate,
             signals,
             pil,
+            force,
             ..
         } => run::run(run::RunArgs {
             scenario,
-            controller: controller.map(Into::into),
+            controller,
             out,
             json,
             no_trace,
             decimate,
             signals,
             pil,
+            force,
         }),
         Command::Compare {
             scenario,
             variants,
             out,
             json,
-        } => compare(&scenario, &variants, out, json),
+            force,
+        } => compare(&scenario, &variants, out, json, force),
         Command::Analyze { scenario, json } => analyze::run(&scenario, json),
         Command::Robustness {
             scenario,
@@ -292,7 +375,10 @@ fn main() -> ExitCode {
             seed,
             json,
             out,
-        } => sweep::robustness(&scenario, &variants, plants, spread, seed, json, out, None),
+            force,
+        } => sweep::robustness(
+            &scenario, &variants, plants, spread, seed, json, out, None, force,
+        ),
         Command::Sweep(args) => sweep::main(args),
         Command::Validate { scenario } => validate(&scenario),
         Command::ExportFmu {
@@ -319,7 +405,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn reproduce(preset: PresetArg, out: &Path, json: bool) -> Result<()> {
+fn reproduce(preset: PresetArg, out: &Path, json: bool, force: bool) -> Result<()> {
     let chosen: Vec<_> = PRESETS
         .iter()
         .filter(|p| match preset {
@@ -330,9 +416,11 @@ fn reproduce(preset: PresetArg, out: &Path, json: bool) -> Result<()> {
         .collect();
     let paper = paper_tables();
     let mut all = serde_json::Map::new();
+    let folder = output::OutDir::open(out, force)?;
+    folder.check(&["tables.json"])?;
     for p in chosen {
         let runs = run_preset(p)?;
-        let dir = out.join(p.name);
+        let dir = folder.stage().join(p.name);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create {}", dir.display()))?;
         for r in &runs {
@@ -347,29 +435,58 @@ fn reproduce(preset: PresetArg, out: &Path, json: bool) -> Result<()> {
         all.insert(p.name.to_string(), serde_json::to_value(&t)?);
     }
     let doc = serde_json::json!({ "presets": all, "paper": paper });
-    let path = out.join("tables.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&doc)? + "\n")
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    output::write_atomic(
+        &folder.path("tables.json")?,
+        (serde_json::to_string_pretty(&doc)? + "\n").as_bytes(),
+    )?;
+    let files = folder.commit()?;
     if json {
         outln!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
-        outln!("Traces, figures and tables.json are in {}", out.display());
+        outln!("Wrote {} to {}", output::wrote(&files), out.display());
     }
     Ok(())
 }
 
 use run::write_trace;
 
-fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> Result<()> {
+fn compare(
+    path: &Path,
+    labels: &[String],
+    out: Option<PathBuf>,
+    json: bool,
+    force: bool,
+) -> Result<()> {
     use pwlctl_studies::compare::{Variant, row, run_variant};
     let sc = Scenario::load(path)?;
     sc.check()?;
+    // Two variants writing one CSV would overwrite each other's trace.
+    for (i, l) in labels.iter().enumerate() {
+        if let Some(first) = labels[..i]
+            .iter()
+            .find(|m| output::file_label(m) == output::file_label(l))
+        {
+            if first == l {
+                bail!("--controller {l} is given twice");
+            }
+            bail!(
+                "--controller {first} and --controller {l} would both write {}.csv; name them differently",
+                output::file_label(l)
+            );
+        }
+    }
     let variants = labels
         .iter()
         .map(|l| Variant::parse(&sc, l))
         .collect::<Result<Vec<_>, _>>()?;
     let out = out.unwrap_or_else(|| PathBuf::from(format!("out/compare/{}", sc.name)));
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let dir = output::OutDir::open(&out, force)?;
+    let mut planned: Vec<String> = labels
+        .iter()
+        .map(|l| format!("{}.csv", output::file_label(l)))
+        .collect();
+    planned.push("compare.json".into());
+    dir.check(&planned)?;
     let mut rows = Vec::new();
     let mut runs = Vec::new();
     for v in &variants {
@@ -377,36 +494,23 @@ fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> 
         if r.status != pwlctl_sim::solver::RunStatus::Completed {
             exit::flag(exit::ENDED_EARLY);
         }
-        let file: String = v
-            .label
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        write_trace(&out.join(format!("{file}.csv")), &r.trace)?;
+        let file = output::file_label(&v.label);
+        write_trace(&dir.path(&format!("{file}.csv"))?, &r.trace)?;
         rows.push(row(v, &r));
         runs.push((v.label.clone(), r));
     }
-    figures::compare(&out, &sc.name, &runs)?;
+    figures::compare(dir.stage(), &sc.name, &runs)?;
     let doc = serde_json::json!({ "scenario": sc.file, "name": sc.name, "variants": rows });
-    std::fs::write(
-        out.join("compare.json"),
-        serde_json::to_string_pretty(&doc)? + "\n",
-    )
-    .with_context(|| format!("cannot write {}", out.join("compare.json").display()))?;
+    output::write_atomic(
+        &dir.path("compare.json")?,
+        (serde_json::to_string_pretty(&doc)? + "\n").as_bytes(),
+    )?;
+    let files = dir.commit()?;
     if json {
         outln!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         out!("{}", report::compare(&sc, &rows));
-        outln!(
-            "Wrote the traces, compare.json and the overlay plot to {}",
-            out.display()
-        );
+        outln!("Wrote {} to {}", output::wrote(&files), out.display());
     }
     Ok(())
 }
@@ -437,9 +541,9 @@ fn validate(path: &Path) -> Result<()> {
         "ok: {}: {} state{}, {} region{}, {} samples of {} s; controller {} (sections: {})",
         sc.file,
         sc.n,
-        if sc.n == 1 { "" } else { "s" },
+        output::plural(sc.n),
         sc.l,
-        if sc.l == 1 { "" } else { "s" },
+        output::plural(sc.l),
         sc.simulation.steps + 1,
         sc.simulation.dt,
         c.kind.as_str(),

@@ -14,7 +14,11 @@ pub fn secs(t: f64) -> String {
 
 /// `v` with `sig` significant digits, like C's `%g`.
 pub fn g(v: f64, sig: usize) -> String {
-    if v == 0.0 || !v.is_finite() {
+    if v == 0.0 {
+        // Never `-0`.
+        return "0".into();
+    }
+    if !v.is_finite() {
         return format!("{v}");
     }
     let exp = v.abs().log10().floor() as i32;
@@ -297,9 +301,10 @@ pub fn compare(sc: &Scenario, rows: &[pwlctl_studies::compare::Row]) -> String {
         let worst = r.region_jumps.iter().fold(0.0f64, |m, j| m.max(j.jump));
         let _ = writeln!(
             s,
-            "    {:<width$} {} changes, max {}",
+            "    {:<width$} {} change{}, max {}",
             r.variant,
             r.region_jumps.len(),
+            crate::output::plural(r.region_jumps.len()),
             g(worst, 3)
         );
     }

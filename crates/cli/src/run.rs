@@ -11,7 +11,7 @@ use pwlctl_sim::scenario::{ControllerKind, Scenario};
 use pwlctl_sim::solver::{RunResult, RunStatus};
 use pwlctl_sim::trace::{CsvWriter, Decimated, Signal};
 
-use crate::output::{AtomicFile, Progress, ensure_writable, write_atomic};
+use crate::output::{AtomicFile, OutDir, Progress, write_atomic, wrote};
 use crate::{figures, report};
 
 /// Samples kept in memory for plots when no `--decimate` is given: runs up to this long keep
@@ -22,8 +22,8 @@ pub const KEEP: usize = 20_001;
 pub struct RunArgs {
     /// The scenario file.
     pub scenario: PathBuf,
-    /// The controller, if not the file's.
-    pub controller: Option<ControllerKind>,
+    /// The controller variant (`mrac`, `switch:identifier`, `mrac:R=10`), if not the file's.
+    pub controller: Option<String>,
     /// The output folder.
     pub out: Option<PathBuf>,
     /// Print summary.json instead of the table.
@@ -36,6 +36,8 @@ pub struct RunArgs {
     pub signals: Vec<String>,
     /// Run the controller on an emulated Cortex-M4F (processor in the loop).
     pub pil: bool,
+    /// Overwrite files in the output folder that pwlctl did not write.
+    pub force: bool,
 }
 
 /// The extra columns named on the command line.
@@ -61,9 +63,20 @@ pub fn signals(names: &[String]) -> Result<Vec<Signal>> {
 /// # Errors
 /// A bad scenario, an output folder that cannot be written, a write error.
 pub fn run(a: RunArgs) -> Result<()> {
-    let sc = Scenario::load(&a.scenario)?;
-    sc.check()?;
-    let kind = a.controller.unwrap_or(sc.controller.kind);
+    let base = Scenario::load(&a.scenario)?;
+    base.check()?;
+    // A variant, as for `compare`: the scenario with its overrides applied.
+    let (sc, kind, label) = match &a.controller {
+        Some(label) => {
+            let v = pwlctl_studies::compare::Variant::parse(&base, label)?;
+            v.scenario.check()?;
+            (v.scenario, v.kind, crate::output::file_label(label))
+        }
+        None => {
+            let kind = base.controller.kind;
+            (base, kind, kind.as_str().to_string())
+        }
+    };
     sc.require(kind)?;
     let extra = signals(&a.signals)?;
     if a.decimate == Some(0) {
@@ -71,18 +84,20 @@ pub fn run(a: RunArgs) -> Result<()> {
     }
     let out = a
         .out
-        .unwrap_or_else(|| PathBuf::from(format!("out/run/{}-{}", sc.name, kind.as_str())));
-    ensure_writable(&out)?;
+        .unwrap_or_else(|| PathBuf::from(format!("out/run/{}-{label}", sc.name)));
+    let dir = OutDir::open(&out, a.force)?;
     if a.pil {
-        return pil(&sc, kind, &out, a.json);
+        return pil(&sc, kind, dir, a.json);
     }
+    // The files that matter most, refused before the run rather than after it.
+    dir.check(&["trace.csv", "summary.json"])?;
     let samples = sc.simulation.steps + 1;
     let every = a.decimate.unwrap_or_else(|| samples.div_ceil(KEEP).max(1));
     let names = runner::plant_signals(&sc);
     let mut dec = Decimated::new(sc.n, every, samples, names);
     let mut online = OnlineMetrics::new(sc.n, &sc.windows);
     let mut progress = Progress::new(samples);
-    let trace_path = out.join("trace.csv");
+    let trace_path = dir.path("trace.csv")?;
     let file = if a.no_trace {
         None
     } else {
@@ -102,9 +117,6 @@ pub fn run(a: RunArgs) -> Result<()> {
     }
     if let Some(f) = file {
         f.commit()?;
-    } else {
-        // A trace of an earlier run would no longer match this summary.
-        let _ = std::fs::remove_file(&trace_path);
     }
     let kept = dec.finish();
     let windows = online.finish_with(Some(&kept));
@@ -127,18 +139,16 @@ pub fn run(a: RunArgs) -> Result<()> {
         "metrics": windows,
     });
     let text = serde_json::to_string_pretty(&summary)? + "\n";
-    write_atomic(&out.join("summary.json"), text.as_bytes())?;
-    figures::run(&out, &sc.name, kind, &result)?;
-    let what = if a.no_trace {
-        "summary.json and plots"
-    } else {
-        "trace.csv, summary.json and plots"
-    };
+    write_atomic(&dir.path("summary.json")?, text.as_bytes())?;
+    figures::run(dir.stage(), &sc.name, kind, &result)?;
+    // A trace of an earlier run (`--no-trace` now) or its plots (no samples now) are removed:
+    // they would no longer match this summary.
+    let files = dir.commit()?;
     if a.json {
         outln!("{text}");
     } else {
         out!("{}", report::run(&sc, kind, &result, &windows));
-        outln!("Wrote {what} to {}", out.display());
+        outln!("Wrote {} to {}", wrote(&files), out.display());
     }
     if result.status != RunStatus::Completed {
         crate::exit::flag(crate::exit::ENDED_EARLY);
@@ -154,20 +164,20 @@ pub fn run(a: RunArgs) -> Result<()> {
 /// `pwlctl run --pil`: the controller on the target under QEMU, the plant in the simulator; the
 /// target's commands compared with the same controller in `f32` on the host and with the `f64`
 /// simulation (`pwlctl-pil`, `docs/firmware.md`).
-fn pil(sc: &Scenario, kind: ControllerKind, out: &Path, json: bool) -> Result<()> {
+fn pil(sc: &Scenario, kind: ControllerKind, dir: OutDir, json: bool) -> Result<()> {
+    dir.check(&["trace.csv", "instructions.csv", "pil.json"])?;
     let run = pwlctl_pil::run_pil(sc, kind, &pwlctl_pil::PilOptions::default())
         .map_err(|e| anyhow::anyhow!("{}: {e}", sc.file))?;
-    run.write(out)
-        .map_err(|e| anyhow::anyhow!("cannot write into {}: {e}", out.display()))?;
+    run.write(dir.stage())
+        .map_err(|e| anyhow::anyhow!("cannot write into {}: {e}", dir.dir().display()))?;
+    let text = std::fs::read_to_string(dir.stage().join("pil.json")).unwrap_or_default();
+    let out = dir.dir().to_path_buf();
+    let files = dir.commit()?;
     if json {
-        let text = std::fs::read_to_string(out.join("pil.json")).unwrap_or_default();
         outln!("{text}");
     } else {
         out!("{}", run.summary());
-        outln!(
-            "Wrote trace.csv, instructions.csv and pil.json to {}",
-            out.display()
-        );
+        outln!("Wrote {} to {}", wrote(&files), out.display());
     }
     if run.host_f32.mismatches > 0 {
         bail!(

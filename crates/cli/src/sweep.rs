@@ -12,6 +12,7 @@ use pwlctl_sim::solver::RunStatus;
 use pwlctl_studies::study::results::winner;
 use pwlctl_studies::study::{RunRow, Source, Study, Summary, join, read_csv, summarize, write_csv};
 
+use crate::output::{OutDir, write_atomic, wrote};
 use crate::report;
 
 /// `pwlctl sweep`.
@@ -21,11 +22,15 @@ pub struct SweepArgs {
     /// study file named in the shards' study.json.
     study: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(short, long)]
     jobs: Option<usize>,
     /// Output folder (default: out/sweep/<name>; a rerun: out/sweep/<name>/run-<I>).
-    #[arg(long)]
+    #[arg(short, long)]
     out: Option<PathBuf>,
+    /// Overwrite files in the output folder that pwlctl did not write (see the folder's
+    /// .pwlctl-manifest.json).
+    #[arg(short, long)]
+    force: bool,
     /// Run only the runs whose index is K mod N (K/N, 0 <= K < N), for a batch scheduler;
     /// join the shards' folders with --merge.
     #[arg(long, value_name = "K/N")]
@@ -47,20 +52,27 @@ pub struct SweepArgs {
 /// Runs `pwlctl sweep`.
 pub fn main(a: SweepArgs) -> Result<()> {
     if !a.merge.is_empty() {
-        return merge(a.study.as_deref(), &a.merge, a.out, a.json);
+        return merge(a.study.as_deref(), &a.merge, a.out, a.json, a.force);
     }
     let Some(path) = a.study.as_deref() else {
         bail!("sweep: give a study file (or --merge DIR...)");
     };
     if let Some(i) = a.rerun {
-        return rerun(path, i, a.out, a.export_scenario.as_deref(), a.json);
+        return rerun(
+            path,
+            i,
+            a.out,
+            a.export_scenario.as_deref(),
+            a.json,
+            a.force,
+        );
     }
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
     let st = Study::load(path)?;
     let out = a
         .out
         .unwrap_or_else(|| PathBuf::from(format!("out/sweep/{}", st.name)));
-    sweep(&st, shard, a.jobs, &out, a.json)
+    sweep(&st, shard, a.jobs, &out, a.json, a.force)
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize)> {
@@ -100,13 +112,16 @@ pub fn sweep(
     jobs: Option<usize>,
     out: &Path,
     json: bool,
+    force: bool,
 ) -> Result<()> {
+    let dir = OutDir::open(out, force)?;
+    dir.check(&["runs.csv", "study.json"])?;
     let indices: Vec<usize> = (0..st.runs())
         .filter(|i| shard.is_none_or(|(k, n)| i % n == k))
         .collect();
     let rows = run_rows(st, &indices, jobs)?;
     let shard = shard.map(|(k, n)| format!("{k}/{n}"));
-    write_outputs(st, &rows, shard, out, json)
+    write_outputs(st, &rows, shard, dir, json)
 }
 
 /// The rows of `indices`, with a progress bar.
@@ -117,34 +132,52 @@ pub fn run_rows(st: &Study, indices: &[usize], jobs: Option<usize>) -> Result<Ve
     Ok(rows?)
 }
 
+/// `runs.csv` and `study.json` of `rows` in the staging folder of `dir`; the figures too
+/// unless `figs` is false. Returns the summary.
+fn write_study(
+    st: &Study,
+    rows: &[RunRow],
+    shard: Option<String>,
+    dir: &OutDir,
+    figs: bool,
+) -> Result<Summary> {
+    let csv = dir.path("runs.csv")?;
+    let f = crate::output::AtomicFile::create(&csv)?;
+    {
+        let mut w = std::io::BufWriter::new(f.file());
+        write_csv(st, rows, &mut w).with_context(|| format!("cannot write {}", csv.display()))?;
+        std::io::Write::flush(&mut w).with_context(|| format!("cannot write {}", csv.display()))?;
+    }
+    f.commit()?;
+    let sum = summarize(st, rows, shard);
+    let doc = serde_json::to_string_pretty(&sum)? + "\n";
+    write_atomic(&dir.path("study.json")?, doc.as_bytes())?;
+    if figs {
+        figures(st, rows, &sum, dir.stage())?;
+    }
+    Ok(sum)
+}
+
 fn write_outputs(
     st: &Study,
     rows: &[RunRow],
     shard: Option<String>,
-    out: &Path,
+    dir: OutDir,
     json: bool,
 ) -> Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let csv = out.join("runs.csv");
-    let f =
-        std::fs::File::create(&csv).with_context(|| format!("cannot write {}", csv.display()))?;
-    write_csv(st, rows, std::io::BufWriter::new(f))
-        .with_context(|| format!("cannot write {}", csv.display()))?;
-    let sum = summarize(st, rows, shard.clone());
+    let sum = write_study(st, rows, shard.clone(), &dir, shard.is_none())?;
     let doc = serde_json::to_string_pretty(&sum)? + "\n";
-    std::fs::write(out.join("study.json"), &doc)
-        .with_context(|| format!("cannot write {}", out.join("study.json").display()))?;
-    if shard.is_none() {
-        figures(st, rows, &sum, out)?;
-    }
+    let out = dir.dir().to_path_buf();
+    let files = dir.commit()?;
     if json {
         out!("{doc}");
     } else {
         out!("{}", table(st, &sum));
         outln!(
-            "Wrote runs.csv, study.json{} to {}",
+            "Wrote {}{} to {}",
+            wrote(&files),
             if shard.is_none() {
-                " and figures"
+                ""
             } else {
                 " (a shard: figures come with --merge)"
             },
@@ -218,18 +251,7 @@ fn table(st: &Study, sum: &Summary) -> String {
     s
 }
 
-fn file_label(label: &str) -> String {
-    label
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
-}
+use crate::output::file_label;
 
 /// The figures of a study in `out`: the ranking metric against each numeric grid axis (median
 /// over the other axes and the samples), box plots per variant when there are random samples,
@@ -402,28 +424,27 @@ pub fn rerun(
     out: Option<PathBuf>,
     export: Option<&Path>,
     json: bool,
+    force: bool,
 ) -> Result<()> {
     let st = Study::load(path)?;
-    let o = st.run_index(i, true)?;
     let out = out.unwrap_or_else(|| PathBuf::from(format!("out/sweep/{}/run-{i}", st.name)));
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let csv = out.join("row.csv");
-    let f =
-        std::fs::File::create(&csv).with_context(|| format!("cannot write {}", csv.display()))?;
-    write_csv(
-        &st,
-        std::slice::from_ref(&o.row),
-        std::io::BufWriter::new(f),
-    )
-    .with_context(|| format!("cannot write {}", csv.display()))?;
+    let dir = OutDir::open(&out, force)?;
+    dir.check(&["row.csv", "trace.csv", "summary.json"])?;
+    let o = st.run_index(i, true)?;
+    let mut row_csv = Vec::new();
+    write_csv(&st, std::slice::from_ref(&o.row), &mut row_csv)
+        .with_context(|| format!("cannot write {}", out.join("row.csv").display()))?;
+    write_atomic(&dir.path("row.csv")?, &row_csv)?;
     if let Some(e) = export {
         let text = st.export_scenario(i)?;
-        std::fs::write(e, text).with_context(|| format!("cannot write {}", e.display()))?;
+        write_atomic(e, text.as_bytes())?;
     }
     let (Some(sc), Some(result)) = (&o.scenario, &o.result) else {
+        // The row says why; it is written, the folder's other earlier files are kept.
+        dir.commit()?;
         bail!("run {i} ({}) could not run: {}", o.row.variant, o.row.error);
     };
-    crate::write_trace(&out.join("trace.csv"), &result.trace)?;
+    crate::write_trace(&dir.path("trace.csv")?, &result.trace)?;
     let windows: Vec<_> = sc
         .windows
         .iter()
@@ -445,12 +466,12 @@ pub fn rerun(
         "crossings": result.crossings,
         "metrics": windows,
     });
-    std::fs::write(
-        out.join("summary.json"),
-        serde_json::to_string_pretty(&summary)? + "\n",
-    )
-    .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
-    crate::figures::run(&out, &format!("{} run {i}", st.name), o.kind, result)?;
+    write_atomic(
+        &dir.path("summary.json")?,
+        (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
+    )?;
+    crate::figures::run(dir.stage(), &format!("{} run {i}", st.name), o.kind, result)?;
+    let files = dir.commit()?;
     if json {
         outln!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
@@ -465,7 +486,8 @@ pub fn rerun(
         }
         out!("{}", report::run(sc, o.kind, result, &windows));
         outln!(
-            "Wrote trace.csv, summary.json, row.csv{} and plots to {}",
+            "Wrote {}{} to {}",
+            wrote(&files),
             export.map_or(String::new(), |e| format!(" (scenario: {})", e.display())),
             out.display()
         );
@@ -480,13 +502,19 @@ pub fn rerun(
     Ok(())
 }
 
-fn merge(study: Option<&Path>, dirs: &[PathBuf], out: Option<PathBuf>, json: bool) -> Result<()> {
+fn merge(
+    study: Option<&Path>,
+    dirs: &[PathBuf],
+    out: Option<PathBuf>,
+    json: bool,
+    force: bool,
+) -> Result<()> {
     let mut metas = Vec::new();
     for d in dirs {
         let p = d.join("study.json");
-        let text =
-            std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
-        let v: serde_json::Value = serde_json::from_str(&text)
+        let text = pwlctl_sim::input::read_limited(&p, pwlctl_sim::input::MAX_CSV_BYTES)
+            .map_err(anyhow::Error::msg)?;
+        let v: serde_json::Value = serde_json::from_slice(&text)
             .with_context(|| format!("{}: not a study.json", p.display()))?;
         metas.push(v);
     }
@@ -509,14 +537,16 @@ fn merge(study: Option<&Path>, dirs: &[PathBuf], out: Option<PathBuf>, json: boo
             );
         }
         let p = d.join("runs.csv");
-        let f = std::fs::File::open(&p).with_context(|| format!("cannot read {}", p.display()))?;
-        let rows = read_csv(&st, std::io::BufReader::new(f))
-            .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+        let bytes = pwlctl_sim::input::read_limited(&p, pwlctl_sim::input::MAX_CSV_BYTES)
+            .map_err(anyhow::Error::msg)?;
+        let rows =
+            read_csv(&st, bytes.as_slice()).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
         parts.push(rows);
     }
     let rows = join(&st, parts, true).map_err(|e| anyhow::anyhow!("--merge: {e}"))?;
     let out = out.unwrap_or_else(|| PathBuf::from(format!("out/sweep/{}", st.name)));
-    write_outputs(&st, &rows, None, &out, json)
+    let dir = OutDir::open(&out, force)?;
+    write_outputs(&st, &rows, None, dir, json)
 }
 
 /// `pwlctl robustness` as a preset of a study: every entry of the last rows of the resolved
@@ -531,29 +561,25 @@ pub fn robustness(
     json: bool,
     out: Option<PathBuf>,
     jobs: Option<usize>,
+    force: bool,
 ) -> Result<()> {
     let sc = Scenario::load(path)?;
     sc.check()?;
-    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let text = pwlctl_sim::input::read_text_bare(path, pwlctl_sim::input::MAX_TEXT_BYTES)
+        .unwrap_or_default();
     let st = pwlctl_studies::robustness::preset(&sc, path, &text, labels, plants, spread, seed)?;
+    let dir = out.as_deref().map(|o| OutDir::open(o, force)).transpose()?;
+    if let Some(d) = &dir {
+        d.check(&["runs.csv", "study.json"])?;
+    }
     let indices: Vec<usize> = (0..st.runs()).collect();
     let rows = run_rows(&st, &indices, jobs)?;
     let rob = pwlctl_studies::robustness::from_rows(&st, &rows, spread);
-    if let Some(out) = &out {
+    let mut files = Vec::new();
+    if let Some(d) = dir {
         // The same files as `sweep`, quietly (the table or the JSON follows).
-        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-        let csv = out.join("runs.csv");
-        let f = std::fs::File::create(&csv)
-            .with_context(|| format!("cannot write {}", csv.display()))?;
-        write_csv(&st, &rows, std::io::BufWriter::new(f))
-            .with_context(|| format!("cannot write {}", csv.display()))?;
-        let sum = summarize(&st, &rows, None);
-        std::fs::write(
-            out.join("study.json"),
-            serde_json::to_string_pretty(&sum)? + "\n",
-        )
-        .with_context(|| format!("cannot write {}", out.join("study.json").display()))?;
-        figures(&st, &rows, &sum, out)?;
+        write_study(&st, &rows, None, &d, true)?;
+        files = d.commit()?;
     }
     if json {
         outln!("{}", serde_json::to_string_pretty(&rob)?);
@@ -586,10 +612,7 @@ pub fn robustness(
     }
     outln!("  (\"beats all\": a smaller whole-run MSE than every other variant on every state)");
     if let Some(out) = &out {
-        outln!(
-            "Wrote runs.csv, study.json and figures to {}",
-            out.display()
-        );
+        outln!("Wrote {} to {}", wrote(&files), out.display());
     }
     Ok(())
 }
