@@ -568,3 +568,47 @@ t_end = 1.0
         assert!(!text.contains("1 states") && !text.contains("1 regions"));
     }
 }
+
+/// A run killed part way (as by SIGKILL, harsher than SIGTERM) leaves the folder's earlier run
+/// whole: its trace and summary byte for byte, no truncated file under a final name; the next
+/// run into the folder cleans the interrupted one's staging folder up (on Linux).
+#[test]
+fn a_killed_run_leaves_the_earlier_run_whole() {
+    let out = tmp("killed");
+    ok(&pwlctl(&["run", CASE1, "-o", s(&out)]));
+    let trace = std::fs::read(out.join("trace.csv")).unwrap();
+    let summary = std::fs::read(out.join("summary.json")).unwrap();
+    // 10^7 samples: far longer than the test waits.
+    let long = edited("killed-long", |t| {
+        t.replace("t_end = 40.0", "t_end = 100000.0")
+    });
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pwlctl"))
+        .args(["run", s(&long), "-o", s(&out)])
+        .current_dir(root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let stage = out.join(format!(".pwlctl-staging-{}", child.id()));
+    let partial = stage.join(format!(".trace.csv.partial-{}", child.id()));
+    let start = std::time::Instant::now();
+    while std::fs::metadata(&partial).map_or(true, |m| m.len() < 100_000) {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the long run ended before it was killed"
+        );
+        assert!(start.elapsed().as_secs() < 120, "no partial trace appeared");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(std::fs::read(out.join("trace.csv")).unwrap() == trace);
+    assert!(std::fs::read(out.join("summary.json")).unwrap() == summary);
+    assert!(stage.exists(), "the interrupted run's staging folder");
+    ok(&pwlctl(&["run", CASE1, "-o", s(&out), "-c", "pid"]));
+    #[cfg(target_os = "linux")]
+    {
+        assert!(!stage.exists(), "the stale staging folder is removed");
+        assert_eq!(manifest(&out), files(&out));
+    }
+}
