@@ -172,7 +172,7 @@ enum Command {
         no_trace: bool,
         /// Keep every K-th sample for the plots and the step-response metrics (default: every
         /// sample up to 20 001 samples, fewer beyond; the integral metrics use every sample).
-        #[arg(long, value_name = "K")]
+        #[arg(long, value_name = "K", allow_negative_numbers = true)]
         decimate: Option<usize>,
         /// Extra trace.csv columns, comma-separated: u_pid, u_mrac, blend, criterion,
         /// handover, ident.
@@ -183,7 +183,12 @@ enum Command {
         #[arg(long)]
         pil: bool,
         /// Read SCENARIO as a study file and rerun its run I (as `sweep --rerun I`).
-        #[arg(long, value_name = "I", conflicts_with = "controller")]
+        #[arg(
+            long,
+            value_name = "I",
+            conflicts_with = "controller",
+            allow_negative_numbers = true
+        )]
         index: Option<usize>,
         /// With --index: also write that run as a scenario file.
         #[arg(long, value_name = "FILE", requires = "index")]
@@ -233,14 +238,19 @@ enum Command {
         )]
         variants: Vec<String>,
         /// Number of perturbed plants.
-        #[arg(short = 'n', long, default_value_t = 100)]
+        #[arg(
+            short = 'n',
+            long,
+            default_value_t = 100,
+            allow_negative_numbers = true
+        )]
         plants: usize,
         /// Relative spread in [0, 1): each uncertain parameter is scaled by
         /// 1 + U(-spread, spread).
         #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
         spread: f64,
         /// Seed of the perturbations (plant k uses seed + k).
-        #[arg(long, default_value_t = 1)]
+        #[arg(short, long, default_value_t = 1, allow_negative_numbers = true)]
         seed: u64,
         /// Print the study as JSON on stdout.
         #[arg(long)]

@@ -230,7 +230,7 @@ impl OutDir {
         match foreign.as_slice() {
             [] => Ok(()),
             [first, rest @ ..] => bail!(
-                "refusing to overwrite {}{}: pwlctl did not write {} (not in {}); move {} away, \
+                "refusing to overwrite {}{}: pwlctl did not write {} ({}); move {} away, \
                  write to another --out, or pass --force to overwrite",
                 first.display(),
                 if rest.is_empty() {
@@ -239,7 +239,11 @@ impl OutDir {
                     format!(" and {} more file{}", rest.len(), plural(rest.len()))
                 },
                 if rest.is_empty() { "it" } else { "them" },
-                self.dir.join(MANIFEST).display(),
+                if self.dir.join(MANIFEST).exists() {
+                    format!("not in {}", self.dir.join(MANIFEST).display())
+                } else {
+                    format!("the folder has no {MANIFEST}")
+                },
                 if rest.is_empty() { "it" } else { "them" },
             ),
         }

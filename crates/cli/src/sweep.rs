@@ -22,7 +22,7 @@ pub struct SweepArgs {
     /// study file named in the shards' study.json.
     study: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(short, long)]
+    #[arg(short, long, allow_negative_numbers = true)]
     jobs: Option<usize>,
     /// Output folder (default: out/sweep/<name>; a rerun: out/sweep/<name>/run-<I>).
     #[arg(short, long)]
@@ -42,7 +42,7 @@ pub struct SweepArgs {
     #[arg(long, num_args = 1.., value_name = "DIR", conflicts_with_all = ["shard", "rerun"])]
     merge: Vec<PathBuf>,
     /// Rerun run I alone, with its full trace, summary and plots.
-    #[arg(long, value_name = "I")]
+    #[arg(long, value_name = "I", allow_negative_numbers = true)]
     rerun: Option<usize>,
     /// With --rerun: also write that run as a scenario file.
     #[arg(long, value_name = "FILE", requires = "rerun")]

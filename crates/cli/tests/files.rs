@@ -489,6 +489,16 @@ fn negative_numbers_reach_the_check_that_names_them() {
     ]);
     assert_clean_error(&o, &["--spread", "[0, 1)", "-0.1"]);
     assert!(!stderr(&o).contains("unexpected argument"));
+    // A negative count is a usage error (2) naming the option and the value.
+    for (opt, v) in [("--plants", "-3"), ("--seed", "-1")] {
+        let o = pwlctl(&["robustness", CASE1, "-c", "pid", "-c", "mrac", opt, v]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let e = stderr(&o);
+        assert!(
+            e.contains(&format!("invalid value '{v}' for '{opt}")),
+            "{e}"
+        );
+    }
 }
 
 #[test]
