@@ -303,19 +303,33 @@ fn write_zip(out: &Path, entries: &[(String, &[u8])]) -> Result<(), ExportError>
             error: e,
         })?;
     }
-    let file = std::fs::File::create(out).map_err(|e| ExportError::Io {
+    // Written under a temporary name beside `out`, flushed, and renamed into place when
+    // complete: an interrupted export never leaves a truncated .fmu under the final name.
+    let name = out
+        .file_name()
+        .map_or_else(|| "out.fmu".into(), |n| n.to_string_lossy().into_owned());
+    let tmp = out.with_file_name(format!(".{name}.partial-{}", std::process::id()));
+    let io = |e: std::io::Error| ExportError::Io {
         path: out.to_path_buf(),
         error: e,
-    })?;
-    let mut z = zip::ZipWriter::new(file);
-    // Stored (no compression): no compression crates, and importers read it directly.
-    let opts = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Stored)
-        .unix_permissions(0o644);
-    for (name, data) in entries {
-        z.start_file(name.as_str(), opts).map_err(|e| zerr(&e))?;
-        z.write_all(data).map_err(|e| zerr(&e))?;
+    };
+    let written = (|| {
+        let file = std::fs::File::create(&tmp).map_err(io)?;
+        let mut z = zip::ZipWriter::new(file);
+        // Stored (no compression): no compression crates, and importers read it directly.
+        let opts = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Stored)
+            .unix_permissions(0o644);
+        for (name, data) in entries {
+            z.start_file(name.as_str(), opts).map_err(|e| zerr(&e))?;
+            z.write_all(data).map_err(|e| zerr(&e))?;
+        }
+        let file = z.finish().map_err(|e| zerr(&e))?;
+        file.sync_all().map_err(io)?;
+        std::fs::rename(&tmp, out).map_err(io)
+    })();
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
     }
-    z.finish().map_err(|e| zerr(&e))?;
-    Ok(())
+    written
 }

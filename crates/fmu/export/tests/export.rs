@@ -200,3 +200,28 @@ fn xml_numbers_and_text() {
     assert_eq!(double(v).parse::<f64>().unwrap().to_bits(), v.to_bits());
     assert_eq!(escape(r#"a<b & "c">"#), "a&lt;b &amp; &quot;c&quot;&gt;");
 }
+
+/// The .fmu replaces an earlier one only when complete (written under a temporary name beside
+/// it and renamed): afterwards the folder holds the new package and no temporary file.
+#[test]
+fn the_package_replaces_an_earlier_one_whole() {
+    let dir = tmp("atomic");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("x.fmu");
+    std::fs::write(&out, b"an earlier export").unwrap();
+    let lib = tmp("libstandin-atomic.so");
+    std::fs::write(&lib, b"binary").unwrap();
+    let opts = ExportOptions {
+        controller: Some(ControllerKind::Pid),
+        fmi: FmiVersion::V3,
+        library: Some(lib),
+    };
+    export(&preset(), &opts, &out).unwrap();
+    assert_eq!(entries(&out)[0].0, "modelDescription.xml");
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["x.fmu"]);
+}
