@@ -163,18 +163,22 @@ fn report(sc: &Scenario, u_trim: f64, pts: &[Point]) -> String {
         "{}: subsea actuator, linearised (F_c = 0, FREE mode)",
         sc.name
     );
-    let _ = writeln!(s, "trim u_trim = u0(y_off) = {u_trim:.9} V");
+    let _ = writeln!(
+        s,
+        "trim u_trim = u0(y_off) = {} V",
+        crate::output::fixed(u_trim, 9)
+    );
     for (i, p) in pts.iter().enumerate() {
         let e = &p.lin.eq;
         let _ = writeln!(
             s,
-            "\npoint {} at x1 = {}: y0 = {} mm, p0 = {} MPa, xv0 = {}, u0 = {:.9} V",
+            "\npoint {} at x1 = {}: y0 = {} mm, p0 = {} MPa, xv0 = {}, u0 = {} V",
             i + 1,
             g(p.x1, 4),
             g(e.y0 * 1e3, 6),
             g(e.p0 * 1e-6, 6),
             g(e.xv0, 5),
-            e.u0
+            crate::output::fixed(e.u0, 9)
         );
         let _ = writeln!(
             s,
@@ -240,7 +244,7 @@ fn report(sc: &Scenario, u_trim: f64, pts: &[Point]) -> String {
             g(x1, 3),
             g(y * 1e3, 5),
             g(p * 1e-6, 6),
-            format!("{u:.5}")
+            crate::output::fixed(u, 5)
         );
     }
     s

@@ -388,6 +388,16 @@ pub fn file_label(label: &str) -> String {
         .collect()
 }
 
+/// `v` with `prec` decimals, never `-0.000` (a negative value that rounds to zero prints
+/// unsigned).
+pub fn fixed(v: f64, prec: usize) -> String {
+    let s = format!("{v:.prec$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => s,
+    }
+}
+
 /// `"s"` unless `n == 1`: `1 change`, `2 changes`.
 pub fn plural(n: usize) -> &'static str {
     if n == 1 { "" } else { "s" }
@@ -501,6 +511,11 @@ mod tests {
         assert_eq!(crate::report::g(-0.0, 3), "0");
         assert_eq!(crate::report::g(0.0, 3), "0");
         assert_eq!(crate::report::g(-1.5, 3), "-1.50");
+        assert_eq!(crate::report::secs(-1e-12), "0");
+        assert_eq!(fixed(-0.0001, 3), "0.000");
+        assert_eq!(fixed(-0.0, 2), "0.00");
+        assert_eq!(fixed(-0.0006, 3), "-0.001");
+        assert_eq!(fixed(2.5, 1), "2.5");
     }
 
     #[test]

@@ -9,7 +9,8 @@ use pwlctl_studies::reproduce::{Pair, PresetRun, Tables};
 
 /// A time in seconds without the rounding noise of `k dt` (`0.7000000000000001` prints `0.7`).
 pub fn secs(t: f64) -> String {
-    format!("{}", (t * 1e9).round() / 1e9)
+    // `+ 0.0` turns -0 into 0.
+    format!("{}", (t * 1e9).round() / 1e9 + 0.0)
 }
 
 /// `v` with `sig` significant digits, like C's `%g`.
@@ -102,7 +103,7 @@ pub fn tables(name: &str, t: &Tables, paper: &Tables, runs: &[PresetRun]) -> Str
 }
 
 fn opt(v: Option<f64>) -> String {
-    v.map_or_else(|| "-".into(), |v| format!("{v:.3}"))
+    v.map_or_else(|| "-".into(), |v| crate::output::fixed(v, 3))
 }
 
 /// The short metrics table of `pwlctl run`.
