@@ -58,6 +58,11 @@ const OPTIONAL: &[&str] = &[
     "metrics.window",
     "metrics.window[].start_inclusive",
     "metrics.window[].end_inclusive",
+    "names",
+    "names.states",
+    "names.units",
+    "names.input",
+    "names.input_unit",
 ];
 
 /// Every key path of `v` with its value: `a.b[1].c`.

@@ -54,6 +54,28 @@ pub struct ScenarioFile {
     /// Simulated sensor and actuator faults (sampled solver only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub faults: Option<FaultsSection>,
+    /// Names and units of the states and the input, for figures.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub names: Option<NamesSection>,
+}
+
+/// `[names]`: what the states and the input are called and their units (figures' axis labels).
+/// Every key is optional; `states` and `units` have one entry per state.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NamesSection {
+    /// Name per state (`["position", "velocity"]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub states: Option<Vec<String>>,
+    /// Unit per state (`["mm", "mm/s"]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<Vec<String>>,
+    /// Name of the input `u` (`"valve command"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input: Option<String>,
+    /// Unit of the input (`"V"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_unit: Option<String>,
 }
 
 /// `[faults]`: simulated sensor and actuator faults ([`crate::faults`]). Every key is optional

@@ -92,8 +92,24 @@ pub struct Scenario {
     pub windows: Vec<Window>,
     /// Simulated faults (`[faults]`; sampled solver only).
     pub faults: Option<crate::faults::FaultSettings>,
+    /// Names and units of the states and the input (`[names]`; empty when not given).
+    pub names: Names,
     /// The file as written, kept only to apply overrides to it.
     source: file::ScenarioFile,
+}
+
+/// `[names]`: names and units of the states and the input, checked against the state
+/// dimension. Empty vectors and `None` mean "not given".
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Names {
+    /// Name per state: empty or `n` entries.
+    pub states: Vec<String>,
+    /// Unit per state: empty or `n` entries.
+    pub units: Vec<String>,
+    /// Name of the input.
+    pub input: Option<String>,
+    /// Unit of the input.
+    pub input_unit: Option<String>,
 }
 
 /// The reference model `x_m' = A_mj x_m + b_mj r`.

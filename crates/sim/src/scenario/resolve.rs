@@ -11,8 +11,8 @@ use super::file::*;
 use super::keys::{self, SwitchKey};
 use super::{
     ControllerSettings, MAX_HALFSPACES, MAX_REGIONS, MAX_STATES, MracRegionSettings, MracSettings,
-    OpenLoopSettings, PidRegionSettings, PidSettings, RefModelSettings, Scenario, ScenarioError,
-    SimulationSettings, SolverSettings,
+    Names, OpenLoopSettings, PidRegionSettings, PidSettings, RefModelSettings, Scenario,
+    ScenarioError, SimulationSettings, SolverSettings,
 };
 use crate::metrics::Window;
 use crate::plant::{ActuatorSettings, ActuatorStart, Hydraulic, PlantModel, PwlPlant, Reading};
@@ -54,6 +54,7 @@ pub(super) fn resolve(
     }
     let windows = windows(&ctx, &raw.metrics)?;
     let faults = faults(&ctx, raw.faults.as_ref(), n, &simulation)?;
+    let names = names(&ctx, raw.names.as_ref(), n)?;
     Ok(Scenario {
         file: file.to_string(),
         name: raw.name.clone().unwrap_or_else(|| stem.to_string()),
@@ -69,7 +70,48 @@ pub(super) fn resolve(
         simulation,
         windows,
         faults,
+        names,
         source: raw,
+    })
+}
+
+/// `[names]`: `states` and `units` need one entry per state, and no name may be blank.
+fn names(ctx: &Ctx<'_>, raw: Option<&NamesSection>, n: usize) -> Result<Names, ScenarioError> {
+    let Some(raw) = raw else {
+        return Ok(Names::default());
+    };
+    let list = |key: &str, v: &Option<Vec<String>>| -> Result<Vec<String>, ScenarioError> {
+        let Some(v) = v else {
+            return Ok(Vec::new());
+        };
+        if v.len() != n {
+            return Err(ctx.err(
+                format!("names.{key}"),
+                format!(
+                    "needs one entry per state: {n} (the state dimension), found {}",
+                    v.len()
+                ),
+            ));
+        }
+        if let Some(j) = v.iter().position(|s| s.trim().is_empty()) {
+            return Err(ctx.err(format!("names.{key}[{j}]"), "must not be empty"));
+        }
+        Ok(v.iter().map(|s| s.trim().to_string()).collect())
+    };
+    let one = |key: &str, v: &Option<String>| -> Result<Option<String>, ScenarioError> {
+        match v {
+            Some(s) if s.trim().is_empty() => {
+                Err(ctx.err(format!("names.{key}"), "must not be empty"))
+            }
+            Some(s) => Ok(Some(s.trim().to_string())),
+            None => Ok(None),
+        }
+    };
+    Ok(Names {
+        states: list("states", &raw.states)?,
+        units: list("units", &raw.units)?,
+        input: one("input", &raw.input)?,
+        input_unit: one("input_unit", &raw.input_unit)?,
     })
 }
 
