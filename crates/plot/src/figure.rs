@@ -12,7 +12,8 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use pwlctl_core::Stage;
 use pwlctl_sim::trace::{Sample, Trace};
 
-use crate::{FONT_FAMILY, PALETTE, PlotError, SIZE, TIMELINE_SIZE};
+use crate::explain::{AxisLabel, SYMLOG_RATIO, needs_symlog, symlog, symlog_inv};
+use crate::{FONT_FAMILY, PALETTE, PlotError, SIZE, TIMELINE_ROW, TIMELINE_SIZE};
 
 /// The bundled DejaVu Sans (assets/README.md).
 static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
@@ -32,6 +33,10 @@ const X_LABEL_AREA: u32 = 34;
 const X_DESC_EXTRA: u32 = 30;
 const LEGEND_ROW: u32 = 30;
 const MARKER_ROW: u32 = 22;
+const NOTE_ROW: u32 = 24;
+const NOTE_FONT: u32 = 18;
+const CAPTION_FONT: u32 = 18;
+const CAPTION_ROW: u32 = 22;
 
 const LINE_WIDTH: u32 = 2;
 /// Columns of the min/max decimation (about one per pixel of the plotting width).
@@ -58,7 +63,7 @@ pub(crate) fn font(size: u32) -> TextStyle<'static> {
 }
 
 /// `<stem>.<ext>`, the suffix appended (a stem's own dots are kept).
-fn with_suffix(stem: &Path, ext: &str) -> PathBuf {
+pub(crate) fn with_suffix(stem: &Path, ext: &str) -> PathBuf {
     let mut s: OsString = stem.as_os_str().to_owned();
     s.push(".");
     s.push(ext);
@@ -120,6 +125,8 @@ pub(crate) struct Series {
     pub(crate) label: String,
     pub(crate) color: RGBColor,
     pub(crate) dashed: bool,
+    /// Dotted (the reference `r`); wins over `dashed`.
+    pub(crate) dotted: bool,
     /// Finite polylines in time order.
     pub(crate) segments: Vec<Vec<(f64, f64)>>,
 }
@@ -131,6 +138,7 @@ impl Series {
             label: label.to_string(),
             color,
             dashed,
+            dotted: false,
             segments: Vec::new(),
         }
     }
@@ -165,6 +173,7 @@ impl Series {
             label: String::new(),
             color,
             dashed: false,
+            dotted: false,
             segments,
         }
     }
@@ -220,21 +229,93 @@ fn decimate(points: Vec<(f64, f64)>, window: (f64, f64)) -> Vec<(f64, f64)> {
 pub(crate) struct Panel {
     y_desc: String,
     series: Vec<Series>,
+    /// Text above the plotting area (the quantity's name and unit).
+    pub(crate) caption: Option<String>,
+    /// Horizontal lines (region thresholds) at these values.
+    pub(crate) hlines: Vec<f64>,
+    /// The size of the values the panel is about (the reference's largest magnitude): curves
+    /// beyond [`SYMLOG_RATIO`] times it put the panel on a symmetric-log axis.
+    pub(crate) scale: Option<f64>,
+}
+
+/// How a panel's values map to its y axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Axis {
+    Linear,
+    /// [`symlog`] with linear range `c`.
+    SymLog(f64),
+}
+
+impl Axis {
+    fn map(self, v: f64) -> f64 {
+        match self {
+            Self::Linear => v,
+            Self::SymLog(c) => symlog(v, c),
+        }
+    }
 }
 
 impl Panel {
     pub(crate) fn new(y_desc: String, series: Vec<Series>) -> Self {
-        Self { y_desc, series }
+        Self {
+            y_desc,
+            series,
+            caption: None,
+            hlines: Vec::new(),
+            scale: None,
+        }
     }
 
-    /// The finite data range, padded by 6 % (or by a fixed amount for constant data).
-    fn y_range(&self) -> (f64, f64) {
-        let (lo, hi) = self
-            .series
+    /// A panel labelled by `label` (axis text and caption).
+    pub(crate) fn labelled(label: &AxisLabel, series: Vec<Series>) -> Self {
+        let mut p = Self::new(label.axis.clone(), series);
+        p.caption.clone_from(&label.caption);
+        p
+    }
+
+    fn values(&self) -> impl Iterator<Item = f64> + '_ {
+        self.series
             .iter()
             .flat_map(|s| s.segments.iter().flatten())
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                (lo.min(p.1), hi.max(p.1))
+            .map(|p| p.1)
+    }
+
+    /// The largest finite magnitude of the data.
+    pub(crate) fn max_abs(&self) -> f64 {
+        self.values().fold(0.0f64, |m, v| m.max(v.abs()))
+    }
+
+    /// Linear, or symmetric-log when the data exceed [`SYMLOG_RATIO`] times the panel's scale
+    /// (without one: the median magnitude of the data) or [`SYMLOG_ABSOLUTE`]; the linear
+    /// range of the symmetric-log axis is that scale.
+    pub(crate) fn axis(&self) -> Axis {
+        let max = self.max_abs();
+        let scale = self
+            .scale
+            .filter(|s| s.is_finite() && *s > 0.0)
+            .or_else(|| {
+                let mut v: Vec<f64> = self.values().map(f64::abs).filter(|v| *v > 0.0).collect();
+                if v.is_empty() {
+                    return None;
+                }
+                let mid = v.len() / 2;
+                let (_, m, _) = v.select_nth_unstable_by(mid, f64::total_cmp);
+                Some(*m)
+            });
+        match scale {
+            Some(c) if needs_symlog(max, c) => Axis::SymLog(c),
+            None if needs_symlog(max, f64::NAN) => Axis::SymLog(1.0),
+            _ => Axis::Linear,
+        }
+    }
+
+    /// The finite data range on `axis`, padded by 6 % (or by a fixed amount for constant data).
+    fn y_range(&self, axis: Axis) -> (f64, f64) {
+        let (lo, hi) = self
+            .values()
+            .map(|v| axis.map(v))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
             });
         if !(lo.is_finite() && hi.is_finite()) {
             return (-1.0, 1.0);
@@ -259,6 +340,8 @@ pub(crate) struct Figure {
     x: (f64, f64),
     /// Labelled vertical lines (label, time).
     pub(crate) markers: Vec<(String, f64)>,
+    /// Lines of text under the legend.
+    pub(crate) notes: Vec<String>,
 }
 
 impl Figure {
@@ -269,6 +352,7 @@ impl Figure {
             panels,
             x,
             markers: Vec::new(),
+            notes: Vec::new(),
         }
     }
 
@@ -320,6 +404,33 @@ impl Scene for Figure {
             ))?;
         }
 
+        // Notes: the caller's, then one per symmetric-log panel.
+        let axes: Vec<Axis> = self.panels.iter().map(Panel::axis).collect();
+        let mut notes = self.notes.clone();
+        for (p, a) in self.panels.iter().zip(&axes) {
+            if let Axis::SymLog(c) = a {
+                notes.push(format!(
+                    "{}: symmetric-log axis, the values reach {} (beyond {} x the reference \
+                     range {}); about linear within +-{}",
+                    p.y_desc,
+                    short(p.max_abs()),
+                    short(SYMLOG_RATIO),
+                    short(*c),
+                    short(*c)
+                ));
+            }
+        }
+        let (note_area, rest) = rest.split_vertically(notes.len() as u32 * NOTE_ROW);
+        for (i, note) in notes.iter().enumerate() {
+            note_area.draw(&Text::new(
+                note.clone(),
+                (left, (i as u32 * NOTE_ROW + NOTE_ROW / 2) as i32),
+                font(NOTE_FONT)
+                    .color(&RGBColor(120, 40, 0))
+                    .pos(Pos::new(HPos::Left, VPos::Center)),
+            ))?;
+        }
+
         // Marker label strip: each label right of its line, stacked in rows where they meet.
         let mut labels = Vec::new();
         let mut row_ends: Vec<i32> = Vec::new();
@@ -367,8 +478,8 @@ impl Scene for Figure {
         let base = h.saturating_sub(X_DESC_EXTRA) / k;
         let breaks: Vec<u32> = (1..k).map(|i| i * base).collect();
         let areas = rest.split_by_breakpoints(Vec::<u32>::new(), breaks);
-        for (i, (p, a)) in self.panels.iter().zip(&areas).enumerate() {
-            self.draw_panel(a, p, i + 1 == self.panels.len())?;
+        for (i, ((p, a), axis)) in self.panels.iter().zip(&areas).zip(&axes).enumerate() {
+            self.draw_panel(a, p, *axis, i + 1 == self.panels.len())?;
         }
         Ok(())
     }
@@ -379,11 +490,22 @@ impl Figure {
         &self,
         area: &DrawingArea<DB, Shift>,
         p: &Panel,
+        axis: Axis,
         last: bool,
     ) -> DrawResult<DB> {
-        let (y0, y1) = p.y_range();
+        let (y0, y1) = p.y_range(axis);
+        let top = if p.caption.is_some() { CAPTION_ROW } else { 0 };
+        if let Some(c) = &p.caption {
+            area.draw(&Text::new(
+                c.clone(),
+                ((MARGIN_LEFT + Y_LABEL_AREA) as i32, (top / 2 + 4) as i32),
+                font(CAPTION_FONT)
+                    .color(&RGBColor(50, 50, 50))
+                    .pos(Pos::new(HPos::Left, VPos::Center)),
+            ))?;
+        }
         let mut chart = ChartBuilder::on(area)
-            .margin_top(8)
+            .margin_top(8 + top)
             .margin_bottom(4)
             .margin_left(MARGIN_LEFT)
             .margin_right(MARGIN_RIGHT)
@@ -397,17 +519,38 @@ impl Figure {
             .axis_desc_style(font(DESC_FONT))
             .y_desc(p.y_desc.clone())
             .x_labels(12)
-            .y_labels(6)
             .x_label_formatter(&xf)
             .y_label_formatter(&yf)
             .max_light_lines(2)
             .light_line_style(RGBColor(240, 240, 240))
             .bold_line_style(RGBColor(215, 215, 215))
             .axis_style(RGBColor(60, 60, 60));
+        match axis {
+            Axis::Linear => {
+                mesh.y_labels(6);
+            }
+            Axis::SymLog(_) => {
+                // Decade ticks are drawn below; plotters' evenly spaced ones would read wrong.
+                mesh.y_labels(0);
+            }
+        }
         if last {
             mesh.x_desc("t [s]");
         }
         mesh.draw()?;
+        if let Axis::SymLog(c) = axis {
+            let ticks: Vec<((i32, i32), String)> = symlog_ticks((y0, y1), c)
+                .into_iter()
+                .map(|(y, label)| (chart.backend_coord(&(self.x.0, y)), label))
+                .collect();
+            for (y, _) in symlog_ticks((y0, y1), c) {
+                chart.draw_series(LineSeries::new(
+                    [(self.x.0, y), (self.x.1, y)],
+                    ShapeStyle::from(RGBColor(215, 215, 215)).stroke_width(1),
+                ))?;
+            }
+            draw_y_tick_labels(area, &ticks)?;
+        }
 
         if y0 < 0.0 && y1 > 0.0 {
             chart.draw_series(LineSeries::new(
@@ -424,13 +567,30 @@ impl Figure {
                 ShapeStyle::from(grey).stroke_width(1),
             ))?;
         }
+        // Region thresholds: dash-dotted dark red across the panel.
+        let red = RGBColor(170, 30, 30);
+        for v in p.hlines.iter().map(|v| axis.map(*v)) {
+            if v.is_finite() && v > y0 && v < y1 {
+                chart.draw_series(DashedLineSeries::new(
+                    [(self.x.0, v), (self.x.1, v)],
+                    12,
+                    5,
+                    ShapeStyle::from(red).stroke_width(1),
+                ))?;
+            }
+        }
         // Keep absurd values near the plot so no backend rasterises enormous lines.
         let (lo, hi) = (y0 - (y1 - y0), y1 + (y1 - y0));
         for s in &p.series {
             for seg in &s.segments {
-                let pts: Vec<(f64, f64)> = seg.iter().map(|&(t, v)| (t, v.clamp(lo, hi))).collect();
+                let pts: Vec<(f64, f64)> = seg
+                    .iter()
+                    .map(|&(t, v)| (t, axis.map(v).clamp(lo, hi)))
+                    .collect();
                 for piece in split_sharp(&pts, |p| chart.backend_coord(p)) {
-                    if s.dashed {
+                    if s.dotted {
+                        chart.draw_series(DashedLineSeries::new(piece, 3, 4, s.style()))?;
+                    } else if s.dashed {
                         chart.draw_series(DashedLineSeries::new(piece, 10, 6, s.style()))?;
                     } else {
                         chart.draw_series(LineSeries::new(piece, s.style()))?;
@@ -439,6 +599,76 @@ impl Figure {
             }
         }
         Ok(())
+    }
+}
+
+/// Tick labels right-aligned left of the plotting area at absolute pixels `(x, y)` (`x` the
+/// plotting area's left edge).
+fn draw_y_tick_labels<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    ticks: &[((i32, i32), String)],
+) -> DrawResult<DB> {
+    let (bx, by) = area.get_base_pixel();
+    for ((x, y), label) in ticks {
+        area.draw(&Text::new(
+            label.clone(),
+            (x - bx - 8, y - by),
+            font(TICK_FONT).pos(Pos::new(HPos::Right, VPos::Center)),
+        ))?;
+    }
+    Ok(())
+}
+
+/// The ticks of a symmetric-log axis spanning `(lo, hi)` (transformed values) with linear
+/// range `c`: 0 and the powers of ten of magnitude at least `c` (every k-th decade, so about
+/// five per sign), as `(transformed position, label)`.
+pub(crate) fn symlog_ticks((lo, hi): (f64, f64), c: f64) -> Vec<(f64, String)> {
+    let mut out = Vec::new();
+    if lo <= 0.0 && hi >= 0.0 {
+        out.push((0.0, "0".to_string()));
+    }
+    let vmax = symlog_inv(hi.max(-lo).max(0.0), c);
+    if !(vmax.is_finite() && vmax > 0.0 && c > 0.0) {
+        return out;
+    }
+    let m0 = (c.log10().ceil() as i32).clamp(-300, 308);
+    let m1 = (vmax.log10().floor() as i32).clamp(-300, 308);
+    if m1 < m0 {
+        return out;
+    }
+    let step = ((m1 - m0 + 1) as f64 / 5.0).ceil().max(1.0) as usize;
+    for m in (m0..=m1).step_by(step) {
+        for sign in [1.0, -1.0] {
+            let y = symlog(sign * 10f64.powi(m), c);
+            if y >= lo && y <= hi {
+                let mag = if (-2..=4).contains(&m) {
+                    tick(10f64.powi(m), 10f64.powi(m))
+                } else {
+                    format!("1e{m}")
+                };
+                let label = if sign < 0.0 { format!("-{mag}") } else { mag };
+                out.push((y, label));
+            }
+        }
+    }
+    out
+}
+
+/// A number in at most 3 significant digits (scientific beyond 1e5 or below 1e-3).
+pub(crate) fn short(v: f64) -> String {
+    let a = v.abs();
+    if a <= 0.0 || !a.is_finite() {
+        return format!("{v}");
+    }
+    if !(1e-3..1e5).contains(&a) {
+        return format!("{v:.2e}");
+    }
+    let decimals = (2 - a.log10().floor() as i32).clamp(0, 6) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
     }
 }
 
@@ -490,12 +720,13 @@ fn draw_sample_line<DB: DrawingBackend>(
         stroke_width: 3,
         ..s.style()
     };
-    if s.dashed {
+    if s.dashed || s.dotted {
+        let (on, period) = if s.dotted { (3, 7) } else { (9, 14) };
         let mut a = x;
         while a < x + len {
-            let b = (a + 9).min(x + len);
+            let b = (a + on).min(x + len);
             area.draw(&PathElement::new(vec![(a, y), (b, y)], style))?;
-            a += 14;
+            a += period;
         }
         Ok(())
     } else {
@@ -523,15 +754,27 @@ fn tick(v: f64, span: f64) -> String {
     }
 }
 
-/// The plant region, reference-model region and stage of one run against time.
+/// One row of a timeline: step lines over levels with named ticks.
+#[derive(Debug, Clone)]
+struct Row {
+    desc: String,
+    /// `(points, solid)`: solid lines where the value is observed, thin dashed where held.
+    lines: Vec<(Vec<(f64, f64)>, bool)>,
+    color: RGBColor,
+    y: (f64, f64),
+    ticks: Vec<(f64, String)>,
+    /// Times of events in this row (hand-overs), drawn as short vertical ticks.
+    events: Vec<f64>,
+}
+
+/// The plant region, the reference-model region and the stage of every region of one run
+/// against time.
 #[derive(Debug, Clone)]
 pub(crate) struct TimelineFigure {
     title: String,
-    region: Vec<(f64, i32)>,
-    ref_region: Vec<(f64, i32)>,
-    stage: Vec<(f64, i32)>,
-    regions: i32,
+    rows: Vec<Row>,
     x: (f64, f64),
+    notes: Vec<String>,
 }
 
 /// The step plot of `f` over the samples: a point at the start, two at every change, one at
@@ -559,12 +802,73 @@ fn steps(tr: &Trace, f: impl Fn(&Sample) -> i32) -> Vec<(f64, i32)> {
     out
 }
 
+/// The MRAC weight of a sample's region: 0 in its PID stage, the blend weight while it blends,
+/// 1 in MRAC (a controller without a blend reports 0 or 1 there).
+fn mrac_weight(s: &Sample) -> f64 {
+    match s.stage {
+        Stage::Pid => 0.0,
+        Stage::Mrac if s.blend > 0.0 && s.blend < 1.0 => s.blend,
+        Stage::Mrac => 1.0,
+    }
+}
+
+/// The stage of region `i` (1-based) over the run as `(lines, solid)`: solid where the plant
+/// is in region `i` (the sample's own stage and blend), thin dashed where it is elsewhere (the
+/// value of its last visit held, PID before the first visit: the stage does not change
+/// outside the region, and a restart on entry shows at the entry sample).
+pub(crate) fn region_stage(tr: &Trace, i: usize) -> Vec<(Vec<(f64, f64)>, bool)> {
+    let mut out: Vec<(Vec<(f64, f64)>, bool)> = Vec::new();
+    let mut held = 0.0;
+    let mut cur: Option<(Vec<(f64, f64)>, bool)> = None;
+    for s in tr.iter().filter(|s| s.t.is_finite()) {
+        let inside = s.region == i;
+        let v = if inside { mrac_weight(&s) } else { held };
+        match cur.as_mut() {
+            Some((pts, solid)) if *solid == inside => {
+                if let Some(&(_, last)) = pts.last()
+                    && (last - v).abs() > 1e-12
+                {
+                    pts.push((s.t, last));
+                }
+                pts.push((s.t, v));
+            }
+            _ => {
+                // Join the new piece to the end of the last one.
+                let start = cur.as_ref().and_then(|(p, _)| p.last().copied());
+                if let Some(done) = cur.take() {
+                    out.push(done);
+                }
+                let mut pts = Vec::new();
+                if let Some((_, last)) = start {
+                    pts.push((s.t, last));
+                }
+                pts.push((s.t, v));
+                cur = Some((pts, inside));
+            }
+        }
+        if inside {
+            held = v;
+        }
+    }
+    out.extend(cur);
+    // Thin each piece to its corners: equal neighbours in the middle add nothing.
+    for (pts, _) in &mut out {
+        let mut thin: Vec<(f64, f64)> = Vec::with_capacity(pts.len());
+        for (k, p) in pts.iter().enumerate() {
+            let mid = k > 0 && k + 1 < pts.len();
+            let flat =
+                mid && (pts[k - 1].1 - p.1).abs() <= 1e-12 && (pts[k + 1].1 - p.1).abs() <= 1e-12;
+            if !flat {
+                thin.push(*p);
+            }
+        }
+        *pts = thin;
+    }
+    out
+}
+
 impl TimelineFigure {
     pub(crate) fn new(title: &str, tr: &Trace) -> Self {
-        let stage = |s: &Sample| match s.stage {
-            Stage::Pid => 0,
-            Stage::Mrac => 1,
-        };
         let region = steps(tr, |s| region_value(s.region));
         let (t0, t1) = region
             .iter()
@@ -584,26 +888,66 @@ impl TimelineFigure {
             .max()
             .map_or(1, region_value)
             .max(1);
+        let as_f = |v: Vec<(f64, i32)>| -> Vec<(Vec<(f64, f64)>, bool)> {
+            vec![(
+                v.into_iter().map(|(t, r)| (t, f64::from(r))).collect(),
+                true,
+            )]
+        };
+        let levels: Vec<(f64, String)> = (1..=regions)
+            .map(|r| (f64::from(r), r.to_string()))
+            .collect();
+        let ry = (0.0, f64::from(regions) + 1.0);
+        let mut rows = vec![
+            Row {
+                desc: "plant region".into(),
+                lines: as_f(steps(tr, |s| region_value(s.region))),
+                color: PALETTE[0],
+                y: ry,
+                ticks: levels.clone(),
+                events: Vec::new(),
+            },
+            Row {
+                desc: "model region".into(),
+                lines: as_f(steps(tr, |s| region_value(s.ref_region))),
+                color: PALETTE[1],
+                y: ry,
+                ticks: levels,
+                events: Vec::new(),
+            },
+        ];
+        let handovers = tr.handovers();
+        for i in 1..=regions {
+            let idx = usize::try_from(i).unwrap_or(usize::MAX);
+            rows.push(Row {
+                desc: format!("stage, region {i}"),
+                lines: region_stage(tr, idx),
+                color: PALETTE[2],
+                y: (-0.3, 1.3),
+                ticks: vec![(0.0, "pid".into()), (1.0, "mrac".into())],
+                events: handovers
+                    .iter()
+                    .filter(|(_, r)| *r == idx)
+                    .map(|(t, _)| *t)
+                    .collect(),
+            });
+        }
         Self {
             title: title.to_string(),
-            region,
-            ref_region: steps(tr, |s| region_value(s.ref_region)),
-            stage: steps(tr, stage),
-            regions,
+            rows,
             x,
+            notes: vec![
+                "stage rows: solid while the plant is in the region (between pid and mrac: \
+                 the blend), dashed while it is elsewhere (the stage is held); | hand-over"
+                    .into(),
+            ],
         }
     }
 
-    /// One step-plot row over the integer levels `lo..=hi` (one level of padding each side).
-    #[allow(clippy::too_many_arguments)]
     fn draw_row<DB: DrawingBackend>(
         &self,
         area: &DrawingArea<DB, Shift>,
-        desc: &str,
-        points: &[(f64, i32)],
-        color: RGBColor,
-        (lo, hi): (i32, i32),
-        names: &dyn Fn(i32) -> String,
+        row: &Row,
         last: bool,
     ) -> DrawResult<DB> {
         let mut chart = ChartBuilder::on(area)
@@ -613,23 +957,15 @@ impl TimelineFigure {
             .margin_right(MARGIN_RIGHT)
             .x_label_area_size(X_LABEL_AREA + if last { X_DESC_EXTRA } else { 0 })
             .y_label_area_size(Y_LABEL_AREA)
-            .build_cartesian_2d(self.x.0..self.x.1, (lo - 1)..(hi + 1))?;
-        let yf = |v: &i32| {
-            if (lo..=hi).contains(v) {
-                names(*v)
-            } else {
-                String::new()
-            }
-        };
+            .build_cartesian_2d(self.x.0..self.x.1, row.y.0..row.y.1)?;
         let xf = |v: &f64| tick(*v, self.x.1 - self.x.0);
         let mut mesh = chart.configure_mesh();
         mesh.label_style(font(TICK_FONT))
             .axis_desc_style(font(DESC_FONT))
-            .y_desc(desc)
+            .y_desc(row.desc.as_str())
             .x_labels(12)
-            .y_labels((hi - lo + 3) as usize)
+            .y_labels(0)
             .x_label_formatter(&xf)
-            .y_label_formatter(&yf)
             .max_light_lines(2)
             .light_line_style(RGBColor(240, 240, 240))
             .bold_line_style(RGBColor(215, 215, 215))
@@ -638,12 +974,36 @@ impl TimelineFigure {
             mesh.x_desc("t [s]");
         }
         mesh.draw()?;
-        let style = ShapeStyle {
-            color: color.to_rgba(),
-            filled: false,
-            stroke_width: LINE_WIDTH + 1,
-        };
-        chart.draw_series(LineSeries::new(points.iter().copied(), style))?;
+        let ticks: Vec<((i32, i32), String)> = row
+            .ticks
+            .iter()
+            .map(|(y, l)| (chart.backend_coord(&(self.x.0, *y)), l.clone()))
+            .collect();
+        for (y, _) in &row.ticks {
+            chart.draw_series(LineSeries::new(
+                [(self.x.0, *y), (self.x.1, *y)],
+                ShapeStyle::from(RGBColor(225, 225, 225)).stroke_width(1),
+            ))?;
+        }
+        draw_y_tick_labels(area, &ticks)?;
+        for t in &row.events {
+            chart.draw_series(LineSeries::new(
+                [(*t, row.y.0), (*t, row.y.1)],
+                ShapeStyle::from(RGBColor(90, 90, 90)).stroke_width(1),
+            ))?;
+        }
+        for (pts, solid) in &row.lines {
+            let style = ShapeStyle {
+                color: row.color.to_rgba(),
+                filled: false,
+                stroke_width: if *solid { LINE_WIDTH + 1 } else { 1 },
+            };
+            if *solid {
+                chart.draw_series(LineSeries::new(pts.iter().copied(), style))?;
+            } else {
+                chart.draw_series(DashedLineSeries::new(pts.iter().copied(), 6, 5, style))?;
+            }
+        }
         Ok(())
     }
 }
@@ -655,46 +1015,32 @@ fn region_value(r: usize) -> i32 {
 
 impl Scene for TimelineFigure {
     fn size(&self) -> (u32, u32) {
-        TIMELINE_SIZE
+        let extra = self.rows.len().saturating_sub(3) as u32;
+        (TIMELINE_SIZE.0, TIMELINE_SIZE.1 + extra * TIMELINE_ROW)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         let area = root.titled(&self.title, font(TITLE_FONT))?;
-        let (_, h) = area.dim_in_pixel();
-        let base = h.saturating_sub(X_DESC_EXTRA) / 3;
-        let rows = area.split_by_breakpoints(Vec::<u32>::new(), vec![base, 2 * base]);
-        let levels = (1, self.regions);
-        let region_name = |v: i32| v.to_string();
-        let stage_name = |v: i32| if v > 0 { "mrac" } else { "pid" }.to_string();
-        if let [a, b, c] = rows.as_slice() {
-            let (region, model) = (&self.region, &self.ref_region);
-            self.draw_row(
-                a,
-                "plant region",
-                region,
-                PALETTE[0],
-                levels,
-                &region_name,
-                false,
-            )?;
-            self.draw_row(
-                b,
-                "model region",
-                model,
-                PALETTE[1],
-                levels,
-                &region_name,
-                false,
-            )?;
-            self.draw_row(
-                c,
-                "stage",
-                &self.stage,
-                PALETTE[2],
-                (0, 1),
-                &stage_name,
-                true,
-            )?;
+        let left = (MARGIN_LEFT + Y_LABEL_AREA) as i32;
+        let (note_area, rest) = area.split_vertically(self.notes.len() as u32 * NOTE_ROW);
+        for (i, note) in self.notes.iter().enumerate() {
+            note_area.draw(&Text::new(
+                note.clone(),
+                (left, (i as u32 * NOTE_ROW + NOTE_ROW / 2) as i32),
+                font(NOTE_FONT)
+                    .color(&RGBColor(60, 60, 60))
+                    .pos(Pos::new(HPos::Left, VPos::Center)),
+            ))?;
+        }
+        let (_, h) = rest.dim_in_pixel();
+        let k = self.rows.len().max(1) as u32;
+        let base = h.saturating_sub(X_DESC_EXTRA) / k;
+        let areas = rest.split_by_breakpoints(
+            Vec::<u32>::new(),
+            (1..k).map(|i| i * base).collect::<Vec<_>>(),
+        );
+        for (i, (row, a)) in self.rows.iter().zip(&areas).enumerate() {
+            self.draw_row(a, row, i + 1 == self.rows.len())?;
         }
         Ok(())
     }

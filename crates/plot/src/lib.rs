@@ -32,6 +32,7 @@
 //! # }
 //! ```
 
+pub mod explain;
 mod figure;
 pub mod study;
 
@@ -40,6 +41,10 @@ use std::path::{Path, PathBuf};
 use plotters::style::RGBColor;
 use pwlctl_sim::trace::Trace;
 
+pub use explain::{
+    AxisLabel, Decor, Labels, SYMLOG_ABSOLUTE, SYMLOG_RATIO, Threshold, identical_to, symlog,
+    thresholds,
+};
 use figure::{Figure, Panel, Scene, Series, TimelineFigure};
 
 /// The font family of every text element (registered with plotters for PNG output, named in
@@ -50,8 +55,12 @@ pub const FONT_FAMILY: &str = "DejaVu Sans";
 /// [`overlay`] (and of the SVG canvas).
 pub const SIZE: (u32, u32) = (1200, 800);
 
-/// Size in pixels (width, height) of the PNG of [`timeline`] (and of the SVG canvas).
+/// Size in pixels (width, height) of the PNG of [`timeline`] (and of the SVG canvas) for a
+/// run in one region (three rows); every further region adds a stage row of [`TIMELINE_ROW`].
 pub const TIMELINE_SIZE: (u32, u32) = (1200, 560);
+
+/// The height in pixels each stage row beyond the first adds to a [`timeline`].
+pub const TIMELINE_ROW: u32 = 150;
 
 /// Run colours in order: the colour-blind-safe palette of Okabe & Ito (2008) without its
 /// yellow (too light on white) and black (kept for the reference model).
@@ -129,12 +138,17 @@ pub enum PlotError {
     },
 }
 
+/// Most state panels in one figure: more states are split over several figures
+/// (`<stem>`, `<stem>-2`, ...).
+pub const STATES_PER_FIGURE: usize = 4;
+
 /// Plots each state `x_j` of every run against the reference-model state `x_mj` (taken from the
 /// first run, drawn once, dashed black), one panel per state, as in Figures 7-9 and 14-15;
 /// with a time `window` `(from, to)` in seconds, the transient zoom of Figures 11-13.
 ///
 /// `labels` names the state axes (`"x1 [position]"`, ...); states without a label are called
-/// `x1`, `x2`, ...
+/// `x1`, `x2`, ... More than [`STATES_PER_FIGURE`] states are split over several figures as by
+/// [`states_with`].
 ///
 /// # Errors
 /// [`PlotError`] when `runs` is empty, a trace is empty or of another dimension than the
@@ -147,20 +161,64 @@ pub fn states(
     window: Option<(f64, f64)>,
 ) -> Result<(), PlotError> {
     let n = check_runs(stem, runs)?;
+    let mut l = Labels::plain(n);
+    for (j, text) in labels.iter().enumerate().take(n) {
+        l.states[j] = AxisLabel::plain(*text);
+    }
+    let decor = Decor {
+        labels: Some(l),
+        ..Decor::default()
+    };
+    states_with(stem, title, runs, window, &decor).map(|_| ())
+}
+
+/// [`states`] with the [`Decor`]: labels with units, the reference `r` in the panel of
+/// `decor.reference_on`, region thresholds on their state, marker lines and notes. A run that
+/// hides an earlier identical one is named `later = earlier (identical)` in the legend and
+/// drawn dashed; a curve far beyond the reference range turns its panel symmetric-log (with a
+/// note). More than [`STATES_PER_FIGURE`] states go to several figures: `<stem>` holds
+/// `x1..x4`, `<stem>-2` the next four, ...
+///
+/// Returns the files written.
+///
+/// # Errors
+/// As [`states`].
+pub fn states_with(
+    stem: &Path,
+    title: &str,
+    runs: &[(&str, &Trace)],
+    window: Option<(f64, f64)>,
+    decor: &Decor,
+) -> Result<Vec<PathBuf>, PlotError> {
+    let n = check_runs(stem, runs)?;
     let (t0, t1) = time_range(stem, runs, window)?;
+    let labels = decor.labels(n);
+    let same = identical_to(runs);
     let mut panels = Vec::with_capacity(n);
     for j in 0..n {
-        let mut series = run_series(runs, (t0, t1), |s| s.x.get(j).copied());
+        let mut series = run_series(runs, &same, (t0, t1), |s| s.x.get(j).copied());
         series.push(reference_series(runs, (t0, t1), j));
-        panels.push(Panel::new(state_label(labels, j), series));
+        if decor.reference_on == Some(j) {
+            series.push(r_series(runs, (t0, t1)));
+        }
+        let mut p = Panel::labelled(&labels.state(j), series);
+        p.scale = Some(state_scale(runs, j, decor));
+        p.hlines = decor
+            .thresholds
+            .iter()
+            .filter(|t| t.state == j)
+            .map(|t| t.value)
+            .collect();
+        panels.push(p);
     }
-    let mut legend = run_legend(runs);
+    let mut legend = run_legend(runs, &same);
     legend.push(Series::legend_only(
         "reference model x_m",
         RGBColor(0, 0, 0),
         true,
     ));
-    Figure::new(title, legend, panels, (t0, t1)).render(stem)
+    push_decor_legend(&mut legend, decor, n);
+    render_pages(stem, title, legend, panels, (t0, t1), decor, "x")
 }
 
 /// Plots the tracking errors `e_j = x_mj - x_j` of every run, one panel per state, all runs
@@ -174,15 +232,35 @@ pub fn errors(
     runs: &[(&str, &Trace)],
     window: Option<(f64, f64)>,
 ) -> Result<(), PlotError> {
+    errors_with(stem, title, runs, window, &Decor::default()).map(|_| ())
+}
+
+/// [`errors`] with the [`Decor`] (labels, markers, notes; thresholds and `r` are not drawn on
+/// errors), split over several figures as [`states_with`]. Returns the files written.
+///
+/// # Errors
+/// As [`states`].
+pub fn errors_with(
+    stem: &Path,
+    title: &str,
+    runs: &[(&str, &Trace)],
+    window: Option<(f64, f64)>,
+    decor: &Decor,
+) -> Result<Vec<PathBuf>, PlotError> {
     let n = check_runs(stem, runs)?;
     let (t0, t1) = time_range(stem, runs, window)?;
+    let labels = decor.labels(n);
+    let same = identical_to(runs);
     let panels = (0..n)
         .map(|j| {
-            let series = run_series(runs, (t0, t1), |s| s.e.get(j).copied());
-            Panel::new(format!("e{0} = xm{0} - x{0}", j + 1), series)
+            let series = run_series(runs, &same, (t0, t1), |s| s.e.get(j).copied());
+            let mut p = Panel::labelled(&labels.error(j), series);
+            p.scale = Some(state_scale(runs, j, decor));
+            p
         })
         .collect();
-    Figure::new(title, run_legend(runs), panels, (t0, t1)).render(stem)
+    let legend = run_legend(runs, &same);
+    render_pages(stem, title, legend, panels, (t0, t1), decor, "e")
 }
 
 /// Plots the control `u(t)` of every run in one panel, optionally over a time `window`
@@ -196,11 +274,71 @@ pub fn control(
     runs: &[(&str, &Trace)],
     window: Option<(f64, f64)>,
 ) -> Result<(), PlotError> {
-    check_runs(stem, runs)?;
+    control_with(stem, title, runs, window, &Decor::default()).map(|_| ())
+}
+
+/// [`control`] with the [`Decor`] (the input's label and unit, markers, notes). Returns the
+/// files written.
+///
+/// # Errors
+/// As [`states`].
+pub fn control_with(
+    stem: &Path,
+    title: &str,
+    runs: &[(&str, &Trace)],
+    window: Option<(f64, f64)>,
+    decor: &Decor,
+) -> Result<Vec<PathBuf>, PlotError> {
+    let n = check_runs(stem, runs)?;
     let (t0, t1) = time_range(stem, runs, window)?;
-    let series = run_series(runs, (t0, t1), |s| Some(s.u));
-    let panel = Panel::new("u".to_string(), series);
-    Figure::new(title, run_legend(runs), vec![panel], (t0, t1)).render(stem)
+    let labels = decor.labels(n);
+    let same = identical_to(runs);
+    let series = run_series(runs, &same, (t0, t1), |s| Some(s.u));
+    let mut panel = Panel::labelled(&labels.input, series);
+    panel.scale = input_scale(runs, decor);
+    let legend = run_legend(runs, &same);
+    render_pages(stem, title, legend, vec![panel], (t0, t1), decor, "u")
+}
+
+/// Plots the adaptive parameters `F_1..F_n` and `K` over time of every run that has them (MRAC
+/// and the switch controller; the parameters of the plant's current region, so a region change
+/// shows as a jump), one panel each, split over several figures above [`STATES_PER_FIGURE`]
+/// panels. Nothing is written when no run has parameters. Returns the files written.
+///
+/// # Errors
+/// As [`states`].
+pub fn params(
+    stem: &Path,
+    title: &str,
+    runs: &[(&str, &Trace)],
+    decor: &Decor,
+) -> Result<Vec<PathBuf>, PlotError> {
+    let n = check_runs(stem, runs)?;
+    let with: Vec<(&str, &Trace)> = runs
+        .iter()
+        .filter(|(_, tr)| tr.iter().any(|s| s.params.is_some()))
+        .copied()
+        .collect();
+    if with.is_empty() {
+        return Ok(Vec::new());
+    }
+    let (t0, t1) = time_range(stem, &with, None)?;
+    let labels = decor.labels(n);
+    let same = identical_to(&with);
+    let panels = (0..=n)
+        .map(|j| {
+            let series = run_series(&with, &same, (t0, t1), |s| {
+                s.params
+                    .and_then(|(f, k)| if j < n { f.get(j).copied() } else { Some(k) })
+            });
+            Panel::labelled(&labels.gain(j), series)
+        })
+        .collect();
+    let mut d = decor.clone();
+    d.notes
+        .push("F and K of the plant's current region (a region change is a jump)".into());
+    let legend = run_legend(&with, &same);
+    render_pages(stem, title, legend, panels, (t0, t1), &d, "F")
 }
 
 /// Plots the plant's own signals of every run (the subsea actuator's `y, v, p, xv,
@@ -244,12 +382,14 @@ pub fn plant(
             Panel::new((*name).to_string(), series)
         })
         .collect();
-    Figure::new(title, run_legend(runs), panels, (t0, t1)).render(stem)
+    let same = vec![None; runs.len()];
+    Figure::new(title, run_legend(runs, &same), panels, (t0, t1)).render(stem)
 }
 
 /// Plots the timeline of one run: the plant region and the reference-model region (1-based)
-/// as step plots, and the stage (`pid` or `mrac`) of the plant's region, in three compact rows
-/// ([`TIMELINE_SIZE`]).
+/// as step plots, then one stage row per region (`pid`, `mrac`, the blend between them, and a
+/// tick at its hand-over), solid while the plant is in that region and dashed (held) while it
+/// is elsewhere. [`TIMELINE_SIZE`] for one region, [`TIMELINE_ROW`] taller per further region.
 ///
 /// # Errors
 /// [`PlotError`] when the trace is empty or a file cannot be written.
@@ -275,12 +415,38 @@ pub fn overlay(
     runs: &[(&str, &Trace)],
     markers: &[(&str, f64)],
 ) -> Result<(), PlotError> {
+    let decor = Decor {
+        markers: markers
+            .iter()
+            .map(|(l, t)| ((*l).to_string(), *t))
+            .collect(),
+        ..Decor::default()
+    };
+    overlay_with(stem, title, runs, &decor).map(|_| ())
+}
+
+/// [`overlay`] with the [`Decor`]: labels, `r` and the thresholds of `x1` in its panel, markers
+/// and notes, identical runs named as by [`states_with`]. Returns the files written.
+///
+/// # Errors
+/// As [`states`].
+pub fn overlay_with(
+    stem: &Path,
+    title: &str,
+    runs: &[(&str, &Trace)],
+    decor: &Decor,
+) -> Result<Vec<PathBuf>, PlotError> {
     let n = check_runs(stem, runs)?;
     let (t0, t1) = time_range(stem, runs, None)?;
-    let mut xs = run_series(runs, (t0, t1), |s| s.x.first().copied());
+    let labels = decor.labels(n);
+    let same = identical_to(runs);
+    let mut xs = run_series(runs, &same, (t0, t1), |s| s.x.first().copied());
     xs.push(reference_series(runs, (t0, t1), 0));
-    let mut es = run_series(runs, (t0, t1), |s| s.e.first().copied());
-    let mut e_desc = "e1".to_string();
+    if decor.reference_on == Some(0) {
+        xs.push(r_series(runs, (t0, t1)));
+    }
+    let mut es = run_series(runs, &same, (t0, t1), |s| s.e.first().copied());
+    let mut e_label = labels.error(0);
     if n > 1 {
         for (k, (_, tr)) in runs.iter().enumerate() {
             let mut s = Series::from_trace(tr, (t0, t1), PALETTE[k % PALETTE.len()], |s| {
@@ -289,44 +455,174 @@ pub fn overlay(
             s.dashed = true;
             es.push(s);
         }
-        e_desc = "e1, e2 (dashed)".to_string();
+        let e2 = labels.error(1);
+        e_label = AxisLabel {
+            axis: if e_label.axis == e2.axis {
+                format!("{}, e2 (dashed)", e_label.axis)
+            } else {
+                format!("{}, {} (dashed)", e_label.axis, e2.axis)
+            },
+            caption: match (&e_label.caption, &e2.caption) {
+                (Some(a), Some(b)) => Some(format!("{a}; {b} (dashed)")),
+                _ => None,
+            },
+        };
     }
-    let us = run_series(runs, (t0, t1), |s| Some(s.u));
-    let panels = vec![
-        Panel::new(state_label(&[], 0), xs),
-        Panel::new(e_desc, es),
-        Panel::new("u".to_string(), us),
-    ];
-    let mut legend = run_legend(runs);
+    let us = run_series(runs, &same, (t0, t1), |s| Some(s.u));
+    let mut px = Panel::labelled(&labels.state(0), xs);
+    px.scale = Some(state_scale(runs, 0, decor));
+    px.hlines = decor
+        .thresholds
+        .iter()
+        .filter(|t| t.state == 0)
+        .map(|t| t.value)
+        .collect();
+    let mut pe = Panel::labelled(&e_label, es);
+    pe.scale = px.scale;
+    let mut pu = Panel::labelled(&labels.input, us);
+    pu.scale = input_scale(runs, decor);
+    let mut legend = run_legend(runs, &same);
     legend.push(Series::legend_only(
         "reference model x_m1",
         RGBColor(0, 0, 0),
         true,
     ));
-    let mut fig = Figure::new(title, legend, panels, (t0, t1));
-    fig.markers = markers
+    push_decor_legend(&mut legend, decor, 1);
+    render_pages(stem, title, legend, vec![px, pe, pu], (t0, t1), decor, "")
+}
+
+/// Legend entries for `r` and the thresholds, when drawn on one of the first `n` states.
+fn push_decor_legend(legend: &mut Vec<Series>, decor: &Decor, n: usize) {
+    if decor.reference_on.is_some_and(|j| j < n) {
+        let mut r = Series::legend_only("reference r", R_COLOUR, false);
+        r.dotted = true;
+        legend.push(r);
+    }
+    if decor.thresholds.iter().any(|t| t.state < n) {
+        legend.push(Series::legend_only(
+            "region threshold",
+            THRESHOLD_COLOUR,
+            true,
+        ));
+    }
+}
+
+const R_COLOUR: RGBColor = RGBColor(110, 110, 110);
+const THRESHOLD_COLOUR: RGBColor = RGBColor(170, 30, 30);
+
+/// The reference `r` of the first run, dotted grey.
+fn r_series(runs: &[(&str, &Trace)], window: (f64, f64)) -> Series {
+    let mut s = match runs.first() {
+        Some((_, tr)) => Series::from_trace(tr, window, R_COLOUR, |s| Some(s.r)),
+        None => Series::legend_only("", R_COLOUR, false),
+    };
+    s.dotted = true;
+    s
+}
+
+/// The reference range of state `j`: the largest magnitude of the first run's `x_mj` (and of
+/// `r` when drawn there), at least 1e-12.
+fn state_scale(runs: &[(&str, &Trace)], j: usize, decor: &Decor) -> f64 {
+    let Some((_, tr)) = runs.first() else {
+        return 1.0;
+    };
+    tr.iter()
+        .flat_map(|s| {
+            let r = if decor.reference_on == Some(j) {
+                s.r
+            } else {
+                0.0
+            };
+            [s.xm.get(j).copied().unwrap_or(0.0), r]
+        })
+        .filter(|v| v.is_finite())
+        .fold(1e-12f64, |m, v| m.max(v.abs()))
+}
+
+/// The reference range of `u`: its largest magnitude over the samples whose states are all
+/// within [`SYMLOG_RATIO`] times their reference range (before a divergence); `None` when there
+/// is no such sample.
+fn input_scale(runs: &[(&str, &Trace)], decor: &Decor) -> Option<f64> {
+    let n = runs.first().map_or(0, |(_, tr)| tr.n);
+    let scales: Vec<f64> = (0..n).map(|j| state_scale(runs, j, decor)).collect();
+    let m = runs
         .iter()
-        .filter(|(_, t)| t.is_finite() && *t >= t0 && *t <= t1)
-        .map(|(l, t)| ((*l).to_string(), *t))
+        .flat_map(|(_, tr)| tr.iter())
+        .filter(|s| {
+            s.x.iter()
+                .zip(&scales)
+                .all(|(x, c)| x.is_finite() && x.abs() <= SYMLOG_RATIO * c)
+        })
+        .map(|s| s.u.abs())
+        .filter(|u| u.is_finite())
+        .fold(0.0f64, f64::max);
+    (m > 0.0).then_some(m)
+}
+
+/// Renders `panels` as one figure, or as several of at most [`STATES_PER_FIGURE`] panels:
+/// `<stem>` then `<stem>-2`, ..., each title naming its panels (`symbol` 1-4, ...). Returns
+/// the files written.
+#[allow(clippy::too_many_arguments)]
+fn render_pages(
+    stem: &Path,
+    title: &str,
+    legend: Vec<Series>,
+    panels: Vec<Panel>,
+    x: (f64, f64),
+    decor: &Decor,
+    symbol: &str,
+) -> Result<Vec<PathBuf>, PlotError> {
+    let pages = panels.len().div_ceil(STATES_PER_FIGURE).max(1);
+    let mut files = Vec::new();
+    let markers: Vec<(String, f64)> = decor
+        .markers
+        .iter()
+        .filter(|(_, t)| t.is_finite() && *t >= x.0 && *t <= x.1)
+        .cloned()
         .collect();
-    fig.render(stem)
+    for (p, chunk) in panels.chunks(STATES_PER_FIGURE).enumerate() {
+        let (page_stem, page_title) = if pages == 1 {
+            (stem.to_path_buf(), title.to_string())
+        } else {
+            let first = p * STATES_PER_FIGURE + 1;
+            let last = first + chunk.len() - 1;
+            let mut s = stem.as_os_str().to_owned();
+            if p > 0 {
+                s.push(format!("-{}", p + 1));
+            }
+            (
+                PathBuf::from(s),
+                format!(
+                    "{title} ({symbol}{first}-{symbol}{last}, figure {} of {pages})",
+                    p + 1
+                ),
+            )
+        };
+        let mut fig = Figure::new(&page_title, legend.clone(), chunk.to_vec(), x);
+        fig.markers.clone_from(&markers);
+        fig.notes.clone_from(&decor.notes);
+        fig.render(&page_stem)?;
+        files.push(figure::with_suffix(&page_stem, "svg"));
+        files.push(figure::with_suffix(&page_stem, "png"));
+    }
+    Ok(files)
 }
 
-fn state_label(labels: &[&str], j: usize) -> String {
-    labels
-        .get(j)
-        .map_or_else(|| format!("x{}", j + 1), |l| (*l).to_string())
-}
-
-/// One solid series per run in palette order.
+/// One solid series per run in palette order; a run identical to an earlier one (`same`) is
+/// dashed so that the curve under it still shows.
 fn run_series(
     runs: &[(&str, &Trace)],
+    same: &[Option<usize>],
     window: (f64, f64),
     value: impl Fn(&pwlctl_sim::trace::Sample) -> Option<f64> + Copy,
 ) -> Vec<Series> {
     runs.iter()
         .enumerate()
-        .map(|(k, (_, tr))| Series::from_trace(tr, window, PALETTE[k % PALETTE.len()], value))
+        .map(|(k, (_, tr))| {
+            let mut s = Series::from_trace(tr, window, PALETTE[k % PALETTE.len()], value);
+            s.dashed = same.get(k).is_some_and(Option::is_some);
+            s
+        })
         .collect()
 }
 
@@ -342,10 +638,22 @@ fn reference_series(runs: &[(&str, &Trace)], window: (f64, f64), j: usize) -> Se
     s
 }
 
-fn run_legend(runs: &[(&str, &Trace)]) -> Vec<Series> {
+/// One legend entry per run; a run identical to an earlier one reads `later = earlier
+/// (identical)` and is dashed like its curves.
+fn run_legend(runs: &[(&str, &Trace)], same: &[Option<usize>]) -> Vec<Series> {
     runs.iter()
         .enumerate()
-        .map(|(k, (name, _))| Series::legend_only(name, PALETTE[k % PALETTE.len()], false))
+        .map(|(k, (name, _))| {
+            let colour = PALETTE[k % PALETTE.len()];
+            match same.get(k).copied().flatten() {
+                Some(j) => Series::legend_only(
+                    &format!("{name} = {} (identical)", runs[j].0),
+                    colour,
+                    true,
+                ),
+                None => Series::legend_only(name, colour, false),
+            }
+        })
         .collect()
 }
 

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use pwlctl_core::Stage;
-use pwlctl_plot::{PlotError, SIZE, TIMELINE_SIZE};
+use pwlctl_plot::{PlotError, SIZE, TIMELINE_ROW, TIMELINE_SIZE};
 use pwlctl_sim::trace::{Sample, Trace};
 
 /// A two-state run over `0..=2` s (dt = 0.01 s): `x_m = (1 - e^{-2t}, 2 e^{-2t})`, the plant
@@ -114,10 +114,18 @@ fn every_plot_writes_svg_and_png() {
 
     let stem = dir.path().join("timeline");
     pwlctl_plot::timeline(&stem, "Timeline", &pid).unwrap();
+    // Two regions: one stage row more than the single-region size.
     check(
         &stem,
-        TIMELINE_SIZE,
-        &["Timeline", "plant region", "model region", "stage", "mrac"],
+        (TIMELINE_SIZE.0, TIMELINE_SIZE.1 + TIMELINE_ROW),
+        &[
+            "Timeline",
+            "plant region",
+            "model region",
+            "stage, region 1",
+            "stage, region 2",
+            "mrac",
+        ],
     );
 
     // Nested, not yet existing directory; a stem with a dot keeps it.
