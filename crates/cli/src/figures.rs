@@ -1,23 +1,38 @@
 //! Figures: the paper's Figures 7-15 for `reproduce`, and the plots of `run` and `compare`
 //! (each as SVG and PNG, drawn by `pwlctl-plot`).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use pwlctl_sim::scenario::ControllerKind;
-use pwlctl_sim::solver::RunResult;
+use pwlctl_plot::{Decor, Labels};
+use pwlctl_sim::scenario::{ControllerKind, Scenario};
+use pwlctl_sim::solver::{RunResult, RunStatus};
 use pwlctl_sim::trace::Trace;
 use pwlctl_studies::reproduce::PresetRun;
 
-const HYDRAULIC: [&str; 2] = ["x1 (piston position)", "x2 (piston velocity)"];
-
-fn find(runs: &[PresetRun], case: u8, kind: ControllerKind) -> Option<&Trace> {
-    runs.iter()
-        .find(|r| r.case == case && r.kind == kind)
-        .map(|r| &r.result.trace)
+fn find(runs: &[PresetRun], case: u8, kind: ControllerKind) -> Option<&PresetRun> {
+    runs.iter().find(|r| r.case == case && r.kind == kind)
 }
 
-/// Figures 7-15 of the paper for one preset, in `dir/figures/`.
+/// The traces of several preset runs, named by controller, and their decoration.
+fn group<'a>(rs: &[&'a PresetRun]) -> (Vec<(&'a str, &'a Trace)>, Decor) {
+    let list: Vec<(&str, &Trace)> = rs
+        .iter()
+        .map(|r| (r.kind.as_str(), &r.result.trace))
+        .collect();
+    let notes = rs
+        .iter()
+        .filter_map(|r| ended_note(r.kind.as_str(), &r.result))
+        .collect();
+    let n = rs.first().map_or(1, |r| r.result.trace.n);
+    let d = rs.first().map_or_else(Decor::default, |r| {
+        decor(&r.scenario, n, compare_markers(&list), notes)
+    });
+    (list, d)
+}
+
+/// Figures 7-15 of the paper for one preset, in `dir/figures/`, with the presets' names and
+/// units, `r`, the region threshold, the reference steps and hand-overs marked.
 pub fn reproduce(dir: &Path, preset: &str, runs: &[PresetRun]) -> Result<()> {
     let fig = dir.join("figures");
     std::fs::create_dir_all(&fig).with_context(|| format!("cannot create {}", fig.display()))?;
@@ -29,24 +44,33 @@ pub fn reproduce(dir: &Path, preset: &str, runs: &[PresetRun]) -> Result<()> {
         return Ok(());
     };
     let tag = format!("{preset}, Case 1 (r = +1 then -1 at t = 20 s)");
-    let all = [("pid", pid1), ("mrac", mrac1), ("switch", sw1)];
-    let single = |name: &str, title: &str, tr: &Trace, window| {
-        pwlctl_plot::states(
+    let single = |name: &str, title: &str, r: &PresetRun, window| -> Result<()> {
+        let label = title.split(':').next().unwrap_or("");
+        let d = decor(
+            &r.scenario,
+            r.result.trace.n,
+            pwlctl_plot::markers(&r.result.trace, ""),
+            ended_note(label, &r.result).into_iter().collect(),
+        );
+        pwlctl_plot::states_with(
             &fig.join(name),
             title,
-            &[(title.split(':').next().unwrap_or(""), tr)],
-            &HYDRAULIC,
+            &[(label, &r.result.trace)],
             window,
-        )
+            &d,
+        )?;
+        Ok(())
     };
     single("fig07_mrac", &format!("MRAC: {tag}"), mrac1, None)?;
     single("fig08_pid", &format!("PID: {tag}"), pid1, None)?;
     single("fig09_switch", &format!("switch: {tag}"), sw1, None)?;
-    pwlctl_plot::errors(
+    let (all, d) = group(&[pid1, mrac1, sw1]);
+    pwlctl_plot::errors_with(
         &fig.join("fig10_errors"),
         &format!("Errors: {tag}"),
         &all,
         None,
+        &d,
     )?;
     let zoom = Some((0.0, 2.0));
     single(
@@ -67,23 +91,30 @@ pub fn reproduce(dir: &Path, preset: &str, runs: &[PresetRun]) -> Result<()> {
         sw1,
         zoom,
     )?;
-    pwlctl_plot::states(
+    pwlctl_plot::states_with(
         &fig.join("case1_states"),
         &format!("All controllers: {tag}"),
         &all,
-        &HYDRAULIC,
         None,
+        &d,
     )?;
-    pwlctl_plot::control(
+    pwlctl_plot::control_with(
         &fig.join("case1_control"),
         &format!("Control u: {tag}"),
         &all,
         None,
+        &d,
+    )?;
+    pwlctl_plot::params(
+        &fig.join("case1_params"),
+        &format!("Adaptive parameters: {tag}"),
+        &all,
+        &d,
     )?;
     pwlctl_plot::timeline(
         &fig.join("case1_timeline"),
         &format!("Regions and stages, switch: {tag}"),
-        sw1,
+        &sw1.result.trace,
     )?;
     if let (Some(mrac2), Some(sw2), Some(pid2)) = (
         find(runs, 2, ControllerKind::Mrac),
@@ -93,118 +124,182 @@ pub fn reproduce(dir: &Path, preset: &str, runs: &[PresetRun]) -> Result<()> {
         let tag2 = format!("{preset}, Case 2 (r = 10)");
         single("fig14_mrac_case2", &format!("MRAC: {tag2}"), mrac2, None)?;
         single("fig15_switch_case2", &format!("switch: {tag2}"), sw2, None)?;
-        let all2 = [("pid", pid2), ("mrac", mrac2), ("switch", sw2)];
-        pwlctl_plot::errors(
+        let (all2, d2) = group(&[pid2, mrac2, sw2]);
+        pwlctl_plot::errors_with(
             &fig.join("case2_errors"),
             &format!("Errors: {tag2}"),
             &all2,
             None,
+            &d2,
         )?;
         pwlctl_plot::timeline(
             &fig.join("case2_timeline"),
             &format!("Regions and stages, switch: {tag2}"),
-            sw2,
+            &sw2.result.trace,
         )?;
     }
     Ok(())
 }
 
-fn labels(n: usize) -> Vec<String> {
-    (1..=n).map(|j| format!("x{j}")).collect()
+/// The decoration of a scenario's time plots: its `[names]` in the axis labels, `r` in the panel
+/// of `x1` (the state the examples' `r` sets), the region thresholds on their state, the given
+/// marker lines and notes.
+fn decor(sc: &Scenario, n: usize, markers: Vec<(String, f64)>, notes: Vec<String>) -> Decor {
+    Decor {
+        labels: Some(Labels::from_names(&sc.names, n)),
+        markers,
+        thresholds: pwlctl_plot::thresholds(&sc.regions),
+        reference_on: Some(0),
+        notes,
+    }
 }
 
-/// The plots of `run`: states, errors, control and (for a switch) the region/stage timeline.
-pub fn run(dir: &Path, name: &str, kind: ControllerKind, r: &RunResult) -> Result<()> {
+/// A note for a run that ended before its horizon (kept in the plots up to its end).
+fn ended_note(label: &str, r: &RunResult) -> Option<String> {
+    (r.status != RunStatus::Completed).then(|| {
+        format!(
+            "{label}: {}; plotted up to its end",
+            crate::report::status_text(&r.status)
+        )
+    })
+}
+
+/// The plots of `run`: states (four per figure), errors, control, the adaptive parameters
+/// `F`, `K` (for MRAC and the switch), the region/stage timeline and the plant's own signals,
+/// with the scenario's names and units, `r`, the region thresholds, every reference step and
+/// hand-over marked, and a note when the run ended early. Returns the files written.
+pub fn run(
+    dir: &Path,
+    name: &str,
+    sc: &Scenario,
+    kind: ControllerKind,
+    r: &RunResult,
+) -> Result<Vec<PathBuf>> {
     let tr = &r.trace;
     if tr.is_empty() {
-        return Ok(());
+        return Ok(Vec::new());
     }
-    let l = labels(tr.n);
-    let l: Vec<&str> = l.iter().map(String::as_str).collect();
     let k = kind.as_str();
     let runs = [(k, tr)];
-    pwlctl_plot::states(
+    let marks = pwlctl_plot::markers(tr, "");
+    let d = decor(sc, tr.n, marks, ended_note(k, r).into_iter().collect());
+    let mut files = Vec::new();
+    files.extend(pwlctl_plot::states_with(
         &dir.join("states"),
         &format!("{name}: {k}"),
         &runs,
-        &l,
         None,
-    )?;
-    pwlctl_plot::errors(
+        &d,
+    )?);
+    files.extend(pwlctl_plot::errors_with(
         &dir.join("errors"),
         &format!("{name}: {k}, errors"),
         &runs,
         None,
-    )?;
-    pwlctl_plot::control(
+        &d,
+    )?);
+    files.extend(pwlctl_plot::control_with(
         &dir.join("control"),
         &format!("{name}: {k}, control"),
         &runs,
         None,
-    )?;
-    pwlctl_plot::timeline(
-        &dir.join("timeline"),
-        &format!("{name}: {k}, regions and stages"),
-        tr,
-    )?;
+        &d,
+    )?);
+    files.extend(pwlctl_plot::params(
+        &dir.join("params"),
+        &format!("{name}: {k}, adaptive parameters"),
+        &runs,
+        &d,
+    )?);
+    let timeline = dir.join("timeline");
+    pwlctl_plot::timeline(&timeline, &format!("{name}: {k}, regions and stages"), tr)?;
+    files.push(timeline.with_extension("svg"));
+    files.push(timeline.with_extension("png"));
     // The plant's own signals (the subsea actuator's physical states, contact mode and applied
     // command; v is x2 of the states plot).
-    pwlctl_plot::plant(
-        &dir.join("plant"),
-        &format!("{name}: {k}, plant (SI)"),
-        &runs,
-        &["v"],
-    )?;
-    Ok(())
+    if tr.plant_signals().iter().any(|s| *s != "v") {
+        let plant = dir.join("plant");
+        pwlctl_plot::plant(&plant, &format!("{name}: {k}, plant (SI)"), &runs, &["v"])?;
+        files.push(plant.with_extension("svg"));
+        files.push(plant.with_extension("png"));
+    }
+    Ok(files)
 }
 
-/// The overlay plot of `compare`, with every variant's hand-overs marked.
-/// Runs that ended early are left out of the plots: their blow-up would stretch every axis (the
-/// table says how they ended).
-pub fn compare(dir: &Path, name: &str, runs: &[(String, RunResult)]) -> Result<()> {
-    let list: Vec<(&str, &Trace)> = runs
-        .iter()
-        .filter(|(_, r)| {
-            !r.trace.is_empty() && r.status == pwlctl_sim::solver::RunStatus::Completed
-        })
-        .map(|(l, r)| (l.as_str(), &r.trace))
-        .collect();
-    if list.is_empty() {
-        return Ok(());
-    }
+/// The marker lines of several runs: every reference step once (the runs share `r`), every
+/// run's hand-overs labelled with its name.
+fn compare_markers(list: &[(&str, &Trace)]) -> Vec<(String, f64)> {
     let mut marks: Vec<(String, f64)> = Vec::new();
-    for (label, tr) in &list {
+    for (label, tr) in list {
         for (m, t) in pwlctl_plot::markers(tr, &format!("{label}: ")) {
             if !marks
                 .iter()
-                .any(|(n, s)| n == &m || (m.starts_with("r =") && (s - t).abs() < 1e-9))
+                .any(|(n, s)| (s - t).abs() < 1e-9 && (n == &m || m.starts_with("r =")))
             {
                 marks.push((m, t));
             }
         }
     }
-    let marks: Vec<(&str, f64)> = marks.iter().map(|(l, t)| (l.as_str(), *t)).collect();
-    pwlctl_plot::overlay(
+    marks.sort_by(|a, b| a.1.total_cmp(&b.1));
+    marks
+}
+
+/// The plots of `compare`: the overlay with every reference step and every variant's
+/// hand-overs marked, the states, errors, control and adaptive parameters of all variants.
+/// Variants that ended early are kept up to their end and named in a note; an axis that
+/// their blow-up would stretch turns symmetric-log; a variant identical to an earlier one is
+/// named so in the legend. Returns the files written.
+pub fn compare(dir: &Path, sc: &Scenario, runs: &[(String, RunResult)]) -> Result<Vec<PathBuf>> {
+    let name = &sc.name;
+    let kept: Vec<&(String, RunResult)> =
+        runs.iter().filter(|(_, r)| !r.trace.is_empty()).collect();
+    let list: Vec<(&str, &Trace)> = kept.iter().map(|(l, r)| (l.as_str(), &r.trace)).collect();
+    let Some((_, first)) = list.first() else {
+        return Ok(Vec::new());
+    };
+    let mut notes: Vec<String> = kept.iter().filter_map(|(l, r)| ended_note(l, r)).collect();
+    let empty: Vec<&str> = runs
+        .iter()
+        .filter(|(_, r)| r.trace.is_empty())
+        .map(|(l, _)| l.as_str())
+        .collect();
+    if !empty.is_empty() {
+        notes.push(format!("no samples to plot: {}", empty.join(", ")));
+    }
+    let d = decor(sc, first.n, compare_markers(&list), notes);
+    let mut files = Vec::new();
+    files.extend(pwlctl_plot::overlay_with(
         &dir.join("overlay"),
         &format!("{name}: compare"),
         &list,
-        &marks,
-    )?;
-    let l = labels(list[0].1.n);
-    let l: Vec<&str> = l.iter().map(String::as_str).collect();
-    pwlctl_plot::states(
+        &d,
+    )?);
+    files.extend(pwlctl_plot::states_with(
         &dir.join("states"),
         &format!("{name}: states"),
         &list,
-        &l,
         None,
-    )?;
-    pwlctl_plot::errors(&dir.join("errors"), &format!("{name}: errors"), &list, None)?;
-    pwlctl_plot::control(
+        &d,
+    )?);
+    files.extend(pwlctl_plot::errors_with(
+        &dir.join("errors"),
+        &format!("{name}: errors"),
+        &list,
+        None,
+        &d,
+    )?);
+    files.extend(pwlctl_plot::control_with(
         &dir.join("control"),
         &format!("{name}: control"),
         &list,
         None,
-    )?;
-    Ok(())
+        &d,
+    )?);
+    files.extend(pwlctl_plot::params(
+        &dir.join("params"),
+        &format!("{name}: adaptive parameters"),
+        &list,
+        &d,
+    )?);
+    Ok(files)
 }

@@ -392,7 +392,7 @@ fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> 
         rows.push(row(v, &r));
         runs.push((v.label.clone(), r));
     }
-    figures::compare(&out, &sc.name, &runs)?;
+    figures::compare(&out, &sc, &runs)?;
     let doc = serde_json::json!({ "scenario": sc.file, "name": sc.name, "variants": rows });
     std::fs::write(
         out.join("compare.json"),

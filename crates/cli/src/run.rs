@@ -128,7 +128,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     });
     let text = serde_json::to_string_pretty(&summary)? + "\n";
     write_atomic(&out.join("summary.json"), text.as_bytes())?;
-    figures::run(&out, &sc.name, kind, &result)?;
+    figures::run(&out, &sc.name, &sc, kind, &result)?;
     let what = if a.no_trace {
         "summary.json and plots"
     } else {

@@ -450,7 +450,7 @@ pub fn rerun(
         serde_json::to_string_pretty(&summary)? + "\n",
     )
     .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
-    crate::figures::run(&out, &format!("{} run {i}", st.name), o.kind, result)?;
+    crate::figures::run(&out, &format!("{} run {i}", st.name), sc, o.kind, result)?;
     if json {
         outln!("{}", serde_json::to_string_pretty(&summary)?);
     } else {

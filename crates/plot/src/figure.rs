@@ -37,6 +37,8 @@ const NOTE_ROW: u32 = 24;
 const NOTE_FONT: u32 = 18;
 const CAPTION_FONT: u32 = 18;
 const CAPTION_ROW: u32 = 22;
+/// The least vertical distance (px) between two drawn y tick labels.
+const MIN_TICK_GAP: i32 = 20;
 
 const LINE_WIDTH: u32 = 2;
 /// Columns of the min/max decimation (about one per pixel of the plotting width).
@@ -271,6 +273,11 @@ impl Panel {
         let mut p = Self::new(label.axis.clone(), series);
         p.caption.clone_from(&label.caption);
         p
+    }
+
+    /// The quantity's symbol: the axis text without its unit (`x1` of `x1 [mm]`).
+    pub(crate) fn symbol(&self) -> &str {
+        self.y_desc.split(" [").next().unwrap_or(&self.y_desc)
     }
 
     fn values(&self) -> impl Iterator<Item = f64> + '_ {
@@ -604,12 +611,18 @@ impl Figure {
 
 /// Tick labels right-aligned left of the plotting area at absolute pixels `(x, y)` (`x` the
 /// plotting area's left edge).
+/// Ticks closer than [`MIN_TICK_GAP`] px to an earlier one are left out (earlier ones win).
 fn draw_y_tick_labels<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     ticks: &[((i32, i32), String)],
 ) -> DrawResult<DB> {
     let (bx, by) = area.get_base_pixel();
+    let mut kept: Vec<i32> = Vec::new();
     for ((x, y), label) in ticks {
+        if kept.iter().any(|k| (k - y).abs() < MIN_TICK_GAP) {
+            continue;
+        }
+        kept.push(*y);
         area.draw(&Text::new(
             label.clone(),
             (x - bx - 8, y - by),
@@ -833,14 +846,17 @@ pub(crate) fn region_stage(tr: &Trace, i: usize) -> Vec<(Vec<(f64, f64)>, bool)>
                 pts.push((s.t, v));
             }
             _ => {
-                // Join the new piece to the end of the last one.
+                // The new piece starts where the last one ends (its last sample).
                 let start = cur.as_ref().and_then(|(p, _)| p.last().copied());
                 if let Some(done) = cur.take() {
                     out.push(done);
                 }
                 let mut pts = Vec::new();
-                if let Some((_, last)) = start {
-                    pts.push((s.t, last));
+                if let Some((t, last)) = start {
+                    pts.push((t, last));
+                    if (last - v).abs() > 1e-12 {
+                        pts.push((s.t, last));
+                    }
                 }
                 pts.push((s.t, v));
                 cur = Some((pts, inside));
@@ -858,7 +874,10 @@ pub(crate) fn region_stage(tr: &Trace, i: usize) -> Vec<(Vec<(f64, f64)>, bool)>
             let mid = k > 0 && k + 1 < pts.len();
             let flat =
                 mid && (pts[k - 1].1 - p.1).abs() <= 1e-12 && (pts[k + 1].1 - p.1).abs() <= 1e-12;
-            if !flat {
+            let repeated = thin.last().is_some_and(|q: &(f64, f64)| {
+                (q.0 - p.0).abs() <= 1e-12 && (q.1 - p.1).abs() <= 1e-12
+            });
+            if !flat && !repeated {
                 thin.push(*p);
             }
         }
@@ -937,8 +956,11 @@ impl TimelineFigure {
             rows,
             x,
             notes: vec![
-                "stage rows: solid while the plant is in the region (between pid and mrac: \
-                 the blend), dashed while it is elsewhere (the stage is held); | hand-over"
+                "stage rows: solid while the plant is in the region (between pid and mrac: the \
+                 blend),"
+                    .into(),
+                "dashed while it is elsewhere (the stage held); a grey line is the region's \
+                 hand-over"
                     .into(),
             ],
         }
@@ -1137,5 +1159,90 @@ mod tests {
         }
         let s = steps(&tr, |s| region_value(s.region));
         assert_eq!(s, vec![(0.0, 1), (2.0, 1), (2.0, 2), (4.0, 2), (4.0, 1)]);
+    }
+
+    fn sample_at(tr: &mut Trace, t: f64, region: usize, stage: Stage, blend: f64) {
+        tr.push(&Sample {
+            t,
+            r: 0.0,
+            region,
+            ref_region: 1,
+            stage,
+            handover: false,
+            u: 0.0,
+            u_pid: 0.0,
+            u_mrac: 0.0,
+            x: &[0.0],
+            xm: &[0.0],
+            e: &[0.0],
+            params: None,
+            xhat: None,
+            blend,
+            criterion: None,
+            ident: None,
+            plant: &[],
+        });
+    }
+
+    #[test]
+    fn each_region_has_its_own_stage() {
+        // Region 1 in PID at t = 0, 1; hands over and blends (0.5) at t = 2, MRAC at 3; the plant
+        // is in region 2 (PID) at t = 4, 5, and back in region 1 (MRAC) at t = 6.
+        let mut tr = Trace::new(1);
+        let samples = [
+            (1, Stage::Pid, 0.0),
+            (1, Stage::Pid, 0.0),
+            (1, Stage::Mrac, 0.5),
+            (1, Stage::Mrac, 1.0),
+            (2, Stage::Pid, 0.0),
+            (2, Stage::Pid, 0.0),
+            (1, Stage::Mrac, 1.0),
+        ];
+        for (k, (region, stage, blend)) in samples.into_iter().enumerate() {
+            sample_at(&mut tr, k as f64, region, stage, blend);
+        }
+        // Region 1: observed 0, 0, 0.5, 1 (solid, the flat middle sample at t = 1 thinned
+        // out), held at 1 from its last sample t = 3 while in region 2 (dashed), then 1 again.
+        let r1 = region_stage(&tr, 1);
+        assert_eq!(
+            r1,
+            vec![
+                (
+                    vec![(0.0, 0.0), (2.0, 0.0), (2.0, 0.5), (3.0, 0.5), (3.0, 1.0)],
+                    true
+                ),
+                (vec![(3.0, 1.0), (5.0, 1.0)], false),
+                (vec![(5.0, 1.0), (6.0, 1.0)], true),
+            ]
+        );
+        // Region 2: PID before its first visit (held, dashed), PID while visited, held after.
+        let r2 = region_stage(&tr, 2);
+        assert_eq!(
+            r2,
+            vec![
+                (vec![(0.0, 0.0), (3.0, 0.0)], false),
+                (vec![(3.0, 0.0), (5.0, 0.0)], true),
+                (vec![(5.0, 0.0), (6.0, 0.0)], false),
+            ]
+        );
+    }
+
+    #[test]
+    fn symlog_ticks_are_decades() {
+        let c = 1.0;
+        let span = (symlog(-1e6, c), symlog(1e6, c));
+        let labels: Vec<String> = symlog_ticks(span, c).into_iter().map(|t| t.1).collect();
+        // Decades 1e0..1e6 are seven, every second one kept (ceil(7 / 5) = 2): 1e0, 1e2, 1e4,
+        // 1e6, plain up to 1e4.
+        assert_eq!(
+            labels,
+            [
+                "0", "1", "-1", "100", "-100", "10000", "-10000", "1e6", "-1e6"
+            ]
+            .map(String::from)
+        );
+        let big = symlog_ticks((0.0, symlog(1e300, c)), c);
+        assert!(big.len() <= 7, "{big:?}");
+        assert!(big.iter().all(|(y, _)| y.is_finite()));
     }
 }

@@ -218,7 +218,7 @@ pub fn states_with(
         true,
     ));
     push_decor_legend(&mut legend, decor, n);
-    render_pages(stem, title, legend, panels, (t0, t1), decor, "x")
+    render_pages(stem, title, legend, panels, (t0, t1), decor)
 }
 
 /// Plots the tracking errors `e_j = x_mj - x_j` of every run, one panel per state, all runs
@@ -260,7 +260,7 @@ pub fn errors_with(
         })
         .collect();
     let legend = run_legend(runs, &same);
-    render_pages(stem, title, legend, panels, (t0, t1), decor, "e")
+    render_pages(stem, title, legend, panels, (t0, t1), decor)
 }
 
 /// Plots the control `u(t)` of every run in one panel, optionally over a time `window`
@@ -297,7 +297,7 @@ pub fn control_with(
     let mut panel = Panel::labelled(&labels.input, series);
     panel.scale = input_scale(runs, decor);
     let legend = run_legend(runs, &same);
-    render_pages(stem, title, legend, vec![panel], (t0, t1), decor, "u")
+    render_pages(stem, title, legend, vec![panel], (t0, t1), decor)
 }
 
 /// Plots the adaptive parameters `F_1..F_n` and `K` over time of every run that has them (MRAC
@@ -338,7 +338,7 @@ pub fn params(
     d.notes
         .push("F and K of the plant's current region (a region change is a jump)".into());
     let legend = run_legend(&with, &same);
-    render_pages(stem, title, legend, panels, (t0, t1), &d, "F")
+    render_pages(stem, title, legend, panels, (t0, t1), &d)
 }
 
 /// Plots the plant's own signals of every run (the subsea actuator's `y, v, p, xv,
@@ -457,15 +457,13 @@ pub fn overlay_with(
         }
         let e2 = labels.error(1);
         e_label = AxisLabel {
-            axis: if e_label.axis == e2.axis {
-                format!("{}, e2 (dashed)", e_label.axis)
-            } else {
-                format!("{}, {} (dashed)", e_label.axis, e2.axis)
-            },
-            caption: match (&e_label.caption, &e2.caption) {
-                (Some(a), Some(b)) => Some(format!("{a}; {b} (dashed)")),
-                _ => None,
-            },
+            // The units are in the caption (the two errors may differ in unit).
+            axis: "e1, e2 (dashed)".to_string(),
+            caption: Some(format!(
+                "{}; {} (dashed)",
+                e_label.caption.unwrap_or(e_label.axis),
+                e2.caption.unwrap_or(e2.axis)
+            )),
         };
     }
     let us = run_series(runs, &same, (t0, t1), |s| Some(s.u));
@@ -488,7 +486,7 @@ pub fn overlay_with(
         true,
     ));
     push_decor_legend(&mut legend, decor, 1);
-    render_pages(stem, title, legend, vec![px, pe, pu], (t0, t1), decor, "")
+    render_pages(stem, title, legend, vec![px, pe, pu], (t0, t1), decor)
 }
 
 /// Legend entries for `r` and the thresholds, when drawn on one of the first `n` states.
@@ -559,10 +557,9 @@ fn input_scale(runs: &[(&str, &Trace)], decor: &Decor) -> Option<f64> {
     (m > 0.0).then_some(m)
 }
 
-/// Renders `panels` as one figure, or as several of at most [`STATES_PER_FIGURE`] panels:
-/// `<stem>` then `<stem>-2`, ..., each title naming its panels (`symbol` 1-4, ...). Returns
-/// the files written.
-#[allow(clippy::too_many_arguments)]
+/// Renders `panels` as one figure, or as several of at most [`STATES_PER_FIGURE`] panels each
+/// (as even as can be: 9 panels are 3 figures of 3): `<stem>` then `<stem>-2`, ..., each title
+/// naming its first and last panel (`x1-x4, figure 1 of 2`). Returns the files written.
 fn render_pages(
     stem: &Path,
     title: &str,
@@ -570,9 +567,9 @@ fn render_pages(
     panels: Vec<Panel>,
     x: (f64, f64),
     decor: &Decor,
-    symbol: &str,
 ) -> Result<Vec<PathBuf>, PlotError> {
     let pages = panels.len().div_ceil(STATES_PER_FIGURE).max(1);
+    let per_page = panels.len().div_ceil(pages).max(1);
     let mut files = Vec::new();
     let markers: Vec<(String, f64)> = decor
         .markers
@@ -580,22 +577,19 @@ fn render_pages(
         .filter(|(_, t)| t.is_finite() && *t >= x.0 && *t <= x.1)
         .cloned()
         .collect();
-    for (p, chunk) in panels.chunks(STATES_PER_FIGURE).enumerate() {
+    for (p, chunk) in panels.chunks(per_page).enumerate() {
         let (page_stem, page_title) = if pages == 1 {
             (stem.to_path_buf(), title.to_string())
         } else {
-            let first = p * STATES_PER_FIGURE + 1;
-            let last = first + chunk.len() - 1;
             let mut s = stem.as_os_str().to_owned();
             if p > 0 {
                 s.push(format!("-{}", p + 1));
             }
+            let first = chunk.first().map_or("", Panel::symbol);
+            let last = chunk.last().map_or("", Panel::symbol);
             (
                 PathBuf::from(s),
-                format!(
-                    "{title} ({symbol}{first}-{symbol}{last}, figure {} of {pages})",
-                    p + 1
-                ),
+                format!("{title} ({first}-{last}, figure {} of {pages})", p + 1),
             )
         };
         let mut fig = Figure::new(&page_title, legend.clone(), chunk.to_vec(), x);
