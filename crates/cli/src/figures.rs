@@ -144,7 +144,12 @@ pub fn reproduce(dir: &Path, preset: &str, runs: &[PresetRun]) -> Result<()> {
 /// The decoration of a scenario's time plots: its `[names]` in the axis labels, `r` in the panel
 /// of `x1` (the state the examples' `r` sets), the region thresholds on their state, the given
 /// marker lines and notes.
-fn decor(sc: &Scenario, n: usize, markers: Vec<(String, f64)>, notes: Vec<String>) -> Decor {
+pub(crate) fn decor(
+    sc: &Scenario,
+    n: usize,
+    markers: Vec<(String, f64)>,
+    notes: Vec<String>,
+) -> Decor {
     Decor {
         labels: Some(Labels::from_names(&sc.names, n)),
         markers,
@@ -155,7 +160,7 @@ fn decor(sc: &Scenario, n: usize, markers: Vec<(String, f64)>, notes: Vec<String
 }
 
 /// A note for a run that ended before its horizon (kept in the plots up to its end).
-fn ended_note(label: &str, r: &RunResult) -> Option<String> {
+pub(crate) fn ended_note(label: &str, r: &RunResult) -> Option<String> {
     (r.status != RunStatus::Completed).then(|| {
         format!(
             "{label}: {}; plotted up to its end",
@@ -228,7 +233,7 @@ pub fn run(
 
 /// The marker lines of several runs: every reference step once (the runs share `r`), every
 /// run's hand-overs labelled with its name.
-fn compare_markers(list: &[(&str, &Trace)]) -> Vec<(String, f64)> {
+pub(crate) fn compare_markers(list: &[(&str, &Trace)]) -> Vec<(String, f64)> {
     let mut marks: Vec<(String, f64)> = Vec::new();
     for (label, tr) in list {
         for (m, t) in pwlctl_plot::markers(tr, &format!("{label}: ")) {

@@ -262,7 +262,10 @@ fn figures(st: &Study, rows: &[RunRow], sum: &Summary, out: &Path) -> Result<()>
         let panels: Vec<LinePanel> = rank
             .iter()
             .map(|&k| LinePanel {
-                y_label: format!("median {}", names[k]),
+                y_label: format!(
+                    "median {}",
+                    pwlctl_plot::metric_label(&names[k], &st.base.names)
+                ),
                 lines: (0..nv)
                     .map(|v| {
                         let pts = xs
@@ -299,7 +302,7 @@ fn figures(st: &Study, rows: &[RunRow], sum: &Summary, out: &Path) -> Result<()>
         let panels: Vec<BoxPanel> = rank
             .iter()
             .map(|&k| BoxPanel {
-                y_label: names[k].clone(),
+                y_label: pwlctl_plot::metric_label(&names[k], &st.base.names),
                 groups: (0..nv)
                     .map(|v| {
                         let vals = rows
@@ -379,16 +382,29 @@ fn figures(st: &Study, rows: &[RunRow], sum: &Summary, out: &Path) -> Result<()>
         };
         let lb = format!("best: run {}", b.index);
         let lw = format!("worst: run {}", w.index);
-        let list = if b.index == w.index {
-            vec![(lb.as_str(), &rb.trace)]
+        let (list, ends) = if b.index == w.index {
+            (vec![(lb.as_str(), &rb.trace)], vec![(lb.as_str(), &rb)])
         } else {
-            vec![(lb.as_str(), &rb.trace), (lw.as_str(), &rw.trace)]
+            (
+                vec![(lb.as_str(), &rb.trace), (lw.as_str(), &rw.trace)],
+                vec![(lb.as_str(), &rb), (lw.as_str(), &rw)],
+            )
         };
-        pwlctl_plot::overlay(
+        let notes = ends
+            .iter()
+            .filter_map(|(l, r)| crate::figures::ended_note(l, r))
+            .collect();
+        let d = crate::figures::decor(
+            &st.base,
+            st.base.n,
+            crate::figures::compare_markers(&list),
+            notes,
+        );
+        pwlctl_plot::overlay_with(
             &out.join(format!("best_worst_{}", file_label(&v.variant))),
             &format!("{}: {}, best and worst by {}", st.name, v.variant, sum.rank),
             &list,
-            &[],
+            &d,
         )?;
     }
     Ok(())

@@ -152,6 +152,48 @@ impl Labels {
     }
 }
 
+/// A metric column `WINDOW.METRIC[.xJ]` of a study (`all.mse.x1`, `r+1.max_abs_u`) with its
+/// unit from the scenario's `[names]` appended (`all.mse.x1 [mm^2]`): `mse` in the state's
+/// unit squared, `ise` that times s, `iae` the unit times s, `itae` times s^2; rise and
+/// settling times in s, the overshoot in %, the steady-state error in the unit of `x1`,
+/// `control_effort` (the integral of `u^2`) in the input's unit squared times s, `max_abs_u`
+/// in the input's unit. Without a unit to give, the column as it is.
+pub fn metric_label(column: &str, names: &Names) -> String {
+    let parts: Vec<&str> = column.split('.').collect();
+    let state_unit = |s: &str| {
+        s.strip_prefix('x')
+            .and_then(|j| j.parse::<usize>().ok())
+            .and_then(|j| j.checked_sub(1))
+            .and_then(|j| names.units.get(j))
+            .map(String::as_str)
+    };
+    let pow = |u: &str, p: &str| {
+        if u.contains(['/', '*', ' ', '^']) {
+            format!("({u}){p}")
+        } else {
+            format!("{u}{p}")
+        }
+    };
+    let input = names.input_unit.as_deref();
+    let x1 = names.units.first().map(String::as_str);
+    let unit = match parts.as_slice() {
+        [.., m, x] if x.starts_with('x') => state_unit(x).map(|u| match *m {
+            "mse" => pow(u, "^2"),
+            "ise" => format!("{} s", pow(u, "^2")),
+            "iae" => format!("{u} s"),
+            "itae" => format!("{u} s^2"),
+            _ => u.to_string(),
+        }),
+        [.., "rise_time" | "settling_time"] => Some("s".to_string()),
+        [.., "overshoot"] => Some("%".to_string()),
+        [.., "steady_state_error"] => x1.map(str::to_string),
+        [.., "control_effort"] => input.map(|u| format!("{} s", pow(u, "^2"))),
+        [.., "max_abs_u"] => input.map(str::to_string),
+        _ => None,
+    };
+    with_unit(column, unit.as_deref())
+}
+
 /// A region threshold: the horizontal line `x_{state+1} = value` drawn on that state's panel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Threshold {
@@ -331,6 +373,34 @@ mod tests {
         assert_eq!(l.gain(2).axis, "K");
         // Past the end: the default names.
         assert_eq!(l.state(5).axis, "x6");
+    }
+
+    #[test]
+    fn metric_labels_carry_units() {
+        let nm = names();
+        assert_eq!(metric_label("all.mse.x1", &nm), "all.mse.x1 [mm^2]");
+        assert_eq!(metric_label("all.mse.x2", &nm), "all.mse.x2 [(mm/s)^2]");
+        assert_eq!(metric_label("r+1.iae.x1", &nm), "r+1.iae.x1 [mm s]");
+        assert_eq!(metric_label("all.ise.x1", &nm), "all.ise.x1 [mm^2 s]");
+        assert_eq!(metric_label("all.itae.x1", &nm), "all.itae.x1 [mm s^2]");
+        assert_eq!(
+            metric_label("all.settling_time", &nm),
+            "all.settling_time [s]"
+        );
+        assert_eq!(metric_label("all.overshoot", &nm), "all.overshoot [%]");
+        assert_eq!(metric_label("all.max_abs_u", &nm), "all.max_abs_u [V]");
+        assert_eq!(
+            metric_label("all.control_effort", &nm),
+            "all.control_effort [V^2 s]"
+        );
+        assert_eq!(
+            metric_label("all.region_changes", &nm),
+            "all.region_changes"
+        );
+        // Without names: only the units that do not depend on them.
+        let none = Names::default();
+        assert_eq!(metric_label("all.mse.x1", &none), "all.mse.x1");
+        assert_eq!(metric_label("all.rise_time", &none), "all.rise_time [s]");
     }
 
     #[test]

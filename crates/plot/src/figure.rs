@@ -825,6 +825,9 @@ fn mrac_weight(s: &Sample) -> f64 {
     }
 }
 
+/// A change of the MRAC weight between two samples larger than this is drawn as a step.
+const STAGE_JUMP: f64 = 0.25;
+
 /// The stage of region `i` (1-based) over the run as `(lines, solid)`: solid where the plant
 /// is in region `i` (the sample's own stage and blend), thin dashed where it is elsewhere (the
 /// value of its last visit held, PID before the first visit: the stage does not change
@@ -838,8 +841,9 @@ pub(crate) fn region_stage(tr: &Trace, i: usize) -> Vec<(Vec<(f64, f64)>, bool)>
         let v = if inside { mrac_weight(&s) } else { held };
         match cur.as_mut() {
             Some((pts, solid)) if *solid == inside => {
+                // A jump (the hand-over, a restart) is a step; a blend ramps linearly.
                 if let Some(&(_, last)) = pts.last()
-                    && (last - v).abs() > 1e-12
+                    && (last - v).abs() > STAGE_JUMP
                 {
                     pts.push((s.t, last));
                 }
@@ -854,7 +858,7 @@ pub(crate) fn region_stage(tr: &Trace, i: usize) -> Vec<(Vec<(f64, f64)>, bool)>
                 let mut pts = Vec::new();
                 if let Some((t, last)) = start {
                     pts.push((t, last));
-                    if (last - v).abs() > 1e-12 {
+                    if (last - v).abs() > STAGE_JUMP {
                         pts.push((s.t, last));
                     }
                 }
@@ -983,7 +987,7 @@ impl TimelineFigure {
         let xf = |v: &f64| tick(*v, self.x.1 - self.x.0);
         let mut mesh = chart.configure_mesh();
         mesh.label_style(font(TICK_FONT))
-            .axis_desc_style(font(DESC_FONT))
+            .axis_desc_style(font(TICK_FONT))
             .y_desc(row.desc.as_str())
             .x_labels(12)
             .y_labels(0)

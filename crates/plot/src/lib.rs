@@ -42,8 +42,8 @@ use plotters::style::RGBColor;
 use pwlctl_sim::trace::Trace;
 
 pub use explain::{
-    AxisLabel, Decor, Labels, SYMLOG_ABSOLUTE, SYMLOG_RATIO, Threshold, identical_to, symlog,
-    thresholds,
+    AxisLabel, Decor, Labels, SYMLOG_ABSOLUTE, SYMLOG_RATIO, Threshold, identical_to, metric_label,
+    symlog, thresholds,
 };
 use figure::{Figure, Panel, Scene, Series, TimelineFigure};
 
