@@ -308,3 +308,70 @@ pub fn compare(dir: &Path, sc: &Scenario, runs: &[(String, RunResult)]) -> Resul
     )?);
     Ok(files)
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+    use super::*;
+    use pwlctl_core::Stage;
+    use pwlctl_sim::trace::Sample;
+
+    /// A square `r` over 0..8 s (period 4 s: 1, -1 at 2, 1 at 4, -1 at 6), a hand-over at
+    /// `handover` if given.
+    fn square(handover: Option<usize>) -> Trace {
+        let mut tr = Trace::new(1);
+        for k in 0..80u32 {
+            let t = f64::from(k) * 0.1;
+            let r = if (t / 2.0).floor() as i64 % 2 == 0 {
+                1.0
+            } else {
+                -1.0
+            };
+            tr.push(&Sample {
+                t,
+                r,
+                region: 1,
+                ref_region: 1,
+                stage: Stage::Pid,
+                handover: handover == Some(k as usize),
+                u: 0.0,
+                u_pid: 0.0,
+                u_mrac: 0.0,
+                blend: 0.0,
+                criterion: None,
+                x: &[0.0],
+                xm: &[0.0],
+                e: &[0.0],
+                params: None,
+                xhat: None,
+                ident: None,
+                plant: &[],
+            });
+        }
+        tr
+    }
+
+    #[test]
+    fn every_step_once_and_every_handover() {
+        let (a, b) = (square(Some(10)), square(Some(30)));
+        let m = compare_markers(&[("pid", &a), ("switch", &b)]);
+        let labels: Vec<&str> = m.iter().map(|(l, _)| l.as_str()).collect();
+        // Steps at 2, 4, 6 s (each value twice: -1, 1, -1), marked once although both runs
+        // have them; the hand-overs of both runs (t = 1 and 3 s).
+        assert_eq!(
+            labels,
+            [
+                "pid: MRAC in region 1",
+                "r = -1",
+                "switch: MRAC in region 1",
+                "r = 1",
+                "r = -1"
+            ]
+        );
+        let times: Vec<f64> = m.iter().map(|(_, t)| *t).collect();
+        for (t, want) in times.iter().zip([1.0, 2.0, 3.0, 4.0, 6.0]) {
+            assert!((t - want).abs() < 1e-9, "{times:?}");
+        }
+    }
+}

@@ -815,12 +815,12 @@ fn steps(tr: &Trace, f: impl Fn(&Sample) -> i32) -> Vec<(f64, i32)> {
     out
 }
 
-/// The MRAC weight of a sample's region: 0 in its PID stage, the blend weight while it blends,
-/// 1 in MRAC (a controller without a blend reports 0 or 1 there).
+/// The MRAC weight of a sample's region: 0 in its PID stage, the blend weight in MRAC (0 at the
+/// hand-over sample of a blending switch, rising to 1; 1 for MRAC alone).
 fn mrac_weight(s: &Sample) -> f64 {
     match s.stage {
         Stage::Pid => 0.0,
-        Stage::Mrac if s.blend > 0.0 && s.blend < 1.0 => s.blend,
+        Stage::Mrac if s.blend.is_finite() => s.blend.clamp(0.0, 1.0),
         Stage::Mrac => 1.0,
     }
 }
