@@ -1024,10 +1024,29 @@ impl TimelineFigure {
                 filled: false,
                 stroke_width: if *solid { LINE_WIDTH + 1 } else { 1 },
             };
-            if *solid {
-                chart.draw_series(LineSeries::new(pts.iter().copied(), style))?;
-            } else {
-                chart.draw_series(DashedLineSeries::new(pts.iter().copied(), 6, 5, style))?;
+            // Points at least 3 px apart (a blend ramp spans few pixels), then, as in the
+            // panels, pieces without sharp turns, so that the thick line's mitred joins do not
+            // spike.
+            let mut sparse: Vec<(f64, f64)> = Vec::with_capacity(pts.len());
+            let mut last_px: Option<(i32, i32)> = None;
+            let moves = |a: &(f64, f64), b: &(f64, f64)| (a.1 - b.1).abs() > 1e-12;
+            for (k, p) in pts.iter().enumerate() {
+                let q = chart.backend_coord(p);
+                let far = last_px.is_none_or(|l| (l.0 - q.0).abs().max((l.1 - q.1).abs()) >= 3);
+                // Where a ramp meets a flat stretch: always kept.
+                let corner =
+                    k > 0 && k + 1 < pts.len() && moves(&pts[k - 1], p) != moves(p, &pts[k + 1]);
+                if far || corner || k + 1 == pts.len() {
+                    sparse.push(*p);
+                    last_px = Some(q);
+                }
+            }
+            for piece in split_sharp(&sparse, |p| chart.backend_coord(p)) {
+                if *solid {
+                    chart.draw_series(LineSeries::new(piece, style))?;
+                } else {
+                    chart.draw_series(DashedLineSeries::new(piece, 6, 5, style))?;
+                }
             }
         }
         Ok(())

@@ -3,8 +3,16 @@
 //! Figures of [`Trace`]s in the style of Figures 7-15 of Zuo et al. (2017): the plant states
 //! against the reference model (Figures 7-9, and 11-13 with a time window for the transient
 //! zoom; Figures 14-15 for Case 2), the tracking errors `e = x_m - x` (Figure 10), the control
-//! `u(t)`, a timeline of the plant region, the reference-model region and the stage, and an
-//! overlay of states, errors and control with marked hand-over times.
+//! `u(t)`, the adaptive parameters `F`, `K`, a timeline of the plant region, the
+//! reference-model region and one stage row per region, and an overlay of states, errors and
+//! control with marked hand-over times.
+//!
+//! The `_with` functions take a [`Decor`]: axis labels with the scenario's names and units
+//! ([`Labels`]), `r`, region thresholds ([`thresholds`]), marker lines ([`markers`]) and notes.
+//! Every multi-run figure names a run identical to an earlier one (`switch = pid
+//! (identical)`, [`identical_to`]); a curve far beyond its panel's reference range puts the
+//! panel on a symmetric-log axis ([`symlog`]) with a note; more than [`STATES_PER_FIGURE`]
+//! panels are split over several figures.
 //!
 //! Every function writes two files for one `stem`: `<stem>.svg` and `<stem>.png` (the suffix
 //! is appended, so a stem `out/case1.mrac` gives `out/case1.mrac.svg`). Missing parent
