@@ -509,7 +509,7 @@ fn compare(
         rows.push(row(v, &r));
         runs.push((v.label.clone(), r));
     }
-    figures::compare(dir.stage(), &sc.name, &runs)?;
+    figures::compare(dir.stage(), &sc, &runs)?;
     let doc = serde_json::json!({ "scenario": sc.file, "name": sc.name, "variants": rows });
     output::write_atomic(
         &dir.path("compare.json")?,

@@ -140,7 +140,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     });
     let text = serde_json::to_string_pretty(&summary)? + "\n";
     write_atomic(&dir.path("summary.json")?, text.as_bytes())?;
-    figures::run(dir.stage(), &sc.name, kind, &result)?;
+    figures::run(dir.stage(), &sc.name, &sc, kind, &result)?;
     // A trace of an earlier run (`--no-trace` now) or its plots (no samples now) are removed:
     // they would no longer match this summary.
     let files = dir.commit()?;
