@@ -147,6 +147,8 @@ pub struct Faulty<'a> {
     last_u: Option<f64>,
     /// Samples lost so far.
     dropped: u64,
+    /// The sample period of the last advance (the loop's `dt`, constant over a run).
+    dt_last: Option<f64>,
 }
 
 impl<'a> Faulty<'a> {
@@ -169,9 +171,23 @@ impl<'a> Faulty<'a> {
             seen: Vec::new(),
             last_u: None,
             dropped: 0,
+            dt_last: None,
         };
         f.seen = f.corrupt();
         Ok(f)
+    }
+
+    /// The command the plant applies for the controller's `u`: `u` moved at most
+    /// `rate_limit * dt` from the last applied command (the first command as given). `dt` is
+    /// the sample period of the last advance, which is the next one's in the sampled loop.
+    fn limited(&self, u: f64) -> f64 {
+        match (self.last_u, self.dt_last) {
+            (Some(prev), Some(dt)) if self.settings.rate_limit.is_finite() => {
+                let d = self.settings.rate_limit * dt;
+                u.clamp(prev - d, prev + d)
+            }
+            _ => u,
+        }
     }
 
     /// Samples lost to dropouts so far.
@@ -236,14 +252,27 @@ impl SampledPlant for Faulty<'_> {
         }
     }
 
+    /// The wrapped plant's signals for the command it will apply: `u` after the rate limit
+    /// (so a plant that records its applied input, the subsea actuator's `u_volts`, records
+    /// the limited command).
+    fn signals_for(&self, u: f64, out: &mut [f64]) -> usize {
+        if self.inner.signal_names().is_empty() {
+            let s = self.signals();
+            let k = s.len().min(out.len());
+            out[..k].copy_from_slice(&s[..k]);
+            k
+        } else {
+            self.inner.signals_for(self.limited(u), out)
+        }
+    }
+
+    fn input_offset(&self) -> f64 {
+        self.inner.input_offset()
+    }
+
     fn advance(&mut self, u: f64, dt: f64) -> Result<(), PlantStop> {
-        let u = match self.last_u {
-            Some(prev) if self.settings.rate_limit.is_finite() => {
-                let d = self.settings.rate_limit * dt;
-                u.clamp(prev - d, prev + d)
-            }
-            _ => u,
-        };
+        self.dt_last = Some(dt);
+        let u = self.limited(u);
         self.last_u = Some(u);
         self.inner.advance(u, dt)?;
         if self.line.len() > self.settings.delay {

@@ -6,7 +6,8 @@
 //! command, its own Radau IIA(5) integrator restarted at every sample); the paper's joint RK4
 //! and the adaptive joint solver are refused with an error on `simulation.solver` that names
 //! the plant's fastest eigenvalue (§5.1-5.2 of the actuator's specification). The `open_loop`
-//! controller runs in the sampled loop on either plant.
+//! controller runs in the sampled loop on either plant. A scenario's `[faults]` wrap either
+//! plant in [`crate::faults::Faulty`] (sampled loop only).
 
 use nalgebra::SVector;
 
@@ -44,7 +45,13 @@ pub fn run_recorded(
     match (&sc.plant, kind) {
         (PlantModel::Actuator(a), _) => {
             let mut plant = a.sampled().map_err(|e| sc.error("plant.initial", e))?;
-            run_on_recorded(sc, kind, &mut plant, rec)
+            match &sc.faults {
+                Some(faults) => {
+                    let mut faulty = faulty(sc, &mut plant, faults)?;
+                    run_on_recorded(sc, kind, &mut faulty, rec)
+                }
+                None => run_on_recorded(sc, kind, &mut plant, rec),
+            }
         }
         (PlantModel::Pwl(_), ControllerKind::OpenLoop) => {
             dispatch_n!(sc.n, open_loop_pwl(sc, kind, rec))
@@ -261,7 +268,13 @@ fn open_loop_pwl<const N: usize>(
         x: SVector::from_fn(|i, _| sc.simulation.x0[i]),
         substeps,
     };
-    run_on_recorded(sc, kind, &mut plant, rec)
+    match &sc.faults {
+        Some(faults) => {
+            let mut faulty = faulty(sc, &mut plant, faults)?;
+            run_on_recorded(sc, kind, &mut faulty, rec)
+        }
+        None => run_on_recorded(sc, kind, &mut plant, rec),
+    }
 }
 
 /// Whether the scenario's partition fits the small shape the runner builds at its real size:
@@ -328,12 +341,7 @@ fn run_faulty<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         x: spec.x0,
         substeps,
     };
-    let mut faulty =
-        crate::faults::Faulty::new(&mut plant, faults.clone()).map_err(|e| ScenarioError {
-            file: sc.file.clone(),
-            key: format!("faults.{}", e.key),
-            reason: e.reason,
-        })?;
+    let mut faulty = faulty(sc, &mut plant, faults)?;
     let mut ctl = Sampled::new(block, method);
     Ok(run_sampled_with(
         &mut ctl,
@@ -343,4 +351,17 @@ fn run_faulty<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         spec.steps,
         &mut &mut *rec,
     ))
+}
+
+/// `plant` behind the scenario's simulated faults.
+fn faulty<'a>(
+    sc: &Scenario,
+    plant: &'a mut dyn SampledPlant,
+    faults: &crate::faults::FaultSettings,
+) -> Result<crate::faults::Faulty<'a>, ScenarioError> {
+    crate::faults::Faulty::new(plant, faults.clone()).map_err(|e| ScenarioError {
+        file: sc.file.clone(),
+        key: format!("faults.{}", e.key),
+        reason: e.reason,
+    })
 }

@@ -10,12 +10,22 @@
 //! drawn region by region (the row, then `b`) from a SplitMix64 stream seeded with `seed + k`
 //! for plant `k` (Steele, Lea & Flood, *Fast splittable pseudorandom number generators*, 2014),
 //! so a study is reproducible from its seed, and plant `k` is run `k V + v` of the study.
+//!
+//! The nonlinear subsea actuator (`plant.kind = "subsea_actuator"`) has no matrices to perturb;
+//! its uncertain parameters are the physical ones of [`ACTUATOR_UNCERTAIN`] (issue 10: the bulk
+//! modulus, Coulomb friction, moving mass and the two resistance stiffnesses), each a key
+//! parameter `plant.parameters.NAME` with a `percent` draw of `100 spread` around its resolved
+//! value (the file's, or the Table P default), drawn in that order. The controllers keep the
+//! nominal plant's trim command: the preset writes `plant.u_trim` (N16) of the base scenario into
+//! its file unless the file sets it, so a perturbed plant does not hand its own equilibrium
+//! command to the controllers.
 use std::path::Path;
 
 use serde::Serialize;
 
 use crate::compare::Variant;
 use crate::study::{Dist, Param, RunRow, Source, Study as StudySpec, Target, summarize};
+use pwlctl_sim::plant::PlantModel;
 use pwlctl_sim::scenario::{Scenario, ScenarioError};
 
 /// SplitMix64: a small, well-studied 64-bit generator (enough for drawing perturbations).
@@ -44,9 +54,17 @@ impl SplitMix64 {
     }
 }
 
+/// The physical parameters the robustness preset perturbs on a `subsea_actuator` plant (keys
+/// of `[plant.parameters]`, in draw order): `beta` (effective bulk modulus), `f_c` (Coulomb
+/// friction), `m` (moving mass), `gamma1`, `gamma2` (resistance stiffness of each region).
+pub const ACTUATOR_UNCERTAIN: [&str; 5] = ["beta", "f_c", "m", "gamma1", "gamma2"];
+
 /// The study of `pwlctl robustness`: `variants` (labels in the `compare` syntax, at least two,
 /// distinct) on `plants` plants perturbed by `spread` around `base`'s, seeded with `seed`.
 /// `scenario_path` and `scenario_text` name and fingerprint the base scenario's file.
+///
+/// On a `subsea_actuator` plant the perturbed parameters are [`ACTUATOR_UNCERTAIN`] and the
+/// controllers keep the nominal trim (see the module).
 ///
 /// # Errors
 /// A [`ScenarioError`] for a spread outside `[0, 1)`, no plants, fewer than two or repeated
@@ -82,9 +100,21 @@ pub fn preset(
     {
         return Err(base.error("--controller", format!("variant `{}` is given twice", d.1)));
     }
+    let (base, params) = match &base.plant {
+        PlantModel::Actuator(a) => physical(base, a.adapter.u_trim, spread)?,
+        PlantModel::Pwl(_) => (
+            base.clone(),
+            vec![Param {
+                name: "plant last row".into(),
+                target: Target::PlantLastRow,
+                source: Source::Random(Dist::Percent { frac: spread }),
+                nominal: vec![],
+            }],
+        ),
+    };
     let parsed = variants
         .iter()
-        .map(|l| Variant::parse(base, l))
+        .map(|l| Variant::parse(&base, l))
         .collect::<Result<Vec<_>, _>>()?;
     let what = format!(
         "robustness preset: variants {variants:?}, plants {plants}, spread {spread}, seed {seed}"
@@ -93,20 +123,46 @@ pub fn preset(
         file: format!("robustness of {}", base.file),
         name: format!("{}-robustness", base.name),
         scenario_path: scenario_path.to_path_buf(),
-        base: base.clone(),
         variants: parsed,
         seed,
         samples: plants,
-        params: vec![Param {
-            name: "plant last row".into(),
-            target: Target::PlantLastRow,
-            source: Source::Random(Dist::Percent { frac: spread }),
-            nominal: vec![],
-        }],
+        params,
         metric: "mse".into(),
         window: "all".into(),
         fingerprint: crate::study::spec::fingerprint(&[&what, scenario_text]),
+        base,
     })
+}
+
+/// The actuator's base scenario with the controllers' trim pinned at `u_trim` (unless the file
+/// sets `plant.u_trim`) and one `percent` parameter per entry of [`ACTUATOR_UNCERTAIN`].
+fn physical(
+    base: &Scenario,
+    u_trim: f64,
+    spread: f64,
+) -> Result<(Scenario, Vec<Param>), ScenarioError> {
+    let base = if base.value_at("plant.u_trim").is_some() {
+        base.clone()
+    } else {
+        base.with_overrides(&[("plant.u_trim".into(), toml::Value::Float(u_trim))])?
+    };
+    let params = ACTUATOR_UNCERTAIN
+        .iter()
+        .map(|name| {
+            let key = format!("plant.parameters.{name}");
+            let nominal = base
+                .resolved_value_at(&key)
+                .and_then(|v| v.as_float())
+                .ok_or_else(|| base.error(key.clone(), "has no numeric value to perturb"))?;
+            Ok(Param {
+                name: (*name).into(),
+                target: Target::Keys(vec![key]),
+                source: Source::Random(Dist::Percent { frac: spread }),
+                nominal: vec![nominal],
+            })
+        })
+        .collect::<Result<Vec<_>, ScenarioError>>()?;
+    Ok((base, params))
 }
 
 /// One plant of a study: each variant's whole-run MSE (per state) and status.

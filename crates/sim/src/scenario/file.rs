@@ -122,6 +122,11 @@ pub struct PlantSection {
     /// `subsea_actuator`: options of its Radau IIA(5) integrator (defaults of §5.2).
     #[serde(default)]
     pub solver: Option<pwlctl_actuator::SolverOptions>,
+    /// `subsea_actuator`: the trim command `u_trim` of the scaled interface N16 \[V\]
+    /// (default: `u0(y_off)`, the equilibrium command of the file's parameters). Set it to keep
+    /// the controllers' trim at the nominal plant's when the parameters are perturbed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub u_trim: Option<f64>,
 }
 
 /// `[plant.initial]` of a `subsea_actuator`: exactly one of `x1` (at rest at the equilibrium

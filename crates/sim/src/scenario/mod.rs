@@ -335,17 +335,31 @@ impl Scenario {
     /// The value at a dotted key path (`plant.parameters.k`, `plant.region[0].a[1][0]`) in the
     /// file as written (after any edits), or `None` when the file does not give it.
     pub fn value_at(&self, path: &str) -> Option<toml::Value> {
-        let mut cur = toml::Value::try_from(&self.source).ok()?;
-        for part in path.split('.') {
-            let mut it = part.split('[');
-            cur = cur.get(it.next()?)?.clone();
-            for idx in it {
-                cur = cur
-                    .get(idx.strip_suffix(']')?.parse::<usize>().ok()?)?
-                    .clone();
-            }
+        walk(toml::Value::try_from(&self.source).ok()?, path)
+    }
+
+    /// The value the scenario resolves at a dotted key path: [`Self::value_at`], or, for a
+    /// physical parameter `plant.parameters.NAME` of a `hydraulic` or `subsea_actuator` plant
+    /// that the file leaves out, the default the plant takes for it (Table 2 or Table P:
+    /// `plant.parameters.beta` is `1e9` for the subsea actuator). `None` when neither gives one.
+    pub fn resolved_value_at(&self, path: &str) -> Option<toml::Value> {
+        if let Some(v) = self.value_at(path) {
+            return Some(v);
         }
-        Some(cur)
+        let rest = path.strip_prefix("plant.parameters.")?;
+        let given = toml::Value::Table(self.source.plant.parameters.clone().unwrap_or_default());
+        let all = match self.source.plant.kind {
+            file::PlantKind::SubseaActuator => {
+                let p: pwlctl_actuator::Parameters = given.try_into().ok()?;
+                toml::Value::try_from(p).ok()?
+            }
+            file::PlantKind::Hydraulic => {
+                let p: crate::plant::Hydraulic = given.try_into().ok()?;
+                toml::Value::try_from(p).ok()?
+            }
+            file::PlantKind::Matrices => return None,
+        };
+        walk(all, rest)
     }
 
     /// Whether the sections `kind` needs are present.
@@ -428,4 +442,18 @@ impl Scenario {
             reason: reason.into(),
         }
     }
+}
+
+/// The value at a dotted key path with indices (`a.b[0].c`) inside `cur`.
+fn walk(mut cur: toml::Value, path: &str) -> Option<toml::Value> {
+    for part in path.split('.') {
+        let mut it = part.split('[');
+        cur = cur.get(it.next()?)?.clone();
+        for idx in it {
+            cur = cur
+                .get(idx.strip_suffix(']')?.parse::<usize>().ok()?)?
+                .clone();
+        }
+    }
+    Some(cur)
 }

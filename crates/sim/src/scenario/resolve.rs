@@ -248,12 +248,15 @@ fn actuator(ctx: &Ctx<'_>, pl: &PlantSection, n: usize) -> Result<ActuatorSettin
         };
         ctx.err(format!("plant.parameters.{name}"), e.to_string())
     })?;
-    let adapter = pwlctl_actuator::Adapter::new(&model).map_err(|e| {
+    let mut adapter = pwlctl_actuator::Adapter::new(&model).map_err(|e| {
         ctx.err(
             "plant.parameters.y_off",
             format!("no equilibrium at y_off, so no trim command u_trim (N16): {e}"),
         )
     })?;
+    if let Some(u) = pl.u_trim {
+        adapter.u_trim = ctx.finite("plant.u_trim", u)?;
+    }
     let start = match &pl.initial {
         None => ActuatorStart::Rest { x1: 0.0 },
         Some(PlantInitial {
@@ -332,6 +335,7 @@ fn plant(
         ("region", pl.region.is_some()),
         ("initial", pl.initial.is_some()),
         ("solver", pl.solver.is_some()),
+        ("u_trim", pl.u_trim.is_some()),
     ];
     let plant = match pl.kind {
         PlantKind::SubseaActuator => {
@@ -339,7 +343,7 @@ fn plant(
                 "plant",
                 "subsea_actuator",
                 &[],
-                &["parameters", "initial", "solver"],
+                &["parameters", "initial", "solver", "u_trim"],
                 &present,
             )?;
             return Ok(PlantModel::Actuator(Box::new(actuator(ctx, pl, n)?)));

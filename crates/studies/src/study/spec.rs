@@ -74,7 +74,8 @@ pub struct Param {
     /// Where its values come from.
     pub source: Source,
     /// For [`Dist::Percent`] on keys: the nominal value of each key, read from the base
-    /// scenario's file.
+    /// scenario's file, or the plant's default for a physical parameter the file leaves out
+    /// ([`Scenario::resolved_value_at`]).
     pub nominal: Vec<f64>,
 }
 
@@ -357,15 +358,20 @@ fn param(
             let mut nominal = Vec::new();
             if matches!(source, Source::Random(Dist::Percent { .. })) {
                 for k in &keys {
-                    let v = base.value_at(k).and_then(|v| num(&v)).ok_or_else(|| {
-                        ctx.err(
+                    // The file's value, or the default the plant resolves for it.
+                    let v = base
+                        .resolved_value_at(k)
+                        .and_then(|v| num(&v))
+                        .ok_or_else(|| {
+                            ctx.err(
                             at("percent"),
                             format!(
-                                "needs the nominal value of `{k}`, but {} gives no number there",
+                                "needs the nominal value of `{k}`, but {} gives no number there \
+                                 and it has no default",
                                 base.file
                             ),
                         )
-                    })?;
+                        })?;
                     nominal.push(v);
                 }
             }
