@@ -559,10 +559,12 @@ pub fn robustness(
         outln!("{}", serde_json::to_string_pretty(&rob)?);
         return Ok(());
     }
+    let which: Vec<&str> = st.params.iter().map(|p| p.name.as_str()).collect();
     outln!(
-        "{}: {} plants, uncertain parameters scaled by 1 + U(-{spread}, {spread}), seed {seed}",
+        "{}: {} plants, uncertain parameters ({}) scaled by 1 + U(-{spread}, {spread}), seed {seed}",
         sc.name,
-        plants
+        plants,
+        which.join(", ")
     );
     let mut head = format!(
         "  {:<28} {:>14} {:>10}",
