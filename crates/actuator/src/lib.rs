@@ -108,14 +108,17 @@
 //!
 //! ## What this crate does not do
 //!
-//! * It is not wired into `pwlctl-sim`'s plant interface or the scenario format (the
-//!   `[plant.parameters]` of `plant.kind = "subsea_actuator"` will deserialize into
-//!   [`Parameters`]; the integration is the simulator's job).
+//! * It knows nothing of scenario files or controllers: `pwlctl-sim` wires it in
+//!   (`plant.kind = "subsea_actuator"`, whose `[plant.parameters]` deserialize into
+//!   [`Parameters`]; `pwlctl_sim::plant::ActuatorSampled` puts [`Plant`] and [`Adapter`] behind
+//!   the sampled-plant interface, so the core's PID, MRAC and switch controllers, the
+//!   `open_loop` command, `[faults]`, `compare`, `sweep` and `robustness` run on it), and the
+//!   CLI's `pwlctl linearize` prints [`linear`]'s numbers (docs/actuator.md).
 //! * No fixed-step Rosenbrock/TR-BDF2 option for firmware-like benchmarks (§5.2, last item).
 //! * No pressure-dependent bulk modulus, Stribeck friction, line dynamics or flow-driven regime
 //!   detector (§7 of the specification).
-//! * No controllers: the closed-loop test writes the §6.3 PI by hand; running the core's
-//!   controllers on this plant is the simulator's side.
+//! * No controllers of its own: the closed-loop test writes the §6.3 PI by hand, as an
+//!   independent check of the simulator's runs of the core's controllers.
 
 pub mod error;
 pub mod experiment;
