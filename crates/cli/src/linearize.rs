@@ -163,7 +163,11 @@ fn report(sc: &Scenario, u_trim: f64, pts: &[Point]) -> String {
         "{}: subsea actuator, linearised (F_c = 0, FREE mode)",
         sc.name
     );
-    let _ = writeln!(s, "trim u_trim = u0(y_off) = {u_trim:.9} V");
+    if sc.value_at("plant.u_trim").is_some() {
+        let _ = writeln!(s, "trim u_trim = {u_trim:.9} V (plant.u_trim)");
+    } else {
+        let _ = writeln!(s, "trim u_trim = u0(y_off) = {u_trim:.9} V");
+    }
     for (i, p) in pts.iter().enumerate() {
         let e = &p.lin.eq;
         let _ = writeln!(
