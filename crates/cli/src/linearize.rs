@@ -163,11 +163,12 @@ fn report(sc: &Scenario, u_trim: f64, pts: &[Point]) -> String {
         "{}: subsea actuator, linearised (F_c = 0, FREE mode)",
         sc.name
     );
-    let _ = writeln!(
-        s,
-        "trim u_trim = u0(y_off) = {} V",
-        crate::output::fixed(u_trim, 9)
-    );
+    let trim = crate::output::fixed(u_trim, 9);
+    if sc.value_at("plant.u_trim").is_some() {
+        let _ = writeln!(s, "trim u_trim = {trim} V (plant.u_trim)");
+    } else {
+        let _ = writeln!(s, "trim u_trim = u0(y_off) = {trim} V");
+    }
     for (i, p) in pts.iter().enumerate() {
         let e = &p.lin.eq;
         let _ = writeln!(
