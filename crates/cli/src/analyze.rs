@@ -232,6 +232,11 @@ pub fn run(path: &Path, json_out: bool) -> Result<()> {
         crate::exit::flag(crate::exit::CHECK_FAILED);
     }
     if json_out {
+        let v = pwlctl_studies::output::Provenance::of(
+            &sc,
+            pwlctl_studies::output::Provenance::command_line(),
+        )
+        .attach(v);
         outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         out!("{text}");

@@ -452,7 +452,13 @@ pub fn run(path: &Path, at: &[f64], json: bool, write: Option<&Path>) -> Result<
     if json {
         outln!(
             "{}",
-            serde_json::to_string_pretty(&to_json(&sc, u_trim, &pts))?
+            serde_json::to_string_pretty(
+                &pwlctl_studies::output::Provenance::of(
+                    &sc,
+                    pwlctl_studies::output::Provenance::command_line()
+                )
+                .attach(to_json(&sc, u_trim, &pts))
+            )?
         );
     } else {
         out!("{}", report(&sc, u_trim, &pts));

@@ -69,6 +69,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use pwlctl_sim::scenario::{ControllerKind, Scenario};
+use pwlctl_studies::output::Provenance;
 use pwlctl_studies::reproduce::{PRESETS, paper_tables, run_preset, tables};
 
 /// Adaptive switched control of piecewise-linear systems: the PID / MRAC switch controller of
@@ -346,7 +347,14 @@ fn reproduce(preset: PresetArg, out: &Path, json: bool) -> Result<()> {
         }
         all.insert(p.name.to_string(), serde_json::to_value(&t)?);
     }
-    let doc = serde_json::json!({ "presets": all, "paper": paper });
+    let mut prov = Provenance::bare(Provenance::command_line());
+    for p in PRESETS.iter().filter(|p| all.contains_key(p.name)) {
+        let dir = "examples/paper";
+        prov = prov
+            .with_builtin(&format!("{dir}/{}-case1.toml", p.name), p.case1)
+            .with_builtin(&format!("{dir}/{}-case2.toml", p.name), p.case2);
+    }
+    let doc = prov.attach(serde_json::json!({ "presets": all, "paper": paper }));
     let path = out.join("tables.json");
     std::fs::write(&path, serde_json::to_string_pretty(&doc)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
@@ -363,6 +371,7 @@ use run::write_trace;
 fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> Result<()> {
     use pwlctl_studies::compare::{Variant, row, run_variant};
     let sc = Scenario::load(path)?;
+    let prov = Provenance::of(&sc, Provenance::command_line());
     sc.check()?;
     let variants = labels
         .iter()
@@ -393,7 +402,12 @@ fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> 
         runs.push((v.label.clone(), r));
     }
     figures::compare(&out, &sc.name, &runs)?;
-    let doc = serde_json::json!({ "scenario": sc.file, "name": sc.name, "variants": rows });
+    let doc = serde_json::json!({
+        "scenario": sc.file,
+        "name": sc.name,
+        "variants": rows,
+        "provenance": prov,
+    });
     std::fs::write(
         out.join("compare.json"),
         serde_json::to_string_pretty(&doc)? + "\n",

@@ -2,7 +2,7 @@
 
 use std::fmt::Write;
 
-use pwlctl_sim::metrics::Metrics;
+use pwlctl_sim::metrics::{FigureStatus, Metrics};
 use pwlctl_sim::scenario::{ControllerKind, Scenario};
 use pwlctl_sim::solver::{RunResult, RunStatus};
 use pwlctl_studies::reproduce::{Pair, PresetRun, Tables};
@@ -97,8 +97,14 @@ pub fn tables(name: &str, t: &Tables, paper: &Tables, runs: &[PresetRun]) -> Str
     s
 }
 
-fn opt(v: Option<f64>) -> String {
-    v.map_or_else(|| "-".into(), |v| format!("{v:.3}"))
+/// A step-response figure with three decimals, `never` when it is infinite (not reached, not
+/// settled), `-` when there is no value (no step, not computed).
+fn figure(v: Option<f64>, st: FigureStatus) -> String {
+    match (v, st) {
+        (Some(v), _) => format!("{v:.3}"),
+        (None, FigureStatus::NotReached | FigureStatus::NotSettled) => "never".into(),
+        (None, _) => "-".into(),
+    }
 }
 
 /// The short metrics table of `pwlctl run`.
@@ -128,7 +134,7 @@ pub fn run(sc: &Scenario, kind: ControllerKind, r: &RunResult, windows: &[Metric
         line += &format!(
             " {:>10} {:>10} {:>10}",
             g(m.iae.first().copied().unwrap_or(f64::NAN), 4),
-            opt(m.settling_time),
+            figure(m.settling_time, m.settling_time_status),
             g(m.max_abs_u, 4)
         );
         let _ = writeln!(s, "{line}");
@@ -241,15 +247,13 @@ pub fn compare(sc: &Scenario, rows: &[pwlctl_studies::compare::Row]) -> String {
     let _ = writeln!(s, "{head}");
     for r in rows {
         let mut line = format!("  {:<width$}", r.variant);
+        let all = r.window("all");
         for j in 0..n {
-            line += &format!(" {:>10}", g(r.mse.get(j).copied().unwrap_or(f64::NAN), 3));
+            let v = all.and_then(|m| m.mse.get(j).copied());
+            line += &format!(" {:>10}", v.map_or_else(|| "-".to_string(), |v| g(v, 3)));
         }
         for w in &windows {
-            let m = r
-                .window_mse
-                .iter()
-                .find(|(name, _)| name == w)
-                .map(|(_, m)| m.as_slice());
+            let m = r.window(w).map(|m| m.mse.as_slice());
             for j in 0..n {
                 let v = m.and_then(|m| m.get(j).copied());
                 line += &format!(" {:>13}", v.map_or_else(|| "-".to_string(), |v| g(v, 3)));
@@ -257,9 +261,13 @@ pub fn compare(sc: &Scenario, rows: &[pwlctl_studies::compare::Row]) -> String {
         }
         line += &format!(
             " {:>9} {:>8} {:>9}",
-            g(r.iae.first().copied().unwrap_or(f64::NAN), 3),
-            opt(r.settling_time),
-            g(r.max_abs_u, 3)
+            all.and_then(|m| m.iae.first().copied())
+                .map_or_else(|| "-".to_string(), |v| g(v, 3)),
+            all.map_or_else(
+                || "-".to_string(),
+                |m| figure(m.settling_time, m.settling_time_status)
+            ),
+            all.map_or_else(|| "-".to_string(), |m| g(m.max_abs_u, 3))
         );
         let _ = writeln!(s, "{line}");
     }

@@ -11,6 +11,8 @@ use pwlctl_sim::scenario::{ControllerKind, Scenario};
 use pwlctl_sim::solver::{RunResult, RunStatus};
 use pwlctl_sim::trace::{CsvWriter, Decimated, Signal};
 
+use pwlctl_studies::output::{Provenance, RunFacts, run_summary};
+
 use crate::output::{AtomicFile, Progress, ensure_writable, write_atomic};
 use crate::{figures, report};
 
@@ -62,6 +64,7 @@ pub fn signals(names: &[String]) -> Result<Vec<Signal>> {
 /// A bad scenario, an output folder that cannot be written, a write error.
 pub fn run(a: RunArgs) -> Result<()> {
     let sc = Scenario::load(&a.scenario)?;
+    let prov = Provenance::of(&sc, Provenance::command_line());
     sc.check()?;
     let kind = a.controller.unwrap_or(sc.controller.kind);
     sc.require(kind)?;
@@ -109,23 +112,21 @@ pub fn run(a: RunArgs) -> Result<()> {
     let kept = dec.finish();
     let windows = online.finish_with(Some(&kept));
     let result = RunResult::new(kept, end);
-    let summary = serde_json::json!({
-        "scenario": sc.file,
-        "name": sc.name,
-        "controller": kind.as_str(),
-        "status": result.status,
-        "samples": windows.first().map_or(0, |m| m.samples),
-        "handovers": result.trace.handovers().iter()
-            .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
-        "crossings": result.crossings,
-        "events": result.events,
-        "step_metrics_from": if every == 1 {
-            "every sample".to_string()
-        } else {
-            format!("every {every}th sample")
-        },
-        "metrics": windows,
-    });
+    let from = if every == 1 {
+        "every sample".to_string()
+    } else {
+        format!("every {every}th sample")
+    };
+    let facts = RunFacts {
+        kind,
+        status: &result.status,
+        samples: windows.first().map_or(0, |m| m.samples),
+        handovers: &result.trace.handovers(),
+        crossings: &result.crossings,
+        events: &result.events,
+        step_metrics_from: &from,
+    };
+    let summary = run_summary(&sc, &facts, &windows, &prov);
     let text = serde_json::to_string_pretty(&summary)? + "\n";
     write_atomic(&out.join("summary.json"), text.as_bytes())?;
     figures::run(&out, &sc.name, kind, &result)?;

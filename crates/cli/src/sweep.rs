@@ -9,6 +9,7 @@ use pwlctl_plot::study::{BoxPanel, LinePanel, WinMap};
 use pwlctl_sim::metrics::metrics;
 use pwlctl_sim::scenario::Scenario;
 use pwlctl_sim::solver::RunStatus;
+use pwlctl_studies::output::{Provenance, RunFacts, run_summary};
 use pwlctl_studies::study::results::winner;
 use pwlctl_studies::study::{RunRow, Source, Study, Summary, join, read_csv, summarize, write_csv};
 
@@ -130,7 +131,8 @@ fn write_outputs(
         std::fs::File::create(&csv).with_context(|| format!("cannot write {}", csv.display()))?;
     write_csv(st, rows, std::io::BufWriter::new(f))
         .with_context(|| format!("cannot write {}", csv.display()))?;
-    let sum = summarize(st, rows, shard.clone());
+    let mut sum = summarize(st, rows, shard.clone());
+    sum.provenance.command = Provenance::command_line();
     let doc = serde_json::to_string_pretty(&sum)? + "\n";
     std::fs::write(out.join("study.json"), &doc)
         .with_context(|| format!("cannot write {}", out.join("study.json").display()))?;
@@ -430,21 +432,33 @@ pub fn rerun(
         .filter_map(|w| metrics(&result.trace, w))
         .collect();
     let columns = st.columns();
-    let summary = serde_json::json!({
-        "study": st.file,
-        "index": i,
-        "point": o.row.point,
-        "variant": o.row.variant,
-        "values": columns.iter().zip(&o.row.values)
-            .map(|(k, v)| serde_json::json!({"key": k, "value": v})).collect::<Vec<_>>(),
-        "controller": o.kind.as_str(),
-        "status": result.status,
-        "samples": result.trace.len(),
-        "handovers": result.trace.handovers().iter()
-            .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
-        "crossings": result.crossings,
-        "metrics": windows,
-    });
+    let facts = RunFacts {
+        kind: o.kind,
+        status: &result.status,
+        samples: result.trace.len(),
+        handovers: &result.trace.handovers(),
+        crossings: &result.crossings,
+        events: &result.events,
+        step_metrics_from: "every sample",
+    };
+    let prov = Provenance::of(sc, Provenance::command_line()).with_study(&st.file);
+    let mut summary = run_summary(sc, &facts, &windows, &prov);
+    // Which run of the study this is.
+    if let Some(m) = summary.as_object_mut() {
+        m.insert("study".into(), st.file.clone().into());
+        m.insert("index".into(), i.into());
+        m.insert("point".into(), o.row.point.into());
+        m.insert("variant".into(), o.row.variant.clone().into());
+        m.insert(
+            "values".into(),
+            columns
+                .iter()
+                .zip(&o.row.values)
+                .map(|(k, v)| serde_json::json!({"key": k, "value": v}))
+                .collect::<Vec<_>>()
+                .into(),
+        );
+    }
     std::fs::write(
         out.join("summary.json"),
         serde_json::to_string_pretty(&summary)? + "\n",
@@ -538,7 +552,8 @@ pub fn robustness(
     let st = pwlctl_studies::robustness::preset(&sc, path, &text, labels, plants, spread, seed)?;
     let indices: Vec<usize> = (0..st.runs()).collect();
     let rows = run_rows(&st, &indices, jobs)?;
-    let rob = pwlctl_studies::robustness::from_rows(&st, &rows, spread);
+    let mut rob = pwlctl_studies::robustness::from_rows(&st, &rows, spread);
+    rob.provenance.command = Provenance::command_line();
     if let Some(out) = &out {
         // The same files as `sweep`, quietly (the table or the JSON follows).
         std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
@@ -547,7 +562,8 @@ pub fn robustness(
             .with_context(|| format!("cannot write {}", csv.display()))?;
         write_csv(&st, &rows, std::io::BufWriter::new(f))
             .with_context(|| format!("cannot write {}", csv.display()))?;
-        let sum = summarize(&st, &rows, None);
+        let mut sum = summarize(&st, &rows, None);
+        sum.provenance.command = Provenance::command_line();
         std::fs::write(
             out.join("study.json"),
             serde_json::to_string_pretty(&sum)? + "\n",

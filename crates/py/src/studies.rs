@@ -684,7 +684,7 @@ fn metric_values(m: &Metrics, n: usize) -> Vec<Option<f64>> {
     out.extend([
         m.rise_time,
         m.settling_time,
-        Some(m.overshoot),
+        m.overshoot,
         Some(m.steady_state_error),
         Some(m.control_effort),
         Some(m.max_abs_u),

@@ -8,6 +8,7 @@
 
 pub mod build;
 pub mod faults;
+pub mod format;
 pub mod metrics;
 pub mod plant;
 pub mod runner;

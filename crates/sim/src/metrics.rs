@@ -4,10 +4,16 @@
 //!   3-5);
 //! * `iae[j]`, `ise[j]`, `itae[j]`: `int |e_j|`, `int e_j^2`, `int (t - t_0) |e_j|` over the window
 //!   (trapezoidal rule on the samples; `t_0` the window's first sample);
-//! * step-response figures of state 1 against the reference model's value at the window's end
-//!   (`target`), with `Delta = target - x_1(t_0)`: rise time (10 % to 90 % of `Delta`), settling
-//!   time (after `t_0`, the time from which `|x_1 - target| <= 2 % |Delta|` to the window's end),
-//!   overshoot (% of `|Delta|` beyond the target), steady-state error `|e_1|` at the last sample;
+//! * step-response figures of state 1, per reference step ([`StepResponse`]): the window is cut
+//!   into segments at its first sample and at every reference step inside it (a sample where `r`
+//!   changes value after being constant and stays constant at the next sample, so that a sine or a
+//!   ramp makes no steps); in each segment, from its first sample `t_s` against the reference
+//!   model's value `target` at its last sample, with `Delta = target - x_1(t_s)`: rise time (10 %
+//!   to 90 % of `Delta`), settling time (after `t_s`, the time from which `|x_1 - target| <= 2 %
+//!   |Delta|` to the segment's end), overshoot (% of `|Delta|` beyond the target); the window's
+//!   own `rise_time`, `settling_time` and `overshoot` are the worst (largest) over its steps,
+//!   with a status saying why one has no value ([`FigureStatus`]);
+//! * the steady-state error `|e_1|` at the last sample;
 //! * control effort `int u^2`, `max |u|`, and the region and stage changes (times at which the
 //!   plant's region or its stage differ from the previous sample).
 //!
@@ -69,6 +75,50 @@ impl Window {
     }
 }
 
+/// Whether a step-response figure has a value, and if not, why (`null` in JSON means "no value";
+/// this says which absence it is).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FigureStatus {
+    /// The figure has a value.
+    Ok,
+    /// No step to measure: `|Delta| <= 1e-12` in every segment (the state starts at its target).
+    NoStep,
+    /// The response never reached 10 % or 90 % of the step: the rise time is infinite.
+    NotReached,
+    /// The response was still outside the 2 % band at the segment's last sample: the settling
+    /// time is infinite.
+    NotSettled,
+    /// Not computed: online metrics without a kept trace ([`OnlineMetrics::finish_with`]).
+    NotComputed,
+}
+
+/// The response of state 1 to one reference step (or to the window's initial condition).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StepResponse {
+    /// The step's instant (s): the window's first sample, or the first sample with the new
+    /// reference value.
+    pub t: f64,
+    /// The segment's last sample (s): before the next step, or the window's last.
+    pub end: f64,
+    /// `x_1` at `t`.
+    pub from: f64,
+    /// The target: the reference model's `x_m1` at `end`.
+    pub target: f64,
+    /// Rise time (s) from 10 % to 90 % of `target - from`.
+    pub rise_time: Option<f64>,
+    /// Why `rise_time` has no value.
+    pub rise_time_status: FigureStatus,
+    /// Settling time (s) after `t` to the 2 % band around `target`.
+    pub settling_time: Option<f64>,
+    /// Why `settling_time` has no value.
+    pub settling_time_status: FigureStatus,
+    /// Overshoot (% of `|target - from|` beyond `target`; 0 when none).
+    pub overshoot: Option<f64>,
+    /// Why `overshoot` has no value.
+    pub overshoot_status: FigureStatus,
+}
+
 /// Every metric over one window.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Metrics {
@@ -84,12 +134,20 @@ pub struct Metrics {
     pub ise: Vec<f64>,
     /// Integral of `(t - t_0) |e_j|` per state.
     pub itae: Vec<f64>,
-    /// Rise time of state 1 (s), if it reaches 90 %.
+    /// The largest rise time of state 1 over the window's steps (s).
     pub rise_time: Option<f64>,
-    /// Settling time of state 1 (s) to a 2 % band, if it settles.
+    /// Why `rise_time` has no value (`not_reached` when any step did not reach 90 %).
+    pub rise_time_status: FigureStatus,
+    /// The largest settling time of state 1 to a 2 % band over the window's steps (s).
     pub settling_time: Option<f64>,
-    /// Overshoot of state 1 (% of the step).
-    pub overshoot: f64,
+    /// Why `settling_time` has no value (`not_settled` when any step did not settle).
+    pub settling_time_status: FigureStatus,
+    /// The largest overshoot of state 1 over the window's steps (% of each step).
+    pub overshoot: Option<f64>,
+    /// Why `overshoot` has no value.
+    pub overshoot_status: FigureStatus,
+    /// The response to each step in the window, in time order.
+    pub steps: Vec<StepResponse>,
     /// `|e_1|` at the last sample.
     pub steady_state_error: f64,
     /// Integral of `u^2`.
@@ -100,6 +158,116 @@ pub struct Metrics {
     pub region_changes: Vec<f64>,
     /// Times (s) of stage changes in the window.
     pub stage_changes: Vec<f64>,
+}
+
+impl Metrics {
+    /// Every time and duration moved onto the sample grid of `dt` ([`crate::format::on_grid`]):
+    /// what the outputs print.
+    #[must_use]
+    pub fn on_grid(mut self, dt: f64) -> Self {
+        use crate::format::on_grid;
+        let snap = |v: &mut Option<f64>| *v = v.map(|t| on_grid(t, dt));
+        snap(&mut self.rise_time);
+        snap(&mut self.settling_time);
+        for s in &mut self.steps {
+            s.t = on_grid(s.t, dt);
+            s.end = on_grid(s.end, dt);
+            snap(&mut s.rise_time);
+            snap(&mut s.settling_time);
+        }
+        for t in self
+            .region_changes
+            .iter_mut()
+            .chain(&mut self.stage_changes)
+        {
+            *t = on_grid(*t, dt);
+        }
+        self
+    }
+}
+
+/// Whether two reference values are the same (to rounding).
+fn same(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0)
+}
+
+/// The first samples of the segments of a window with reference values `r`: 0, and every `k`
+/// (with a later sample) where `r` changes after being constant (`r[k-1] = r[k-2]`, or `k - 1`
+/// the first sample) and stays (`r[k+1] = r[k]`).
+fn step_starts(r: &[f64]) -> Vec<usize> {
+    let mut out = vec![0];
+    for k in 1..r.len().saturating_sub(1) {
+        let changed = !same(r[k], r[k - 1]);
+        let before = k == 1 || same(r[k - 1], r[k - 2]);
+        let after = same(r[k + 1], r[k]);
+        if changed && before && after {
+            out.push(k);
+        }
+    }
+    out
+}
+
+/// The response over one segment: times `t`, state `x1`, target `target`.
+fn step_response(t: &[f64], x1: &[f64], target: f64) -> StepResponse {
+    let (t0, start) = (t[0], x1[0]);
+    let end = t[t.len() - 1];
+    let delta = target - start;
+    let none = |s| (None, s);
+    let ((rise_time, rise_st), (settling_time, settle_st), (overshoot, over_st));
+    if delta.abs() > 1e-12 {
+        let frac: Vec<f64> = x1.iter().map(|v| (v - start) / delta).collect();
+        let t10 = frac.iter().position(|&f| f >= 0.1).map(|k| t[k]);
+        let t90 = frac.iter().position(|&f| f >= 0.9).map(|k| t[k]);
+        (rise_time, rise_st) = match t10.zip(t90) {
+            Some((a, b)) => (Some(b - a), FigureStatus::Ok),
+            None => none(FigureStatus::NotReached),
+        };
+        let band = 0.02 * delta.abs();
+        (settling_time, settle_st) = match x1.iter().rposition(|v| (v - target).abs() > band) {
+            None => (Some(0.0), FigureStatus::Ok),
+            Some(k) if k + 1 < t.len() => (Some(t[k + 1] - t0), FigureStatus::Ok),
+            Some(_) => none(FigureStatus::NotSettled),
+        };
+        let over = frac.iter().fold(0.0f64, |m, f| m.max((f - 1.0) * 100.0));
+        (overshoot, over_st) = (Some(over), FigureStatus::Ok);
+    } else {
+        (rise_time, rise_st) = none(FigureStatus::NoStep);
+        (settling_time, settle_st) = none(FigureStatus::NoStep);
+        (overshoot, over_st) = none(FigureStatus::NoStep);
+    }
+    StepResponse {
+        t: t0,
+        end,
+        from: start,
+        target,
+        rise_time,
+        rise_time_status: rise_st,
+        settling_time,
+        settling_time_status: settle_st,
+        overshoot,
+        overshoot_status: over_st,
+    }
+}
+
+/// The worst of one figure over the steps: `failed` if any step has that status, else the
+/// largest value, else `no_step`.
+fn worst(
+    steps: &[StepResponse],
+    get: impl Fn(&StepResponse) -> (Option<f64>, FigureStatus),
+) -> (Option<f64>, FigureStatus) {
+    let mut best: (Option<f64>, FigureStatus) = (None, FigureStatus::NoStep);
+    for s in steps {
+        match get(s) {
+            (_, FigureStatus::NoStep) => {}
+            (Some(v), FigureStatus::Ok) => {
+                if best.1 == FigureStatus::NoStep || best.0.is_some_and(|b| v > b) {
+                    best = (Some(v), FigureStatus::Ok);
+                }
+            }
+            (_, st) => return (None, st),
+        }
+    }
+    best
 }
 
 fn trapz(t: &[f64], y: &[f64]) -> f64 {
@@ -114,7 +282,7 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
     let idx: Vec<usize> = (0..trace.len())
         .filter(|&k| w.contains(trace.t()[k]))
         .collect();
-    let (&first, &last) = (idx.first()?, idx.last()?);
+    let &last = idx.last()?;
     let s = |k: usize| trace.get(k);
     let n = trace.n;
     let t: Vec<f64> = idx.iter().map(|&k| s(k).t).collect();
@@ -135,27 +303,21 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
                 .collect::<Vec<_>>(),
         ));
     }
-    let (mut rise_time, mut settling_time, mut overshoot) = (None, None, 0.0);
+    let mut steps = Vec::new();
     if n > 0 {
         let x1 = col(&|k| s(k).x[0]);
-        let target = s(last).xm[0];
-        let start = s(first).x[0];
-        let delta = target - start;
-        if delta.abs() > 1e-12 {
-            let frac: Vec<f64> = x1.iter().map(|v| (v - start) / delta).collect();
-            let t10 = frac.iter().position(|&f| f >= 0.1).map(|k| t[k]);
-            let t90 = frac.iter().position(|&f| f >= 0.9).map(|k| t[k]);
-            rise_time = t10.zip(t90).map(|(a, b)| b - a);
-            let band = 0.02 * delta.abs();
-            let out = x1.iter().rposition(|v| (v - target).abs() > band);
-            settling_time = match out {
-                None => Some(0.0),
-                Some(k) if k + 1 < t.len() => Some(t[k + 1] - t0),
-                Some(_) => None,
-            };
-            overshoot = frac.iter().fold(0.0f64, |m, f| m.max((f - 1.0) * 100.0));
+        let xm1 = col(&|k| s(k).xm[0]);
+        let r = col(&|k| s(k).r);
+        let starts = step_starts(&r);
+        for (i, &a) in starts.iter().enumerate() {
+            let b = starts.get(i + 1).map_or(t.len(), |&b| b);
+            steps.push(step_response(&t[a..b], &x1[a..b], xm1[b - 1]));
         }
     }
+    let (rise_time, rise_time_status) = worst(&steps, |s| (s.rise_time, s.rise_time_status));
+    let (settling_time, settling_time_status) =
+        worst(&steps, |s| (s.settling_time, s.settling_time_status));
+    let (overshoot, overshoot_status) = worst(&steps, |s| (s.overshoot, s.overshoot_status));
     let u = col(&|k| s(k).u);
     let changes = |same: &dyn Fn(usize) -> bool| -> Vec<f64> {
         idx.iter()
@@ -171,8 +333,12 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
         ise,
         itae,
         rise_time,
+        rise_time_status,
         settling_time,
+        settling_time_status,
         overshoot,
+        overshoot_status,
+        steps,
         steady_state_error: s(last).e.first().map_or(0.0, |v| v.abs()),
         control_effort: trapz(&t, &u.iter().map(|v| v * v).collect::<Vec<_>>()),
         max_abs_u: u.iter().fold(0.0f64, |m, v| m.max(v.abs())),
@@ -185,9 +351,9 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
 /// horizon: what a run without a kept trace reports. The sums, integrals (trapezoidal rule on
 /// the samples, in the same order as [`metrics`], so the values are identical), `max |u|`, the
 /// steady-state error and the change times are exact; the step-response figures (rise,
-/// settling, overshoot) need the whole window against its final value and are left `None` /
-/// 0 here: fill them with [`OnlineMetrics::finish_with`] from a kept (possibly decimated)
-/// trace.
+/// settling, overshoot, per step) need each segment against its final value: they come from the
+/// kept (possibly decimated) trace given to [`OnlineMetrics::finish_with`], and are `None` with
+/// [`FigureStatus::NotComputed`] without one.
 #[derive(Debug, Clone)]
 pub struct OnlineMetrics {
     n: usize,
@@ -252,8 +418,18 @@ impl OnlineMetrics {
                     ise: a.ise,
                     itae: a.itae,
                     rise_time: step.as_ref().and_then(|m| m.rise_time),
+                    rise_time_status: step
+                        .as_ref()
+                        .map_or(FigureStatus::NotComputed, |m| m.rise_time_status),
                     settling_time: step.as_ref().and_then(|m| m.settling_time),
-                    overshoot: step.as_ref().map_or(0.0, |m| m.overshoot),
+                    settling_time_status: step
+                        .as_ref()
+                        .map_or(FigureStatus::NotComputed, |m| m.settling_time_status),
+                    overshoot: step.as_ref().and_then(|m| m.overshoot),
+                    overshoot_status: step
+                        .as_ref()
+                        .map_or(FigureStatus::NotComputed, |m| m.overshoot_status),
+                    steps: step.map(|m| m.steps).unwrap_or_default(),
                     steady_state_error: if n > 0 { a.e1_last.abs() } else { 0.0 },
                     control_effort: a.effort,
                     max_abs_u: a.max_u,
@@ -321,10 +497,14 @@ mod tests {
     use pwlctl_core::Stage;
 
     fn push(tr: &mut Trace, t: f64, x1: f64, xm1: f64, u: f64, region: usize) {
+        push_r(tr, t, 1.0, x1, xm1, u, region);
+    }
+
+    fn push_r(tr: &mut Trace, t: f64, r: f64, x1: f64, xm1: f64, u: f64, region: usize) {
         let (x, xm, e) = ([x1], [xm1], [xm1 - x1]);
         tr.push(&Sample {
             t,
-            r: 1.0,
+            r,
             region,
             ref_region: 1,
             stage: Stage::Pid,
@@ -366,7 +546,9 @@ mod tests {
         assert_eq!(m.rise_time, Some(1.0));
         // |x - 1| > 0.02 last at t = 2 (0.1): settled from t = 3.
         assert_eq!(m.settling_time, Some(3.0));
-        assert_abs_diff_eq!(m.overshoot, 10.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(m.overshoot.unwrap(), 10.0, epsilon = 1e-12);
+        assert_eq!(m.steps.len(), 1, "a constant r makes one segment");
+        assert_eq!(m.settling_time_status, FigureStatus::Ok);
         // Effort: u^2 = 4, 1, 1, 0 -> 2.5 + 1 + 0.5 = 4.
         assert_abs_diff_eq!(m.control_effort, 4.0, epsilon = 1e-15);
         assert_abs_diff_eq!(m.max_abs_u, 2.0);
@@ -390,5 +572,104 @@ mod tests {
         assert_eq!(got[0], metrics(&tr, &Window::all()).unwrap());
         assert_eq!(got[1], m);
         assert_abs_diff_eq!(m.mse[0], 0.005, epsilon = 1e-15);
+    }
+
+    #[test]
+    fn step_figures_per_reference_step() {
+        // r = 1 on t = 0..3, -1 from t = 4 (a step at the sample t = 4), x_m1 = r.
+        // Segment 1 (t = 0..3) is the hand-computed response above: rise 1 s, settled from
+        // t = 3 (3 s), overshoot 10 %.
+        // Segment 2 (t = 4..7): from x1 = 1 to target -1, Delta = -2; x1 = 1, 0.5, -0.5, -0.9
+        // gives fractions 0, 0.25, 0.75, 0.95: 10 % at t = 5, 90 % at t = 7, rise 2 s; |x1 + 1|
+        // = 0.1 > 0.02 * 2 at the last sample: not settled; no overshoot (0 %).
+        let mut tr = Trace::new(1);
+        for (t, r, x1) in [
+            (0.0, 1.0, 0.0),
+            (1.0, 1.0, 0.5),
+            (2.0, 1.0, 1.1),
+            (3.0, 1.0, 1.0),
+            (4.0, -1.0, 1.0),
+            (5.0, -1.0, 0.5),
+            (6.0, -1.0, -0.5),
+            (7.0, -1.0, -0.9),
+        ] {
+            push_r(&mut tr, t, r, x1, r, 0.0, 1);
+        }
+        let m = metrics(&tr, &Window::all()).unwrap();
+        assert_eq!(m.steps.len(), 2);
+        let (a, b) = (&m.steps[0], &m.steps[1]);
+        assert_abs_diff_eq!(a.t, 0.0);
+        assert_abs_diff_eq!(a.end, 3.0);
+        assert_abs_diff_eq!(a.rise_time.unwrap(), 1.0, epsilon = 1e-15);
+        assert_abs_diff_eq!(a.settling_time.unwrap(), 3.0, epsilon = 1e-15);
+        assert_abs_diff_eq!(a.overshoot.unwrap(), 10.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(b.t, 4.0);
+        assert_abs_diff_eq!(b.from, 1.0);
+        assert_abs_diff_eq!(b.target, -1.0);
+        assert_abs_diff_eq!(b.rise_time.unwrap(), 2.0, epsilon = 1e-15);
+        assert_eq!(b.settling_time, None);
+        assert_eq!(b.settling_time_status, FigureStatus::NotSettled);
+        assert_abs_diff_eq!(b.overshoot.unwrap(), 0.0);
+        // The window: the worst of its steps.
+        assert_abs_diff_eq!(m.rise_time.unwrap(), 2.0, epsilon = 1e-15);
+        assert_eq!(m.settling_time, None);
+        assert_eq!(m.settling_time_status, FigureStatus::NotSettled);
+        assert_abs_diff_eq!(m.overshoot.unwrap(), 10.0, epsilon = 1e-12);
+        // The window t in [4, 7] holds only the second step.
+        let w = Window {
+            name: "down".into(),
+            start: 4.0,
+            end: 7.0,
+            start_inclusive: true,
+            end_inclusive: true,
+        };
+        let m = metrics(&tr, &w).unwrap();
+        assert_eq!(m.steps.len(), 1);
+        assert_abs_diff_eq!(m.rise_time.unwrap(), 2.0, epsilon = 1e-15);
+        // In JSON, the missing value is `null` with its reason beside it.
+        let v = serde_json::to_value(&m).unwrap();
+        assert!(v["settling_time"].is_null());
+        assert_eq!(v["settling_time_status"], "not_settled");
+        assert_eq!(v["rise_time_status"], "ok");
+    }
+
+    #[test]
+    fn no_step_and_varying_reference() {
+        // x1 = x_m1 = 1 throughout: Delta = 0 in the only segment, no figure has a value.
+        let mut tr = Trace::new(1);
+        for k in 0..5 {
+            push(&mut tr, f64::from(k), 1.0, 1.0, 0.0, 1);
+        }
+        let m = metrics(&tr, &Window::all()).unwrap();
+        assert_eq!(m.settling_time_status, FigureStatus::NoStep);
+        assert_eq!(m.overshoot, None);
+        // r changing at every sample (a ramp) makes no steps: one segment.
+        let mut tr = Trace::new(1);
+        for k in 0..6 {
+            let t = f64::from(k);
+            push_r(&mut tr, t, 0.1 * t, 0.1 * t, 0.1 * t, 0.0, 1);
+        }
+        assert_eq!(metrics(&tr, &Window::all()).unwrap().steps.len(), 1);
+        // Online metrics without a kept trace say the figures were not computed.
+        let mut on = OnlineMetrics::new(1, &[Window::all()]);
+        for s in tr.iter() {
+            crate::trace::Recorder::record(&mut on, &s);
+        }
+        let got = on.finish_with(None);
+        assert_eq!(got[0].rise_time_status, FigureStatus::NotComputed);
+    }
+
+    #[test]
+    fn times_on_the_grid() {
+        // Region change at the sample k = 35 of dt = 0.01: 35.0 * 0.01 = 0.35000000000000003.
+        let mut tr = Trace::new(1);
+        for k in 0..=40u32 {
+            let t = f64::from(k) * 0.01;
+            push(&mut tr, t, 1.0, 1.0, 0.0, if k < 35 { 1 } else { 2 });
+        }
+        let m = metrics(&tr, &Window::all()).unwrap();
+        assert_eq!(format!("{}", m.region_changes[0]), "0.35000000000000003");
+        let m = m.on_grid(0.01);
+        assert_eq!(format!("{}", m.region_changes[0]), "0.35");
     }
 }

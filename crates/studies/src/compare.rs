@@ -15,7 +15,8 @@
 use serde::Serialize;
 use toml::Value;
 
-use pwlctl_sim::metrics::{Window, metrics};
+use pwlctl_sim::format::{on_grid, status_json};
+use pwlctl_sim::metrics::{Metrics, metrics};
 use pwlctl_sim::runner;
 use pwlctl_sim::scenario::keys::{MRAC_KEYS, MRAC_REGION_KEYS, PID_KEYS, named};
 use pwlctl_sim::scenario::{
@@ -163,27 +164,34 @@ pub struct Jump {
     pub jump: f64,
 }
 
-/// One row of the comparison.
+/// One row of the comparison (a variant of `compare.json`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Row {
     /// The variant.
     pub variant: String,
     /// Why the run ended.
+    #[serde(skip)]
     pub status: pwlctl_sim::solver::RunStatus,
-    /// Whole-run MSE per state.
-    pub mse: Vec<f64>,
-    /// MSE per state over each of the scenario's windows, by name.
-    pub window_mse: Vec<(String, Vec<f64>)>,
-    /// Whole-run IAE per state.
-    pub iae: Vec<f64>,
-    /// Settling time of state 1 over the whole run (s).
-    pub settling_time: Option<f64>,
-    /// Largest `|u|`.
-    pub max_abs_u: f64,
+    /// Why the run ended, as in `summary.json` (`{"status": "diverged", "t": 1.23}`, the time on
+    /// the sample grid).
+    #[serde(rename = "status")]
+    pub status_json: serde_json::Value,
+    /// Samples recorded (fewer than the scenario's when the run ended early).
+    pub samples: usize,
+    /// Every metric of every window that holds a sample (`all` first), as in `summary.json`,
+    /// times on the sample grid.
+    pub metrics: Vec<Metrics>,
     /// Hand-overs with the jump each introduced (see [`handover_jumps`]).
     pub handovers: Vec<Jump>,
     /// Jumps of `u` at region changes (not hand-overs).
     pub region_jumps: Vec<Jump>,
+}
+
+impl Row {
+    /// The metrics of the window `name`, if it holds a sample.
+    pub fn window(&self, name: &str) -> Option<&Metrics> {
+        self.metrics.iter().find(|m| m.window == name)
+    }
 }
 
 /// The jump of `u` that each hand-over introduces: the part of a one-sample change of `u` due
@@ -242,22 +250,25 @@ pub fn run_variant(v: &Variant) -> Result<RunResult, ScenarioError> {
 
 /// The comparison row of a variant's run.
 pub fn row(v: &Variant, r: &RunResult) -> Row {
-    let all = metrics(&r.trace, &Window::all());
+    let dt = v.scenario.simulation.dt;
+    let grid = |mut j: Vec<Jump>| {
+        for x in &mut j {
+            x.t = on_grid(x.t, dt);
+        }
+        j
+    };
     Row {
         variant: v.label.clone(),
         status: r.status.clone(),
-        mse: all.as_ref().map(|m| m.mse.clone()).unwrap_or_default(),
-        window_mse: v
+        status_json: status_json(&r.status, dt),
+        samples: r.trace.len(),
+        metrics: v
             .scenario
             .windows
             .iter()
-            .skip(1)
-            .filter_map(|w| metrics(&r.trace, w).map(|m| (w.name.clone(), m.mse)))
+            .filter_map(|w| metrics(&r.trace, w).map(|m| m.on_grid(dt)))
             .collect(),
-        iae: all.as_ref().map(|m| m.iae.clone()).unwrap_or_default(),
-        settling_time: all.as_ref().and_then(|m| m.settling_time),
-        max_abs_u: all.as_ref().map_or(f64::NAN, |m| m.max_abs_u),
-        handovers: handover_jumps(&r.trace),
-        region_jumps: region_jumps(&r.trace),
+        handovers: grid(handover_jumps(&r.trace)),
+        region_jumps: grid(region_jumps(&r.trace)),
     }
 }

@@ -114,7 +114,7 @@ pub fn preset(
 pub struct PlantResult {
     /// Plant index `k` (seed `seed + k`).
     pub index: usize,
-    /// Per variant: MSE per state (NaN entries when the run ended early).
+    /// Per variant: MSE per state (`null` in JSON when the run ended early: see `failed`).
     pub mse: Vec<Vec<f64>>,
     /// Per variant: whether the run diverged or left the partition.
     pub failed: Vec<bool>,
@@ -139,6 +139,8 @@ pub struct Study {
     pub median_mse: Vec<Vec<f64>>,
     /// Every plant's results.
     pub results: Vec<PlantResult>,
+    /// Where it comes from (the command line is filled in by the CLI).
+    pub provenance: crate::output::Provenance,
 }
 
 /// Runs the [`preset`] study on every core and summarises it ([`from_rows`]): what the Python
@@ -218,6 +220,7 @@ pub fn from_rows(spec: &StudySpec, rows: &[RunRow], spread: f64) -> Study {
             .map(|v| (0..n).map(|j| median(v, j)).collect())
             .collect(),
         results,
+        provenance: sum.provenance,
     }
 }
 

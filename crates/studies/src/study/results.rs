@@ -65,7 +65,7 @@ pub fn metric_values(m: &Metrics, n: usize) -> Vec<Option<f64>> {
     out.extend([
         m.rise_time,
         m.settling_time,
-        Some(m.overshoot),
+        m.overshoot,
         Some(m.steady_state_error),
         Some(m.control_effort),
         Some(m.max_abs_u),
@@ -367,6 +367,9 @@ pub struct Summary {
     pub params: Vec<serde_json::Value>,
     /// Per variant.
     pub variants: Vec<VariantSummary>,
+    /// Where it comes from: the base scenario and the study file with their SHA-256, the
+    /// solver, `dt`, ... (the command line is filled in by the CLI).
+    pub provenance: crate::output::Provenance,
 }
 
 fn param_json(p: &super::spec::Param) -> serde_json::Value {
@@ -502,6 +505,15 @@ pub fn summarize(st: &Study, rows: &[RunRow], shard: Option<String>) -> Summary 
         rank: format!("{}.{}", st.window, st.metric),
         params: st.params.iter().map(param_json).collect(),
         variants,
+        provenance: {
+            // A robustness preset's "study file" is a description, not a file.
+            let p = crate::output::Provenance::of(&st.base, None);
+            if std::path::Path::new(&st.file).is_file() {
+                p.with_study(&st.file)
+            } else {
+                p
+            }
+        },
     }
 }
 
