@@ -298,7 +298,7 @@ fn compare_reproduces_switching_headlines() {
         for (row, (label, x1, x2)) in v["variants"].as_array().unwrap().iter().zip(expected) {
             assert_eq!(row["variant"], *label);
             for (k, e) in [(0, x1), (1, x2)] {
-                let g = row["mse"][k].as_f64().unwrap();
+                let g = row["metrics"][0]["mse"][k].as_f64().unwrap();
                 // docs/specs/switching.md prints three significant digits: 1 % is the check's tolerance.
                 assert!(
                     ((g - e) / e).abs() < 0.01,

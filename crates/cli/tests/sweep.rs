@@ -136,6 +136,14 @@ fn jobs_and_merged_shards_give_the_same_runs() {
         let mut v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(p.join("study.json")).unwrap()).unwrap();
         v["study_file"] = serde_json::Value::Null;
+        // The provenance names the command line and the study file as given, which differ;
+        // the files' hashes do not.
+        assert_eq!(
+            v["provenance"]["study"]["sha256"].as_str().map(str::len),
+            Some(64)
+        );
+        v["provenance"]["command"] = serde_json::Value::Null;
+        v["provenance"]["study"]["path"] = serde_json::Value::Null;
         v
     };
     assert_eq!(strip(&j1), strip(&m));

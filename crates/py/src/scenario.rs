@@ -402,27 +402,26 @@ impl PyScenario {
     }
 }
 
-/// The summary of a run as the CLI's `summary.json`.
+/// The summary of a run as the CLI's `summary.json` (the same function builds both; the
+/// provenance's `command` is `None` for a call from Python).
 pub(crate) fn summary(sc: &Scenario, kind: ControllerKind, r: &RunResult) -> serde_json::Value {
+    use pwlctl_studies::output::{Provenance, RunFacts, run_summary};
     let windows: Vec<_> = sc
         .windows
         .iter()
         .filter_map(|w| metrics(&r.trace, w))
         .collect();
-    serde_json::json!({
-        "scenario": sc.file,
-        "name": sc.name,
-        "controller": kind.as_str(),
-        "status": r.status,
-        "samples": r.trace.len(),
-        "handovers": r.trace.handovers().iter()
-            .map(|(t, reg)| serde_json::json!({"t": t, "region": reg})).collect::<Vec<_>>(),
-        "crossings": r.crossings,
-        "events": r.events,
+    let facts = RunFacts {
+        kind,
+        status: &r.status,
+        samples: r.trace.len(),
+        handovers: &r.trace.handovers(),
+        crossings: &r.crossings,
+        events: &r.events,
         // Python keeps every sample of a run, so every metric uses every sample.
-        "step_metrics_from": "every sample",
-        "metrics": windows,
-    })
+        step_metrics_from: "every sample",
+    };
+    run_summary(sc, &facts, &windows, &Provenance::of(sc, None))
 }
 
 /// The result of a run: its status, metrics, hand-overs and trace.

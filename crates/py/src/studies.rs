@@ -4,6 +4,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use rayon::prelude::*;
 
+use pwlctl_sim::format::on_grid;
 use pwlctl_sim::metrics::{Metrics, metrics};
 use pwlctl_sim::scenario::{Scenario, ScenarioError};
 use pwlctl_sim::solver::RunStatus;
@@ -652,13 +653,20 @@ impl Plan {
             Err(e) => r.error = e.to_string(),
             Ok((var, res)) => {
                 let (status, t) = (res.status.name(), res.status.t());
+                // Times on the run's sample grid, as in runs.csv.
+                let dt = var.scenario.simulation.dt;
                 r.status = status.into();
-                r.status_t = t;
-                r.handovers = res.trace.handovers();
+                r.status_t = t.map(|t| on_grid(t, dt));
+                r.handovers = res
+                    .trace
+                    .handovers()
+                    .into_iter()
+                    .map(|(t, reg)| (on_grid(t, dt), reg))
+                    .collect();
                 if res.status == RunStatus::Completed {
                     for w in &var.scenario.windows {
                         match metrics(&res.trace, w) {
-                            Some(m) => r.metrics.extend(metric_values(&m, self.base.n)),
+                            Some(m) => r.metrics.extend(metric_values(&m.on_grid(dt), self.base.n)),
                             None => r
                                 .metrics
                                 .extend(std::iter::repeat_n(None, self.metrics_per_window())),
@@ -675,23 +683,10 @@ impl Plan {
     }
 }
 
-/// The metric values of `m` in column order for `n` states.
+/// The metric values of `m` in column order for `n` states (those of runs.csv: `+inf` for a
+/// figure that is infinite, `None` for one without a value).
 fn metric_values(m: &Metrics, n: usize) -> Vec<Option<f64>> {
-    let mut out = Vec::new();
-    for v in [&m.mse, &m.iae, &m.ise, &m.itae] {
-        out.extend((0..n).map(|j| v.get(j).copied()));
-    }
-    out.extend([
-        m.rise_time,
-        m.settling_time,
-        m.overshoot,
-        Some(m.steady_state_error),
-        Some(m.control_effort),
-        Some(m.max_abs_u),
-        Some(m.region_changes.len() as f64),
-        Some(m.stage_changes.len() as f64),
-    ]);
-    out
+    pwlctl_studies::study::results::metric_values(m, n)
 }
 
 /// One run of a study.

@@ -6,6 +6,7 @@ use toml::Value;
 use super::draw::perturb_last_row;
 use super::results::{RunRow, metric_values};
 use super::spec::Study;
+use pwlctl_sim::format::on_grid;
 use pwlctl_sim::metrics::metrics;
 use pwlctl_sim::runner;
 use pwlctl_sim::scenario::{ControllerKind, Edit, Scenario, ScenarioError};
@@ -197,9 +198,16 @@ impl Study {
             }
         };
         let (status, t) = status_of(&result.status);
+        // Times on this run's sample grid (a point may change `simulation.dt`).
+        let dt = sc.simulation.dt;
         row.status = status.into();
-        row.status_t = t;
-        row.handovers = result.trace.handovers();
+        row.status_t = t.map(|t| on_grid(t, dt));
+        row.handovers = result
+            .trace
+            .handovers()
+            .into_iter()
+            .map(|(t, r)| (on_grid(t, dt), r))
+            .collect();
         if result.status == RunStatus::Completed {
             let mut k = 0;
             for name in self.window_names() {
@@ -209,7 +217,7 @@ impl Study {
                     .find(|w| w.name == name)
                     .and_then(|w| metrics(&result.trace, w));
                 let vals = match m {
-                    Some(m) => metric_values(&m, self.base.n),
+                    Some(m) => metric_values(&m.on_grid(dt), self.base.n),
                     None => vec![None; self.metrics_per_window()],
                 };
                 for x in vals {

@@ -8,8 +8,7 @@ use serde::Serialize;
 
 use super::draw::columns;
 use super::spec::{Dist, Source, Study, Target};
-use pwlctl_sim::metrics::Metrics;
-use pwlctl_sim::trace::Num;
+use pwlctl_sim::metrics::{FigureStatus, Metrics};
 
 /// The per-state metrics of a window, in column order.
 pub const STATE_METRICS: [&str; 4] = ["mse", "iae", "ise", "itae"];
@@ -56,6 +55,17 @@ impl RunRow {
     }
 }
 
+/// A step-response figure as a cell value: its value, `+inf` when it is infinite (not reached,
+/// not settled: `inf` in runs.csv), `None` when there is no value (no step, not computed: an
+/// empty cell).
+pub fn figure_value(v: Option<f64>, st: FigureStatus) -> Option<f64> {
+    match (v, st) {
+        (Some(v), _) => Some(v),
+        (None, FigureStatus::NotReached | FigureStatus::NotSettled) => Some(f64::INFINITY),
+        (None, _) => None,
+    }
+}
+
 /// The metric values of `m` in column order for `n` states.
 pub fn metric_values(m: &Metrics, n: usize) -> Vec<Option<f64>> {
     let mut out = Vec::new();
@@ -63,8 +73,8 @@ pub fn metric_values(m: &Metrics, n: usize) -> Vec<Option<f64>> {
         out.extend((0..n).map(|j| v.get(j).copied()));
     }
     out.extend([
-        m.rise_time,
-        m.settling_time,
+        figure_value(m.rise_time, m.rise_time_status),
+        figure_value(m.settling_time, m.settling_time_status),
         m.overshoot,
         Some(m.steady_state_error),
         Some(m.control_effort),
@@ -75,8 +85,44 @@ pub fn metric_values(m: &Metrics, n: usize) -> Vec<Option<f64>> {
     out
 }
 
-fn opt(v: Option<f64>) -> String {
-    v.map_or_else(String::new, |x| Num(x).to_string())
+/// How a column of runs.csv prints its numbers: one format per column, every one read back
+/// exactly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CellFormat {
+    /// A time or duration (s) on the sample grid, positional (`0.35`, `20.01`); `inf` for a
+    /// step-response figure that is infinite.
+    Time,
+    /// A count, as a whole number (`3`).
+    Count,
+    /// Any other value, shortest round-trip scientific notation (`9.55e-6`, `1.5e0`, `0e0`).
+    Scientific,
+}
+
+impl CellFormat {
+    /// The format of the metric `m` (a name of [`STATE_METRICS`] or [`SCALAR_METRICS`]).
+    pub fn of_metric(m: &str) -> Self {
+        match m {
+            "rise_time" | "settling_time" => Self::Time,
+            "region_changes" | "stage_changes" => Self::Count,
+            _ => Self::Scientific,
+        }
+    }
+
+    /// `v` in this format, an empty cell for `None`.
+    pub fn cell(self, v: Option<f64>) -> String {
+        match v {
+            None => String::new(),
+            Some(x) if !x.is_finite() => format!("{x}"),
+            Some(x) => match self {
+                // Rust's `Display` of an f64 is positional and shortest round-trip.
+                Self::Time => format!("{x}"),
+                Self::Count if x.fract().abs() < f64::EPSILON && x.abs() < 9.0e15 => {
+                    format!("{}", x as i64)
+                }
+                Self::Count | Self::Scientific => format!("{x:e}"),
+            },
+        }
+    }
 }
 
 impl Study {
@@ -104,6 +150,18 @@ impl Study {
                 out.extend((1..=self.base.n).map(|j| format!("{w}.{m}.x{j}")));
             }
             out.extend(SCALAR_METRICS.iter().map(|m| format!("{w}.{m}")));
+        }
+        out
+    }
+
+    /// The number format of each metric column ([`Self::metric_columns`]).
+    pub fn metric_formats(&self) -> Vec<CellFormat> {
+        let mut out = Vec::new();
+        for _ in self.window_names() {
+            for m in STATE_METRICS {
+                out.extend((0..self.base.n).map(|_| CellFormat::of_metric(m)));
+            }
+            out.extend(SCALAR_METRICS.iter().map(|m| CellFormat::of_metric(m)));
         }
         out
     }
@@ -137,20 +195,21 @@ impl Study {
 pub fn write_csv<W: Write>(st: &Study, rows: &[RunRow], w: W) -> Result<(), csv::Error> {
     let mut wr = csv::Writer::from_writer(w);
     wr.write_record(st.header())?;
+    let formats = st.metric_formats();
     for r in rows {
         let mut rec = vec![r.index.to_string(), r.point.to_string(), r.variant.clone()];
         rec.extend(r.values.iter().cloned());
         rec.push(r.status.clone());
-        rec.push(opt(r.status_t));
+        rec.push(CellFormat::Time.cell(r.status_t));
         rec.push(r.handovers.len().to_string());
         rec.push(
             r.handovers
                 .iter()
-                .map(|(t, reg)| format!("{}@{reg}", Num(*t)))
+                .map(|(t, reg)| format!("{t}@{reg}"))
                 .collect::<Vec<_>>()
                 .join(";"),
         );
-        rec.extend(r.metrics.iter().map(|m| opt(*m)));
+        rec.extend(r.metrics.iter().zip(&formats).map(|(m, f)| f.cell(*m)));
         rec.push(r.error.clone());
         wr.write_record(&rec)?;
     }
