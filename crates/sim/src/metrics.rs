@@ -4,15 +4,17 @@
 //!   3-5);
 //! * `iae[j]`, `ise[j]`, `itae[j]`: `int |e_j|`, `int e_j^2`, `int (t - t_0) |e_j|` over the window
 //!   (trapezoidal rule on the samples; `t_0` the window's first sample);
-//! * step-response figures of state 1, per reference step ([`StepResponse`]): the window is cut
-//!   into segments at its first sample and at every reference step inside it (a sample where `r`
-//!   changes value after being constant and stays constant at the next sample, so that a sine or a
-//!   ramp makes no steps); in each segment, from its first sample `t_s` against the reference
-//!   model's value `target` at its last sample, with `Delta = target - x_1(t_s)`: rise time (10 %
-//!   to 90 % of `Delta`), settling time (after `t_s`, the time from which `|x_1 - target| <= 2 %
-//!   |Delta|` to the segment's end), overshoot (% of `|Delta|` beyond the target); the window's
-//!   own `rise_time`, `settling_time` and `overshoot` are the worst (largest) over its steps,
-//!   with a status saying why one has no value ([`FigureStatus`]);
+//! * step-response figures of state 1, per reference step ([`StepResponse`]): the trace is cut
+//!   into segments at its first sample and at every reference step (the last sample before `r`
+//!   changes value after being constant and stays constant, so that a sine or a ramp makes no
+//!   steps); in each segment, from its first sample `t_s` to the next step (or the run's end),
+//!   against the reference model's value `target` at the segment's last sample, with
+//!   `Delta = target - x_1(t_s)`: rise time (10 % to 90 % of `Delta`), settling time (after
+//!   `t_s`, the time from which `|x_1 - target| <= 2 % |Delta|` to the segment's end), overshoot
+//!   (% of `|Delta|` beyond the target). A window reports the steps whose response starts in it
+//!   (the sample after `t_s` lies in the window: `20 < t <= 21` holds a step at `t_s = 20`);
+//!   its own `rise_time`, `settling_time` and `overshoot` are the worst (largest) over them, with
+//!   a status saying why one has no value ([`FigureStatus`]);
 //! * the steady-state error `|e_1|` at the last sample;
 //! * control effort `int u^2`, `max |u|`, and the region and stage changes (times at which the
 //!   plant's region or its stage differ from the previous sample).
@@ -82,7 +84,8 @@ impl Window {
 pub enum FigureStatus {
     /// The figure has a value.
     Ok,
-    /// No step to measure: `|Delta| <= 1e-12` in every segment (the state starts at its target).
+    /// No step to measure: no step's response starts in the window, or `|Delta| <= 1e-12` (the
+    /// state starts at its target).
     NoStep,
     /// The response never reached 10 % or 90 % of the step: the rise time is infinite.
     NotReached,
@@ -96,10 +99,10 @@ pub enum FigureStatus {
 /// The response of state 1 to one reference step (or to the window's initial condition).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StepResponse {
-    /// The step's instant (s): the window's first sample, or the first sample with the new
+    /// The step's instant (s): the run's first sample, or the last sample recording the old
     /// reference value.
     pub t: f64,
-    /// The segment's last sample (s): before the next step, or the window's last.
+    /// The segment's last sample (s): before the next step, or the run's last.
     pub end: f64,
     /// `x_1` at `t`.
     pub from: f64,
@@ -191,17 +194,20 @@ fn same(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0)
 }
 
-/// The first samples of the segments of a window with reference values `r`: 0, and every `k`
-/// (with a later sample) where `r` changes after being constant (`r[k-1] = r[k-2]`, or `k - 1`
-/// the first sample) and stays (`r[k+1] = r[k]`).
+/// The first samples of the step segments of a trace with reference values `r`: 0 (the
+/// response to the initial condition) and, for every reference step, the last sample that
+/// still records the old value, `k - 1` where `r[k] != r[k-1]` after a constant `r`
+/// (`r[k-1] = r[k-2]`) and before a constant one (`r[k+1] = r[k]`), so that a sine or a ramp
+/// makes no steps. (The solvers apply `r(t_k+)` over `[t_k, t_k + dt)`: with the default
+/// `at_break = "left"` and a breakpoint on a sample, the new value acts from that sample on.)
 fn step_starts(r: &[f64]) -> Vec<usize> {
     let mut out = vec![0];
-    for k in 1..r.len().saturating_sub(1) {
+    for k in 2..r.len().saturating_sub(1) {
         let changed = !same(r[k], r[k - 1]);
-        let before = k == 1 || same(r[k - 1], r[k - 2]);
+        let before = same(r[k - 1], r[k - 2]);
         let after = same(r[k + 1], r[k]);
         if changed && before && after {
-            out.push(k);
+            out.push(k - 1);
         }
     }
     out
@@ -303,15 +309,21 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
                 .collect::<Vec<_>>(),
         ));
     }
+    // The step segments run over the whole trace (a step's response is measured until the
+    // next step, whatever the window); the window reports the steps whose instant it holds.
     let mut steps = Vec::new();
     if n > 0 {
-        let x1 = col(&|k| s(k).x[0]);
-        let xm1 = col(&|k| s(k).xm[0]);
-        let r = col(&|k| s(k).r);
+        let all_t = trace.t();
+        let r: Vec<f64> = (0..trace.len()).map(|k| s(k).r).collect();
         let starts = step_starts(&r);
         for (i, &a) in starts.iter().enumerate() {
-            let b = starts.get(i + 1).map_or(t.len(), |&b| b);
-            steps.push(step_response(&t[a..b], &x1[a..b], xm1[b - 1]));
+            let b = starts.get(i + 1).map_or(trace.len(), |&b| b);
+            // The step's response starts at the sample after its instant.
+            if b < a + 2 || !w.contains(all_t[a + 1]) {
+                continue;
+            }
+            let x1: Vec<f64> = (a..b).map(|k| s(k).x[0]).collect();
+            steps.push(step_response(&all_t[a..b], &x1, s(b - 1).xm[0]));
         }
     }
     let (rise_time, rise_time_status) = worst(&steps, |s| (s.rise_time, s.rise_time_status));
@@ -576,22 +588,24 @@ mod tests {
 
     #[test]
     fn step_figures_per_reference_step() {
-        // r = 1 on t = 0..3, -1 from t = 4 (a step at the sample t = 4), x_m1 = r.
+        // r = 1 on t = 0..4, -1 from t = 5, x_m1 = r: the step's instant is t = 4, the last
+        // sample recording r = 1 (the solvers use r(4+) = -1 from there).
         // Segment 1 (t = 0..3) is the hand-computed response above: rise 1 s, settled from
         // t = 3 (3 s), overshoot 10 %.
-        // Segment 2 (t = 4..7): from x1 = 1 to target -1, Delta = -2; x1 = 1, 0.5, -0.5, -0.9
-        // gives fractions 0, 0.25, 0.75, 0.95: 10 % at t = 5, 90 % at t = 7, rise 2 s; |x1 + 1|
-        // = 0.1 > 0.02 * 2 at the last sample: not settled; no overshoot (0 %).
+        // Segment 2 (t = 4..8): from x1 = 1 to target -1, Delta = -2; x1 = 1, 0.5, -0.5, -0.9,
+        // -0.9 gives fractions 0, 0.25, 0.75, 0.95, 0.95: 10 % at t = 5, 90 % at t = 7, rise
+        // 2 s; |x1 + 1| = 0.1 > 0.02 * 2 at the last sample: not settled; no overshoot (0 %).
         let mut tr = Trace::new(1);
         for (t, r, x1) in [
             (0.0, 1.0, 0.0),
             (1.0, 1.0, 0.5),
             (2.0, 1.0, 1.1),
             (3.0, 1.0, 1.0),
-            (4.0, -1.0, 1.0),
+            (4.0, 1.0, 1.0),
             (5.0, -1.0, 0.5),
             (6.0, -1.0, -0.5),
             (7.0, -1.0, -0.9),
+            (8.0, -1.0, -0.9),
         ] {
             push_r(&mut tr, t, r, x1, r, 0.0, 1);
         }
@@ -604,6 +618,7 @@ mod tests {
         assert_abs_diff_eq!(a.settling_time.unwrap(), 3.0, epsilon = 1e-15);
         assert_abs_diff_eq!(a.overshoot.unwrap(), 10.0, epsilon = 1e-12);
         assert_abs_diff_eq!(b.t, 4.0);
+        assert_abs_diff_eq!(b.end, 8.0);
         assert_abs_diff_eq!(b.from, 1.0);
         assert_abs_diff_eq!(b.target, -1.0);
         assert_abs_diff_eq!(b.rise_time.unwrap(), 2.0, epsilon = 1e-15);
@@ -615,11 +630,11 @@ mod tests {
         assert_eq!(m.settling_time, None);
         assert_eq!(m.settling_time_status, FigureStatus::NotSettled);
         assert_abs_diff_eq!(m.overshoot.unwrap(), 10.0, epsilon = 1e-12);
-        // The window t in [4, 7] holds only the second step.
-        let w = Window {
+        // The window t in [4, 8] holds the second step's instant only.
+        let mut w = Window {
             name: "down".into(),
             start: 4.0,
-            end: 7.0,
+            end: 8.0,
             start_inclusive: true,
             end_inclusive: true,
         };
@@ -631,6 +646,35 @@ mod tests {
         assert!(v["settling_time"].is_null());
         assert_eq!(v["settling_time_status"], "not_settled");
         assert_eq!(v["rise_time_status"], "ok");
+        // (4, 8] holds the step too: its response starts at t = 5.
+        w.start_inclusive = false;
+        let m = metrics(&tr, &w).unwrap();
+        assert_eq!(m.steps.len(), 1);
+        assert_abs_diff_eq!(m.steps[0].t, 4.0);
+        // [6, 8] holds no step's start: no figure.
+        w.start = 6.0;
+        let m = metrics(&tr, &w).unwrap();
+        assert!(m.steps.is_empty());
+        assert_eq!(m.settling_time_status, FigureStatus::NoStep);
+        // [0, 4] holds the first step only (the second's response starts at t = 5).
+        let w4 = Window {
+            name: "up".into(),
+            start: 0.0,
+            end: 4.0,
+            start_inclusive: true,
+            end_inclusive: true,
+        };
+        assert_eq!(metrics(&tr, &w4).unwrap().steps.len(), 1);
+        // The window [0, 2] holds the first step, measured over its whole segment (to t = 3).
+        let w = Window {
+            name: "early".into(),
+            start: 0.0,
+            end: 2.0,
+            start_inclusive: true,
+            end_inclusive: true,
+        };
+        let m = metrics(&tr, &w).unwrap();
+        assert_abs_diff_eq!(m.settling_time.unwrap(), 3.0, epsilon = 1e-15);
     }
 
     #[test]
