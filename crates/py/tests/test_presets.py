@@ -81,9 +81,20 @@ def test_unknown_preset_is_a_value_error():
         pwlctl.reproduce("eq44")
 
 
+def split_provenance(doc, command=True):
+    """`doc` without its `provenance`, and the provenance, which has the command line from the
+    CLI (`None` from Python)."""
+    doc = dict(doc)
+    prov = doc.pop("provenance")
+    assert (prov["command"] is not None) == command, prov["command"]
+    return doc, prov
+
+
 def test_reproduce_equals_cli(cli, tmp_path):
     out = cli("reproduce", "--json", "--out", tmp_path / "rep")
-    doc = json.loads(out.stdout)
+    doc, prov = split_provenance(json.loads(out.stdout))
+    assert [b["path"] for b in prov["builtin"]][:2] == [
+        "examples/paper/eq43-case1.toml", "examples/paper/eq43-case2.toml"]
     assert_tree_close(pwlctl.reproduce(), doc, CLI_REL)
 
 
@@ -98,7 +109,12 @@ def test_run_equals_cli(cli, tmp_path, preset, case, controller):
         cli("run", rel, "--controller", controller, "--out", out, "--json").stdout
     )
     res = pwlctl.Scenario.from_file(rel).run(controller)
-    assert_tree_close(res.summary(), doc, CLI_REL)
+    doc, cli_prov = split_provenance(doc)
+    summary, py_prov = split_provenance(res.summary(), command=False)
+    # The same scenario file, hashed alike, the same solver and grid.
+    for k in ("scenario", "solver", "dt", "t_end", "precision", "pwlctl_version"):
+        assert py_prov[k] == cli_prov[k], k
+    assert_tree_close(summary, doc, CLI_REL)
     assert res.status == doc["status"]["status"]
     # The trace: the CLI's trace.csv against the package's arrays, column by column.
     csv = pd.read_csv(out / "trace.csv", keep_default_na=True)
@@ -128,14 +144,17 @@ def test_compare_robustness_analyze_equal_cli(cli, tmp_path):
     args = [a for v in variants for a in ("--controller", v)]
     doc = json.loads(cli("compare", rel, *args, "--out", tmp_path / "c", "--json").stdout)
     assert_tree_close(pwlctl.compare(sc, variants), doc["variants"], CLI_REL)
-    doc = json.loads(
+    doc, cli_prov = split_provenance(json.loads(
         cli("robustness", rel, *args, "--plants", "6", "--seed", "3", "--json").stdout
-    )
-    assert_tree_close(pwlctl.robustness(sc, variants, plants=6, seed=3), doc, CLI_REL)
+    ))
+    rob, py_prov = split_provenance(
+        pwlctl.robustness(sc, variants, plants=6, seed=3), command=False)
+    assert py_prov["scenario"] == cli_prov["scenario"]
+    assert_tree_close(rob, doc, CLI_REL)
     # `pwlctl analyze` exits 4 when a check fails (README, "Exit statuses"): this scenario's run
     # does not meet Theorem 10's dwell condition.
     out = cli("analyze", rel, "--json", check=False)
     assert out.returncode in (0, 4), out.stderr
-    doc = json.loads(out.stdout)
+    doc, _ = split_provenance(json.loads(out.stdout))
     unchecked = pwlctl.Scenario.from_file(rel, check=False)
     assert_tree_close(pwlctl.analyze(unchecked), doc, CLI_REL)

@@ -60,7 +60,7 @@ pub fn on_grid(t: f64, dt: f64) -> f64 {
         return t;
     }
     let k = (t / dt).round();
-    if !(k.abs() < 9.0e15) || (t - k * dt).abs() > GRID_TOL * dt {
+    if k.abs() >= 9.0e15 || (t - k * dt).abs() > GRID_TOL * dt {
         return t;
     }
     let g = grid_time(k.abs() as u64, dt);
