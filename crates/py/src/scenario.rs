@@ -569,8 +569,8 @@ impl PyRunResult {
     }
 
     /// The metrics per window, by window name, each the object of `summary.json` (`mse`,
-    /// `iae`, ... per state, `rise_time`, `settling_time`, ...; `None` for a value that does not
-    /// exist, as JSON's `null`).
+    /// `iae`, ... per state, `rise_time`, `settling_time`, ..., `steps`; `None` for a value that
+    /// does not exist, as JSON's `null`, with a `*_status` beside each step-response figure).
     #[getter]
     fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
