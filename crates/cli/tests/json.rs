@@ -280,11 +280,20 @@ fn compare_carries_every_metric_of_the_summary() {
 fn analyze_linearize_robustness_reproduce_and_study_have_provenance() {
     let file = "examples/paper/eq45-case1.toml";
     let args = ["analyze", file, "--json"];
-    check_provenance(&json_of(&args, &[4]), Some(file), &args);
+    let doc = json_of(&args, &[4]);
+    check_provenance(&doc, Some(file), &args);
+    // `run_error` is null when the run had none; every other null has its status.
+    check_nulls(&doc, &["git_commit", "study", "run_error"], "$");
+    assert_eq!(doc["min_dwell_in_run_status"], "ok");
+    for t in doc["region_changes_in_run"].as_array().unwrap() {
+        assert!(decimals(t.as_f64().unwrap()) <= 2, "{t}");
+    }
 
     let act = "examples/actuator/case1-pi.toml";
     let args = ["linearize", act, "--json"];
-    check_provenance(&json_of(&args, &[]), Some(act), &args);
+    let doc = json_of(&args, &[]);
+    check_provenance(&doc, Some(act), &args);
+    check_nulls(&doc, &PROVENANCE_NULLS, "$");
 
     let args = [
         "robustness",

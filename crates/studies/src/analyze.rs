@@ -7,6 +7,7 @@ use pwlctl_analysis::{
     Analysis, AnalysisOptions, Convention, ProjectionBox, ProjectionWeights, RegionInput,
     analyze_regions, projection_constant, tracking_error_bound,
 };
+use pwlctl_sim::format::on_grid;
 use pwlctl_sim::runner;
 use pwlctl_sim::scenario::{Scenario, ScenarioError};
 use serde_json::{Value, json};
@@ -107,9 +108,24 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value), AnalyzeError> {
             _ => None,
         };
         met_any |= met == Some(true);
+        // `null` is "no value"; the status says which absence (docs/scenario-format.md).
+        let td_status = if best.is_some() {
+            "ok"
+        } else if b.dwell_time.iter().any(|d| d.t_d.state() == "unbounded") {
+            "unbounded"
+        } else {
+            "undefined"
+        };
+        let met_status = match met {
+            Some(_) => "ok",
+            None if run_error.is_some() => "run_failed",
+            None => "no_finite_t_d",
+        };
         dwell.insert(
             name.into(),
-            json!({"smallest_t_d": best.map(|b| b.1), "kappa": best.map(|b| b.0), "met": met}),
+            json!({"smallest_t_d": best.map(|b| b.1), "smallest_t_d_status": td_status,
+                   "kappa": best.map(|b| b.0), "kappa_status": td_status,
+                   "met": met, "met_status": met_status}),
         );
     }
     // The bound (27) over the whole horizon, where its constants exist: c from the projection
@@ -165,7 +181,15 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value), AnalyzeError> {
     }
     let mut v = serde_json::to_value(&an).map_err(|e| AnalyzeError::Analysis(e.to_string()))?;
     if let Value::Object(o) = &mut v {
-        o.insert("min_dwell_in_run".into(), json!(t0));
+        let dt = sc.simulation.dt;
+        o.insert("min_dwell_in_run".into(), json!(t0.map(|t| on_grid(t, dt))));
+        let dwell_status = match (&run_error, t0) {
+            (Some(_), _) => "run_failed",
+            (None, None) => "no_region_change",
+            (None, Some(_)) => "ok",
+        };
+        o.insert("min_dwell_in_run_status".into(), json!(dwell_status));
+        let changes: Vec<f64> = changes.iter().map(|t| on_grid(*t, dt)).collect();
         o.insert("region_changes_in_run".into(), json!(changes));
         o.insert("theorem_condition_met".into(), json!(met_any));
         o.insert("dwell_check".into(), Value::Object(dwell));
