@@ -69,6 +69,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use pwlctl_sim::scenario::{ControllerKind, Scenario};
+use pwlctl_studies::output::Provenance;
 use pwlctl_studies::reproduce::{PRESETS, paper_tables, run_preset, tables};
 
 /// Adaptive switched control of piecewise-linear systems: the PID / MRAC switch controller of
@@ -444,7 +445,14 @@ fn reproduce(preset: PresetArg, out: &Path, json: bool, force: bool) -> Result<(
         }
         all.insert(p.name.to_string(), serde_json::to_value(&t)?);
     }
-    let doc = serde_json::json!({ "presets": all, "paper": paper });
+    let mut prov = Provenance::bare(Provenance::command_line());
+    for p in PRESETS.iter().filter(|p| all.contains_key(p.name)) {
+        let dir = "examples/paper";
+        prov = prov
+            .with_builtin(&format!("{dir}/{}-case1.toml", p.name), p.case1)
+            .with_builtin(&format!("{dir}/{}-case2.toml", p.name), p.case2);
+    }
+    let doc = prov.attach(serde_json::json!({ "presets": all, "paper": paper }));
     output::write_atomic(
         &folder.path("tables.json")?,
         (serde_json::to_string_pretty(&doc)? + "\n").as_bytes(),
@@ -469,6 +477,7 @@ fn compare(
 ) -> Result<()> {
     use pwlctl_studies::compare::{Variant, row, run_variant};
     let sc = Scenario::load(path)?;
+    let prov = Provenance::of(&sc, Provenance::command_line());
     sc.check()?;
     // Two variants writing one CSV would overwrite each other's trace.
     for (i, l) in labels.iter().enumerate() {
@@ -510,7 +519,12 @@ fn compare(
         runs.push((v.label.clone(), r));
     }
     figures::compare(dir.stage(), &sc, &runs)?;
-    let doc = serde_json::json!({ "scenario": sc.file, "name": sc.name, "variants": rows });
+    let doc = serde_json::json!({
+        "scenario": sc.file,
+        "name": sc.name,
+        "variants": rows,
+        "provenance": prov,
+    });
     output::write_atomic(
         &dir.path("compare.json")?,
         (serde_json::to_string_pretty(&doc)? + "\n").as_bytes(),

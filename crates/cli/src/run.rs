@@ -11,6 +11,8 @@ use pwlctl_sim::scenario::{ControllerKind, Scenario};
 use pwlctl_sim::solver::{RunResult, RunStatus};
 use pwlctl_sim::trace::{CsvWriter, Decimated, Signal};
 
+use pwlctl_studies::output::{Provenance, RunFacts, run_summary};
+
 use crate::output::{AtomicFile, OutDir, Progress, write_atomic, wrote};
 use crate::{figures, report};
 
@@ -77,6 +79,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             (base, kind, kind.as_str().to_string())
         }
     };
+    let prov = Provenance::of(&sc, Provenance::command_line());
     sc.require(kind)?;
     let extra = signals(&a.signals)?;
     if a.decimate == Some(0) {
@@ -121,23 +124,21 @@ pub fn run(a: RunArgs) -> Result<()> {
     let kept = dec.finish();
     let windows = online.finish_with(Some(&kept));
     let result = RunResult::new(kept, end);
-    let summary = serde_json::json!({
-        "scenario": sc.file,
-        "name": sc.name,
-        "controller": kind.as_str(),
-        "status": result.status,
-        "samples": windows.first().map_or(0, |m| m.samples),
-        "handovers": result.trace.handovers().iter()
-            .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
-        "crossings": result.crossings,
-        "events": result.events,
-        "step_metrics_from": if every == 1 {
-            "every sample".to_string()
-        } else {
-            format!("every {every}th sample")
-        },
-        "metrics": windows,
-    });
+    let from = if every == 1 {
+        "every sample".to_string()
+    } else {
+        format!("every {every}th sample")
+    };
+    let facts = RunFacts {
+        kind,
+        status: &result.status,
+        samples: windows.first().map_or(0, |m| m.samples),
+        handovers: &result.trace.handovers(),
+        crossings: &result.crossings,
+        events: &result.events,
+        step_metrics_from: &from,
+    };
+    let summary = run_summary(&sc, &facts, &windows, &prov);
     let text = serde_json::to_string_pretty(&summary)? + "\n";
     write_atomic(&dir.path("summary.json")?, text.as_bytes())?;
     figures::run(dir.stage(), &sc.name, &sc, kind, &result)?;

@@ -9,6 +9,7 @@ use pwlctl_plot::study::{BoxPanel, LinePanel, WinMap};
 use pwlctl_sim::metrics::metrics;
 use pwlctl_sim::scenario::Scenario;
 use pwlctl_sim::solver::RunStatus;
+use pwlctl_studies::output::{Provenance, RunFacts, run_summary};
 use pwlctl_studies::study::results::winner;
 use pwlctl_studies::study::{RunRow, Source, Study, Summary, join, read_csv, summarize, write_csv};
 
@@ -149,7 +150,8 @@ fn write_study(
         std::io::Write::flush(&mut w).with_context(|| format!("cannot write {}", csv.display()))?;
     }
     f.commit()?;
-    let sum = summarize(st, rows, shard);
+    let mut sum = summarize(st, rows, shard);
+    sum.provenance.command = Provenance::command_line();
     let doc = serde_json::to_string_pretty(&sum)? + "\n";
     write_atomic(&dir.path("study.json")?, doc.as_bytes())?;
     if figs {
@@ -467,21 +469,33 @@ pub fn rerun(
         .filter_map(|w| metrics(&result.trace, w))
         .collect();
     let columns = st.columns();
-    let summary = serde_json::json!({
-        "study": st.file,
-        "index": i,
-        "point": o.row.point,
-        "variant": o.row.variant,
-        "values": columns.iter().zip(&o.row.values)
-            .map(|(k, v)| serde_json::json!({"key": k, "value": v})).collect::<Vec<_>>(),
-        "controller": o.kind.as_str(),
-        "status": result.status,
-        "samples": result.trace.len(),
-        "handovers": result.trace.handovers().iter()
-            .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
-        "crossings": result.crossings,
-        "metrics": windows,
-    });
+    let facts = RunFacts {
+        kind: o.kind,
+        status: &result.status,
+        samples: result.trace.len(),
+        handovers: &result.trace.handovers(),
+        crossings: &result.crossings,
+        events: &result.events,
+        step_metrics_from: "every sample",
+    };
+    let prov = Provenance::of(sc, Provenance::command_line()).with_study(&st.file);
+    let mut summary = run_summary(sc, &facts, &windows, &prov);
+    // Which run of the study this is.
+    if let Some(m) = summary.as_object_mut() {
+        m.insert("study".into(), st.file.clone().into());
+        m.insert("index".into(), i.into());
+        m.insert("point".into(), o.row.point.into());
+        m.insert("variant".into(), o.row.variant.clone().into());
+        m.insert(
+            "values".into(),
+            columns
+                .iter()
+                .zip(&o.row.values)
+                .map(|(k, v)| serde_json::json!({"key": k, "value": v}))
+                .collect::<Vec<_>>()
+                .into(),
+        );
+    }
     write_atomic(
         &dir.path("summary.json")?,
         (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
@@ -590,7 +604,8 @@ pub fn robustness(
     }
     let indices: Vec<usize> = (0..st.runs()).collect();
     let rows = run_rows(&st, &indices, jobs)?;
-    let rob = pwlctl_studies::robustness::from_rows(&st, &rows, spread);
+    let mut rob = pwlctl_studies::robustness::from_rows(&st, &rows, spread);
+    rob.provenance.command = Provenance::command_line();
     let mut files = Vec::new();
     if let Some(d) = dir {
         // The same files as `sweep`, quietly (the table or the JSON follows).
