@@ -89,6 +89,8 @@ pub enum Param {
     TBlend,
     /// The switch's time-out.
     TMax,
+    /// The hysteresis band of the controller's region selection (`regions.hysteresis`).
+    Hysteresis,
 }
 
 impl Param {
@@ -135,6 +137,7 @@ impl Param {
             Self::THold => "T_hold",
             Self::TBlend => "T_blend",
             Self::TMax => "T_max",
+            Self::Hysteresis => "hysteresis band",
         }
     }
 }

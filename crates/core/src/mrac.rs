@@ -453,7 +453,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         x: &SVector<T, N>,
     ) -> Result<(), StepError> {
         crate::block::check_inputs(r, x)?;
-        let (i, j) = self.rm.classify(x, &cont.xm)?;
+        let prev = disc.started.then_some((disc.region, disc.ref_region));
+        let (i, j) = self.rm.classify_from(x, &cont.xm, prev)?;
         *disc = RegionState {
             region: i,
             ref_region: j,

@@ -6,6 +6,12 @@
 //! `x_m` (default, [`RefRegionSource::ReferenceState`]) or by the plant state `x`
 //! ([`RefRegionSource::PlantState`]), with the same [`Partition`] as the plant.
 //!
+//! **Hysteresis** ([`ReferenceModel::with_hysteresis`], default 0): the controller's region
+//! selection (its view of the plant's region, and the reference model's region) keeps the
+//! region decided at the previous sample while the state lies in it within the band
+//! ([`Partition::classify_hysteresis`]). It is the controller's, not the plant's: a plant's own
+//! region law is physics and classifies without a band.
+//!
 //! Every `A_mj` must be Hurwitz (checked by [`ReferenceModel::try_new`]). Units: `A_m` in 1/s,
 //! `b_m` in state units per unit of `r` per second.
 
@@ -60,6 +66,7 @@ pub struct ReferenceModel<T: Real, const N: usize, const L: usize, const H: usiz
     a: [SMatrix<T, N, N>; L],
     b: [SVector<T, N>; L],
     source: RefRegionSource,
+    hysteresis: T,
 }
 
 /// The serialised form of a [`ReferenceModel`]; deserialising goes through
@@ -81,6 +88,13 @@ struct ReferenceModelRepr<T: Real, const N: usize, const L: usize, const H: usiz
     b: [SVector<T, N>; L],
     #[serde(default)]
     source: RefRegionSource,
+    #[serde(default = "zero")]
+    hysteresis: T,
+}
+
+#[cfg(feature = "serde")]
+fn zero<T: Real>() -> T {
+    T::zero()
 }
 
 #[cfg(feature = "serde")]
@@ -89,7 +103,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize>
 {
     type Error = ConfigError;
     fn try_from(r: ReferenceModelRepr<T, N, L, H>) -> Result<Self, ConfigError> {
-        Self::try_new(r.partition, r.a, r.b, r.source)
+        Self::try_new(r.partition, r.a, r.b, r.source)?.with_hysteresis(r.hysteresis)
     }
 }
 
@@ -103,6 +117,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> From<ReferenceMode
             a: m.a,
             b: m.b,
             source: m.source,
+            hysteresis: m.hysteresis,
         }
     }
 }
@@ -153,7 +168,38 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, 
             a,
             b,
             source,
+            hysteresis: T::zero(),
         })
+    }
+
+    /// The model with a hysteresis band `band >= 0` on the controller's region selection (see
+    /// the module docs; 0, the default, is the plain classification).
+    ///
+    /// # Errors
+    /// [`ConfigError::Negative`] for a negative or NaN band, [`ConfigError::NonFinite`] for an
+    /// infinite one (both naming [`Param::Hysteresis`]).
+    pub fn with_hysteresis(mut self, band: T) -> Result<Self, ConfigError> {
+        if matches!(
+            band.partial_cmp(&T::zero()),
+            None | Some(core::cmp::Ordering::Less)
+        ) {
+            return Err(ConfigError::Negative {
+                param: Param::Hysteresis,
+            });
+        }
+        if !band.is_finite() {
+            return Err(ConfigError::NonFinite {
+                param: Param::Hysteresis,
+                region: None,
+            });
+        }
+        self.hysteresis = band;
+        Ok(self)
+    }
+
+    /// The hysteresis band of the region selection (0: none).
+    pub fn hysteresis(&self) -> T {
+        self.hysteresis
     }
 
     /// The partition shared by the plant and the reference model.
@@ -198,18 +244,49 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, 
         x: &SVector<T, N>,
         xm: &SVector<T, N>,
     ) -> Result<(usize, usize), crate::StepError> {
+        self.classify_from(x, xm, None)
+    }
+
+    /// [`Self::classify`] from the regions `(i, j)` decided at the previous sample (`None` at
+    /// the first), with the model's hysteresis band: each region is kept while its state lies
+    /// in it within the band. With a band of 0 it is [`Self::classify`] whatever `prev`.
+    ///
+    /// # Errors
+    /// As [`Self::classify`].
+    #[inline]
+    pub fn classify_from(
+        &self,
+        x: &SVector<T, N>,
+        xm: &SVector<T, N>,
+        prev: Option<(usize, usize)>,
+    ) -> Result<(usize, usize), crate::StepError> {
+        let h = self.hysteresis;
         let i = self
             .partition
-            .classify(x)
+            .classify_hysteresis(x, prev.map(|p| p.0), h)
             .ok_or(crate::StepError::StateOutsidePartition)?;
         let j = match self.source {
             RefRegionSource::PlantState => i,
             RefRegionSource::ReferenceState => self
                 .partition
-                .classify(xm)
+                .classify_hysteresis(xm, prev.map(|p| p.1), h)
                 .ok_or(crate::StepError::ReferenceOutsidePartition)?,
         };
         Ok((i, j))
+    }
+
+    /// The event margin of region `i` at `x` for a located solver: the region's margin less the
+    /// hysteresis band (a region change happens where it is positive).
+    #[inline]
+    pub fn margin_with_band(&self, i: usize, x: &SVector<T, N>) -> T {
+        let h = self.hysteresis;
+        self.partition.regions().get(i).map_or(T::one(), |r| {
+            if h > T::zero() {
+                r.margin(x) - h
+            } else {
+                r.margin(x)
+            }
+        })
     }
 }
 
@@ -259,5 +336,49 @@ mod tests {
             rm.classify(&vector![0.5, 0.0], &vector![0.0, 0.0]),
             Ok((1, 0))
         );
+    }
+
+    /// The band is validated and applies to both of the controller's regions: by hand, with
+    /// `h = 0.05` on `x1 <= 0.1 | x1 >= 0.1`, from regions (1, 1) a plant state 0.14 and a
+    /// reference state 0.12 stay in region 1 (margins 0.04 and 0.02 <= 0.05), 0.16 leaves
+    /// (0.06 > 0.05) while 0.12 stays; the event margin is the region's margin less the band.
+    #[test]
+    fn hysteresis_on_both_regions() {
+        let part = Partition::<f64, 2, 2, 1>::threshold(0, 0.1).unwrap();
+        let am = [
+            matrix![0.0, 1.0; -10.0, -5.0],
+            matrix![0.0, 1.0; -5.0, -5.0],
+        ];
+        let rm =
+            ReferenceModel::try_new(part, am, [vector![0.0, 2.0]; 2], RefRegionSource::default())
+                .unwrap();
+        for bad in [-0.1, f64::NAN] {
+            assert_eq!(
+                rm.with_hysteresis(bad),
+                Err(ConfigError::Negative {
+                    param: Param::Hysteresis
+                })
+            );
+        }
+        assert_eq!(
+            rm.with_hysteresis(f64::INFINITY),
+            Err(ConfigError::NonFinite {
+                param: Param::Hysteresis,
+                region: None
+            })
+        );
+        let h = rm.with_hysteresis(0.05).unwrap();
+        approx::assert_abs_diff_eq!(h.hysteresis(), 0.05);
+        let (x, xm) = (vector![0.14, 0.0], vector![0.12, 0.0]);
+        assert_eq!(h.classify_from(&x, &xm, Some((0, 0))), Ok((0, 0)));
+        assert_eq!(h.classify_from(&x, &xm, None), Ok((1, 1)));
+        assert_eq!(rm.classify_from(&x, &xm, Some((0, 0))), Ok((1, 1)));
+        assert_eq!(
+            h.classify_from(&vector![0.16, 0.0], &xm, Some((0, 0))),
+            Ok((1, 0))
+        );
+        // 0.14 - 0.1 - 0.05 = -0.01.
+        approx::assert_abs_diff_eq!(h.margin_with_band(0, &x), -0.01, epsilon = 1e-12);
+        approx::assert_abs_diff_eq!(rm.margin_with_band(0, &x), 0.04, epsilon = 1e-12);
     }
 }

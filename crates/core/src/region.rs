@@ -13,6 +13,15 @@
 //! [`StepError::StateOutsidePartition`](crate::StepError::StateOutsidePartition).
 //!
 //! Capacity: `H` half-spaces per region. Unused rows are `0 x <= +inf`, always satisfied.
+//!
+//! **Hysteresis.** [`Partition::classify_hysteresis`] is the classification a real controller
+//! uses on a noisy or sliding state: with a band `h > 0` it keeps its current region `S_c` while
+//! every half-space of `S_c` holds within `h` (`H_k x - h_k <= h` for every `k`, i.e. the
+//! margin `<= h`) and otherwise classifies as [`Partition::classify`]. On the threshold split
+//! `x1 <= 0.1 | x1 >= 0.1`, a state sweeping up leaves region 1 once `x1 > 0.1 + h` and, sweeping
+//! down, leaves region 2 once `x1 < 0.1 - h`: the switching points are `+h` and `-h` around the
+//! boundary (a loop of total width `2 h`), in the units of the half-space function `H_k x`.
+//! With `h = 0` it is [`Partition::classify`] exactly.
 
 use nalgebra::{RowSVector, SMatrix, SVector};
 
@@ -114,6 +123,17 @@ impl<T: Real, const N: usize, const H: usize> Region<T, N, H> {
             }
         }
         m
+    }
+
+    /// Whether `x` satisfies every inequality within `band` (`H_k x - h_k <= band` for every
+    /// half-space in use). False for a NaN `x` or `band`.
+    #[inline]
+    pub fn contains_within(&self, x: &SVector<T, N>, band: T) -> bool {
+        self.rows
+            .row_iter()
+            .zip(self.rhs.iter())
+            .take(self.used)
+            .all(|(row, h)| row.dot(&x.transpose()) - *h <= band)
     }
 }
 
@@ -218,6 +238,27 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Partition<T, N, L,
             .iter()
             .take(self.count)
             .position(|r| r.contains(x))
+    }
+
+    /// The region of `x` for a classifier with hysteresis (see the module docs): `current`
+    /// (0-based, the region decided last) is kept while `x` lies in it within `band`; otherwise,
+    /// or with `current = None` or `band <= 0`, the result is [`Self::classify`]`(x)`. `None`
+    /// when no region contains `x` (a NaN `x` included).
+    #[inline]
+    pub fn classify_hysteresis(
+        &self,
+        x: &SVector<T, N>,
+        current: Option<usize>,
+        band: T,
+    ) -> Option<usize> {
+        if band > T::zero()
+            && let Some(c) = current
+            && let Some(r) = self.regions().get(c)
+            && r.contains_within(x, band)
+        {
+            return Some(c);
+        }
+        self.classify(x)
     }
 }
 
@@ -325,6 +366,62 @@ mod tests {
         assert_eq!(p.classify(&Vector2::new(0.1, 0.0)), Some(0)); // boundary: first region
         assert_eq!(p.classify(&Vector2::new(0.100_000_1, 0.0)), Some(1));
         assert_eq!(p.classify(&Vector2::new(f64::NAN, 0.0)), None);
+    }
+
+    /// A state sweeping across the paper's boundary `x1 = 0.1` up and then down, in steps of
+    /// 0.01 from 0.0 to 0.3 and back, with the band `h = 0.055` (off the grid, so that no
+    /// sample lies on a switching point): by the definition (keep the region while its margin is
+    /// `<= h`) region 1 (`x1 <= 0.1`) is left at the first `x1` with `x1 - 0.1 > 0.055`, i.e.
+    /// 0.16, and region 2 (`-x1 <= -0.1`) at the first `x1` with `0.1 - x1 > 0.055`, i.e. 0.04. Without the band the switches are at 0.11 and 0.10 (the
+    /// boundary belongs to region 1).
+    #[test]
+    fn hysteresis_switches_at_plus_and_minus_band() {
+        let p = Partition::<f64, 2, 2, 1>::threshold(0, 0.1).unwrap();
+        // 0.00, 0.01, ..., 0.30, then 0.30, 0.29, ..., 0.00.
+        let path = |k: i32| f64::from(if k <= 30 { k } else { 61 - k }) * 0.01;
+        // The (x1, new region) of every region change, and how many there were.
+        let switches = |band: f64| {
+            let mut cur = None;
+            let mut at = [(0.0, None); 4];
+            let mut n = 0;
+            for k in 0..62 {
+                let x1 = path(k);
+                let next = p.classify_hysteresis(&Vector2::new(x1, 0.0), cur, band);
+                if cur.is_some() && next != cur {
+                    if n < at.len() {
+                        at[n] = (x1, next);
+                    }
+                    n += 1;
+                }
+                cur = next;
+            }
+            (at, n)
+        };
+        let (band, n) = switches(0.055);
+        assert_eq!(n, 2, "{band:?}");
+        approx::assert_abs_diff_eq!(band[0].0, 0.16, epsilon = 1e-12);
+        assert_eq!(band[0].1, Some(1));
+        approx::assert_abs_diff_eq!(band[1].0, 0.04, epsilon = 1e-12);
+        assert_eq!(band[1].1, Some(0));
+        let (none, n) = switches(0.0);
+        assert_eq!(n, 2, "{none:?}");
+        approx::assert_abs_diff_eq!(none[0].0, 0.11, epsilon = 1e-12);
+        approx::assert_abs_diff_eq!(none[1].0, 0.10, epsilon = 1e-12);
+        // Band 0 is the plain classification, whatever the current region.
+        for k in 0..62 {
+            let x = Vector2::new(path(k), 0.0);
+            for cur in [None, Some(0), Some(1)] {
+                assert_eq!(p.classify_hysteresis(&x, cur, 0.0), p.classify(&x));
+            }
+        }
+        // A NaN state is in no region, with or without the band; a region index past the
+        // partition's count is ignored.
+        let nan = Vector2::new(f64::NAN, 0.0);
+        assert_eq!(p.classify_hysteresis(&nan, Some(0), 0.05), None);
+        assert_eq!(
+            p.classify_hysteresis(&Vector2::new(0.12, 0.0), Some(7), 0.05),
+            Some(1)
+        );
     }
 
     #[test]

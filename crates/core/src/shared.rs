@@ -29,11 +29,8 @@ pub(crate) fn region_margin<T: Real, const N: usize, const L: usize, const H: us
     x: &SVector<T, N>,
     xm: &SVector<T, N>,
 ) -> T {
-    let rs = rm.partition().regions();
-    let mp = rs.get(regions.region).map_or(T::one(), |r| r.margin(x));
-    let mm = rs
-        .get(regions.ref_region)
-        .map_or(T::one(), |r| r.margin(xm));
+    let mp = rm.margin_with_band(regions.region, x);
+    let mm = rm.margin_with_band(regions.ref_region, xm);
     if mp > mm { mp } else { mm }
 }
 
@@ -82,7 +79,8 @@ pub(crate) fn sample_regions<T: Real, const N: usize, const L: usize, const H: u
     x: &SVector<T, N>,
 ) -> Result<bool, StepError> {
     check_inputs(r, x)?;
-    let (i, j) = rm.classify(x, xm)?;
+    let prev = disc.started.then_some((disc.region, disc.ref_region));
+    let (i, j) = rm.classify_from(x, xm, prev)?;
     let entered = !disc.started || i != disc.region;
     if !disc.started {
         // Start the derivative filter at the current error: no derivative kick at t = 0.
