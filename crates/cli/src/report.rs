@@ -3,6 +3,7 @@
 use std::fmt::Write;
 
 use pwlctl_sim::metrics::Metrics;
+use pwlctl_sim::plant::PlantModel;
 use pwlctl_sim::scenario::{ControllerKind, Scenario};
 use pwlctl_sim::solver::{RunResult, RunStatus};
 use pwlctl_studies::reproduce::{Pair, PresetRun, Tables};
@@ -141,7 +142,27 @@ pub fn run(sc: &Scenario, kind: ControllerKind, r: &RunResult, windows: &[Metric
             .collect();
         let _ = writeln!(s, "  hand-overs: {}", list.join(", "));
     }
+    let _ = writeln!(s, "  {}", r.chatter.line());
     s
+}
+
+/// The warning of a completed run that chattered: which region, how often, and the remedy.
+pub fn chatter_warning(c: &pwlctl_sim::chatter::ChatterReport, samples: usize) -> String {
+    let chat = |s: &pwlctl_sim::chatter::SignalReport| s.episodes_total > 0;
+    let (name, s) = match &c.plant {
+        Some(p) if chat(p) => ("plant", p),
+        _ if chat(&c.controller) => ("controller's", &c.controller),
+        _ => ("reference model's", &c.reference),
+    };
+    format!(
+        "the run chattered: the {name} region changed at {} of {samples} samples, {:.3} s in \
+         {} episode{} (`chattering` in summary.json says where). A hysteresis band on the \
+         controller's regions (regions.hysteresis) removes the controller's part of it.",
+        s.changes,
+        s.time_chattering,
+        s.episodes_total,
+        if s.episodes_total == 1 { "" } else { "s" }
+    )
 }
 
 /// `completed`, `diverged at t = 1.2 s`, ...
@@ -152,7 +173,8 @@ pub fn status_text(st: &RunStatus) -> String {
         RunStatus::OutsidePartition { t } => format!("left every region at t = {} s", secs(*t)),
         RunStatus::StepSizeUnderflow { t } => format!("step size underflow at t = {} s", secs(*t)),
         RunStatus::Chattering { t, events } => format!(
-            "chattered ({events} plant events in the interval from t = {} s)",
+            "chattered ({events} plant events or region crossings in one sample interval, at \
+             t = {} s)",
             secs(*t)
         ),
         RunStatus::BudgetExhausted { t, steps } => format!(
@@ -172,6 +194,14 @@ pub fn divergence_hint(sc: &Scenario, st: &RunStatus) -> String {
         RunStatus::OutsidePartition { .. } => {
             "The plant state reached a point that no region covers: the partition has a gap there \
              (regions are closed half-spaces H x <= h; check [regions])."
+                .into()
+        }
+        RunStatus::Chattering { .. } if matches!(sc.plant, PlantModel::Pwl(_)) => {
+            "The adaptive solver located more plant region crossings in one sample interval than \
+             simulation.max_crossings allows: the state slides along a region boundary (`chattering` \
+             in summary.json says where). A hysteresis band on the controller's regions \
+             (regions.hysteresis) removes the controller's part of it; the fixed-step solvers \
+             (joint_rk4, sampled) follow the sliding to the end."
                 .into()
         }
         RunStatus::Chattering { .. } => {

@@ -119,6 +119,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
         "crossings": result.crossings,
         "events": result.events,
+        "chattering": result.chatter,
         "step_metrics_from": if every == 1 {
             "every sample".to_string()
         } else {
@@ -139,6 +140,14 @@ pub fn run(a: RunArgs) -> Result<()> {
     } else {
         out!("{}", report::run(&sc, kind, &result, &windows));
         outln!("Wrote {what} to {}", out.display());
+    }
+    if result.status == RunStatus::Completed && result.chatter.chattering {
+        // The result is valid (a fixed-step solver follows a sliding mode to the end), but it
+        // is not what a real controller would see.
+        eprintln!(
+            "warning: {}",
+            report::chatter_warning(&result.chatter, sc.simulation.steps + 1)
+        );
     }
     if result.status != RunStatus::Completed {
         crate::exit::flag(crate::exit::ENDED_EARLY);

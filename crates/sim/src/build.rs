@@ -131,7 +131,9 @@ pub fn reference_model_in<T: Real, const N: usize, const L: usize, const H: usiz
         a[i] = SMatrix::from_fn(|r, c| t(rm.a[i][(r, c)]));
         b[i] = SVector::from_fn(|r, _| t(rm.b[i][r]));
     }
-    ReferenceModel::try_new(partition_in(sc)?, a, b, rm.source).map_err(|e| err(sc, e))
+    ReferenceModel::try_new(partition_in(sc)?, a, b, rm.source)
+        .and_then(|m| m.with_hysteresis(t(sc.hysteresis)))
+        .map_err(|e| err(sc, e))
 }
 
 /// The core's PID settings (not yet validated: the controller's `try_new` does that).

@@ -7,6 +7,7 @@
 //! ([`runner`]).
 
 pub mod build;
+pub mod chatter;
 pub mod faults;
 pub mod metrics;
 pub mod plant;

@@ -11,9 +11,10 @@
 use nalgebra::SVector;
 
 use crate::build::{self, Controller, OpenLoop, SampledController, dispatch_n};
+use crate::chatter::{ChatterDetector, ChatterRecorder};
 use crate::plant::{PlantModel, PwlSampled, SampledPlant};
 use crate::scenario::{ControllerKind, Scenario, ScenarioError, SolverSettings};
-use crate::solver::{RunEnd, RunResult, RunSpec, Solver, run_sampled_with, run_with};
+use crate::solver::{RunEnd, RunResult, RunSpec, Solver, run_sampled_with, run_with_chatter};
 use crate::trace::{Recorder, Trace};
 use pwlctl_core::block::{Block, Sampled};
 
@@ -41,6 +42,31 @@ pub fn run_recorded(
 ) -> Result<RunEnd, ScenarioError> {
     sc.require(kind)?;
     check_solver_for(sc, kind)?;
+    // Every sample also feeds the chattering detector (crate::chatter): the plant's own region
+    // from the scenario's partition at its (true) state, the controller's and the reference
+    // model's regions from the sample.
+    let pwl = matches!(sc.plant, PlantModel::Pwl(_));
+    let mut rec = ChatterRecorder {
+        inner: rec,
+        det: ChatterDetector::new(sc.chatter, pwl),
+        regions: pwl.then_some(sc.regions.as_slice()),
+        true_state: sc.faults.is_some(),
+    };
+    let mut end = run_dispatch(sc, kind, &mut rec)?;
+    let located = end.chatter.located_crossings;
+    let stop = end.chatter.stop.take();
+    end.chatter = rec.det.finish();
+    end.chatter.located_crossings = located;
+    end.chatter.chattering |= stop.is_some();
+    end.chatter.stop = stop;
+    Ok(end)
+}
+
+fn run_dispatch(
+    sc: &Scenario,
+    kind: ControllerKind,
+    rec: &mut dyn Recorder,
+) -> Result<RunEnd, ScenarioError> {
     match (&sc.plant, kind) {
         (PlantModel::Actuator(a), _) => {
             let mut plant = a.sampled().map_err(|e| sc.error("plant.initial", e))?;
@@ -306,9 +332,9 @@ fn run_sized<const N: usize, const L: usize, const H: usize>(
         };
     }
     Ok(match &ctl {
-        Controller::Pid(c) => run_with(c, &spec, &mut &mut *rec),
-        Controller::Mrac(c) => run_with(c, &spec, &mut &mut *rec),
-        Controller::Switch(c) => run_with(c, &spec, &mut &mut *rec),
+        Controller::Pid(c) => run_with_chatter(c, &spec, &sc.chatter, &mut &mut *rec),
+        Controller::Mrac(c) => run_with_chatter(c, &spec, &sc.chatter, &mut &mut *rec),
+        Controller::Switch(c) => run_with_chatter(c, &spec, &sc.chatter, &mut &mut *rec),
     })
 }
 

@@ -23,6 +23,7 @@ use pwlctl_core::block::{Block, Continuous, Method, Sampled};
 use pwlctl_core::region::Partition;
 
 use crate::build::{ControlError, ControlOutput, SampledController};
+use crate::chatter::{ChatterReport, ChatterSettings, CrossingStop, MAX_KEPT_CROSSINGS};
 use crate::plant::{BLOWUP, FixedPlant, MAX_PLANT_SIGNALS, PlantStop, PwlSampled, SampledPlant};
 use crate::signal::Signal;
 use crate::trace::{Ident, Recorder, Sample, Trace};
@@ -56,6 +57,13 @@ impl Switching {
 
 /// The default step budget of the adaptive solver (`simulation.max_steps`).
 pub const DEFAULT_MAX_STEPS: u64 = 10_000_000;
+
+/// The adaptive solver (`switching = "sampled"`) ends a run with
+/// [`RunStatus::StepSizeUnderflow`] after this many steps (accepted and rejected) in one sample
+/// interval: a guard against a step size that shrinks without reaching its floor. A sliding
+/// mode ends earlier, with [`RunStatus::Chattering`] after `simulation.max_crossings`
+/// crossings.
+pub const MAX_STEPS_PER_SAMPLE: usize = 1_000_000;
 
 /// How plant and controller are integrated.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -98,18 +106,22 @@ pub enum RunStatus {
         /// Time (s).
         t: f64,
     },
-    /// The adaptive solver's step size fell below its floor (a stiff or chattering system),
-    /// or a plant's own solver failed (step size underflow or step budget used up).
+    /// The adaptive solver's step size fell below its floor (`1e-14` s, relative), or it took
+    /// more than [`MAX_STEPS_PER_SAMPLE`] steps in one sample interval (a stiff system), or a
+    /// plant's own solver failed (step size underflow or step budget used up).
     StepSizeUnderflow {
         /// Time (s).
         t: f64,
     },
-    /// A plant located more events than its guard allows in one sample interval (end-stop
-    /// chattering: more than 200 for the subsea actuator, §5.3 of its specification).
+    /// More events than allowed in one sample interval: the adaptive solver located more than
+    /// `simulation.max_crossings` plant region crossings (a sliding mode along a boundary;
+    /// where is in the run's chattering report), or a plant located more events than its guard
+    /// allows (end-stop chattering: more than 200 for the subsea actuator, §5.3 of its
+    /// specification).
     Chattering {
         /// Start of the interval (s).
         t: f64,
-        /// Events located in it.
+        /// Events (crossings) located in it.
         events: usize,
     },
     /// The adaptive solver used its step budget (`simulation.max_steps`) before the horizon.
@@ -219,10 +231,14 @@ pub struct RunEnd {
     /// a measurement it refused).
     #[serde(skip)]
     pub refusal: Option<ControlError>,
-    /// Plant region crossings located between samples (adaptive solver only).
+    /// Plant region crossings located between samples (adaptive solver only; the first
+    /// [`crate::chatter::MAX_KEPT_CROSSINGS`], all counted in `chatter.located_crossings`).
     pub crossings: Vec<Crossing>,
     /// Events a plant located between samples (the subsea actuator's contacts), in order.
     pub events: Vec<PlantEvent>,
+    /// Region changes and chattering ([`crate::chatter`]): the solvers fill in the located
+    /// crossings and where a sliding mode stopped them, the runner the per-sample counts.
+    pub chatter: ChatterReport,
 }
 
 /// The result of a run recorded in memory.
@@ -232,10 +248,14 @@ pub struct RunResult {
     pub trace: Trace,
     /// Why it ended.
     pub status: RunStatus,
-    /// Plant region crossings located between samples (adaptive solver only).
+    /// Plant region crossings located between samples (adaptive solver only; the first
+    /// [`crate::chatter::MAX_KEPT_CROSSINGS`], all counted in `chatter.located_crossings`).
     pub crossings: Vec<Crossing>,
     /// Events a plant located between samples (the subsea actuator's contacts), in order.
     pub events: Vec<PlantEvent>,
+    /// Region changes and chattering ([`crate::chatter`]): the solvers fill in the located
+    /// crossings and where a sliding mode stopped them, the runner the per-sample counts.
+    pub chatter: ChatterReport,
 }
 
 impl RunResult {
@@ -246,6 +266,7 @@ impl RunResult {
             status: end.status,
             crossings: end.crossings,
             events: end.events,
+            chatter: end.chatter,
         }
     }
 }
@@ -322,6 +343,18 @@ pub fn run_with<B: Block<f64, N>, const N: usize, const L: usize, const H: usize
     spec: &RunSpec<'_, N, L, H>,
     rec: &mut impl Recorder,
 ) -> RunEnd {
+    run_with_chatter(block, spec, &ChatterSettings::default(), rec)
+}
+
+/// [`run_with`] with the chattering settings `chatter` (the adaptive solvers' limit of located
+/// crossings per sample interval, `simulation.max_crossings`).
+pub fn run_with_chatter<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
+    block: &B,
+    spec: &RunSpec<'_, N, L, H>,
+    chatter: &ChatterSettings,
+    rec: &mut impl Recorder,
+) -> RunEnd {
+    let max_x = chatter.max_crossings;
     match spec.solver {
         Solver::JointRk4 => run_joint(block, spec, None, rec),
         Solver::Adaptive {
@@ -329,13 +362,13 @@ pub fn run_with<B: Block<f64, N>, const N: usize, const L: usize, const H: usize
             atol,
             switching: Switching::Sampled,
             max_steps,
-        } => run_joint(block, spec, Some((rtol, atol, max_steps)), rec),
+        } => run_joint(block, spec, Some((rtol, atol, max_steps, max_x)), rec),
         Solver::Adaptive {
             rtol,
             atol,
             switching: Switching::Located,
             max_steps,
-        } => located::run_located(block, spec, rtol, atol, max_steps, rec),
+        } => located::run_located(block, spec, rtol, atol, (max_steps, max_x), rec),
         Solver::Sampled { method, substeps } => {
             let mut plant = PwlSampled {
                 plant: spec.plant,
@@ -352,10 +385,11 @@ pub fn run_with<B: Block<f64, N>, const N: usize, const L: usize, const H: usize
 fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
     block: &B,
     spec: &RunSpec<'_, N, L, H>,
-    adaptive: Option<(f64, f64, u64)>,
+    adaptive: Option<(f64, f64, u64, usize)>,
     rec: &mut impl Recorder,
 ) -> RunEnd {
     let mut used: u64 = 0;
+    let mut chatter = ChatterReport::default();
     let (mut cont, mut disc) = block.initial();
     let mut x = spec.x0;
     let mut crossings = Vec::new();
@@ -434,10 +468,11 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                 cont.axpy(h / 3.0, &k3c);
                 cont.axpy(h / 6.0, &k4c);
             }
-            Some((rtol, atol, max_steps)) => {
+            Some((rtol, atol, max_steps, max_crossings)) => {
                 let t_end = t + spec.dt;
                 let mut tc = t;
                 let mut guard = 0usize;
+                let mut crossed = 0usize;
                 while tc < t_end - 1e-15 * t_end.abs().max(1.0) {
                     guard += 1;
                     used += 1;
@@ -448,7 +483,7 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                         };
                         break;
                     }
-                    if guard > 1_000_000 || h_next < 1e-14 {
+                    if guard > MAX_STEPS_PER_SAMPLE || h_next < 1e-14 {
                         status = RunStatus::StepSizeUnderflow { t: tc };
                         break;
                     }
@@ -478,11 +513,31 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                         tc += hc;
                         match next {
                             Some(j) => {
-                                crossings.push(Crossing {
-                                    t: tc,
-                                    from: ip + 1,
-                                    to: j + 1,
-                                });
+                                crossed += 1;
+                                chatter.located_crossings += 1;
+                                if crossings.len() < MAX_KEPT_CROSSINGS {
+                                    crossings.push(Crossing {
+                                        t: tc,
+                                        from: ip + 1,
+                                        to: j + 1,
+                                    });
+                                }
+                                if crossed > max_crossings {
+                                    chatter.stop = Some(CrossingStop {
+                                        t_sample: t,
+                                        t: tc,
+                                        crossings: crossed as u64,
+                                        from: ip + 1,
+                                        to: j + 1,
+                                        x: x.as_slice().to_vec(),
+                                    });
+                                    chatter.chattering = true;
+                                    status = RunStatus::Chattering {
+                                        t: tc,
+                                        events: crossed,
+                                    };
+                                    break;
+                                }
                                 ip = j;
                             }
                             None => {
@@ -526,6 +581,7 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         crossings,
         refusal: None,
         events: Vec::new(),
+        chatter,
     }
 }
 
@@ -795,6 +851,7 @@ pub fn run_sampled_with(
         crossings: Vec::new(),
         refusal,
         events,
+        chatter: ChatterReport::default(),
     }
 }
 

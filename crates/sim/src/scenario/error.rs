@@ -173,5 +173,6 @@ pub(crate) fn config_key(e: &ConfigError) -> String {
         Param::THold => switch(SwitchKey::THold),
         Param::TBlend => switch(SwitchKey::TBlend),
         Param::TMax => switch(SwitchKey::TMax),
+        Param::Hysteresis => "regions.hysteresis".into(),
     }
 }

@@ -201,6 +201,10 @@ pub struct RegionsSection {
     /// `polyhedra`: the regions.
     #[serde(default)]
     pub region: Option<Vec<PolyRegion>>,
+    /// The hysteresis band of the controller's region selection, in the units of the regions'
+    /// half-space functions (`>= 0`, default 0: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hysteresis: Option<f64>,
 }
 
 /// `[[regions.region]]`.
@@ -521,6 +525,16 @@ pub struct SimulationSection {
     /// `adaptive`: the step budget of a run (default 1e7).
     #[serde(default)]
     pub max_steps: Option<u64>,
+    /// `adaptive`: located plant region crossings in one sample interval before the run ends
+    /// as chattering (default 1000).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_crossings: Option<usize>,
+    /// The chattering window `W`, in samples (default 20).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chatter_window: Option<usize>,
+    /// Region changes in a window of `W` samples that make it chattering (default 10).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chatter_changes: Option<usize>,
 }
 
 impl SimulationSection {

@@ -92,6 +92,11 @@ pub struct Scenario {
     pub windows: Vec<Window>,
     /// Simulated faults (`[faults]`; sampled solver only).
     pub faults: Option<crate::faults::FaultSettings>,
+    /// The hysteresis band of the controller's region selection (`regions.hysteresis`, 0:
+    /// none); the plant's own region law has none.
+    pub hysteresis: f64,
+    /// Chattering detection (`simulation.chatter_window`, `chatter_changes`, `max_crossings`).
+    pub chatter: crate::chatter::ChatterSettings,
     /// The file as written, kept only to apply overrides to it.
     source: file::ScenarioFile,
 }

@@ -14,6 +14,7 @@ use super::{
     OpenLoopSettings, PidRegionSettings, PidSettings, RefModelSettings, Scenario, ScenarioError,
     SimulationSettings, SolverSettings,
 };
+use crate::chatter::ChatterSettings;
 use crate::metrics::Window;
 use crate::plant::{ActuatorSettings, ActuatorStart, Hydraulic, PlantModel, PwlPlant, Reading};
 use crate::signal::Signal;
@@ -35,6 +36,8 @@ pub(super) fn resolve(
     let controller = controller(&ctx, &raw.controller, n, l, &plant, base)?;
     let signal = signal(&ctx, &raw.reference, base)?;
     let simulation = simulation(&ctx, &raw.simulation, n)?;
+    let chatter = chatter(&ctx, &raw.simulation)?;
+    let hysteresis = hysteresis(&ctx, &raw.regions)?;
     if let PlantModel::Actuator(_) = plant {
         // The scaled state is the plant's; the start is `[plant.initial]`.
         if raw.simulation.x0.is_some() {
@@ -69,7 +72,49 @@ pub(super) fn resolve(
         simulation,
         windows,
         faults,
+        hysteresis,
+        chatter,
         source: raw,
+    })
+}
+
+/// `regions.hysteresis`: a finite band `>= 0` (default 0).
+fn hysteresis(ctx: &Ctx<'_>, rs: &RegionsSection) -> Result<f64, ScenarioError> {
+    match rs.hysteresis {
+        None => Ok(0.0),
+        Some(h) if h.is_finite() && h >= 0.0 => Ok(h),
+        Some(h) => Err(ctx.err(
+            "regions.hysteresis",
+            format!(
+                "must be a finite band >= 0 (in the units of the regions' half-space \
+                 functions), found {h}"
+            ),
+        )),
+    }
+}
+
+/// The chattering settings of `[simulation]`: `1 <= chatter_changes <= chatter_window`,
+/// `max_crossings >= 1`.
+fn chatter(ctx: &Ctx<'_>, sim: &SimulationSection) -> Result<ChatterSettings, ScenarioError> {
+    let d = ChatterSettings::default();
+    let window = sim.chatter_window.unwrap_or(d.window);
+    if window == 0 {
+        return Err(ctx.err("simulation.chatter_window", "must be >= 1 (samples)"));
+    }
+    let changes = sim.chatter_changes.unwrap_or(d.changes.min(window));
+    if changes == 0 || changes > window {
+        return Err(ctx.err(
+            "simulation.chatter_changes",
+            format!(
+                "must be 1 to chatter_window = {window} (region changes in a window), found \
+                 {changes}"
+            ),
+        ));
+    }
+    Ok(ChatterSettings {
+        window,
+        changes,
+        max_crossings: sim.max_crossings.unwrap_or(d.max_crossings),
     })
 }
 
@@ -636,6 +681,7 @@ fn simulation(
         ("atol", sim.atol.is_some()),
         ("switching", sim.switching.is_some()),
         ("max_steps", sim.max_steps.is_some()),
+        ("max_crossings", sim.max_crossings.is_some()),
     ];
     match sim.solver {
         SolverName::JointRk4 => ctx.keys("simulation", "joint_rk4", &[], &[], &spresent)?,
@@ -650,12 +696,15 @@ fn simulation(
             "simulation",
             "adaptive",
             &[],
-            &["rtol", "atol", "switching", "max_steps"],
+            &["rtol", "atol", "switching", "max_steps", "max_crossings"],
             &spresent,
         )?,
     }
     if sim.max_steps == Some(0) {
         return Err(ctx.err("simulation.max_steps", "must be >= 1"));
+    }
+    if sim.max_crossings == Some(0) {
+        return Err(ctx.err("simulation.max_crossings", "must be >= 1"));
     }
     if sim.substeps() == 0 {
         return Err(ctx.err("simulation.substeps", "must be >= 1"));

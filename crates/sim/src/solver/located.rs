@@ -20,12 +20,15 @@
 //! dropped, the discrete logic proper running only at events and needed samples. The last stage
 //! of an accepted step is the first of the next (FSAL) unless an event, a breakpoint or a sample
 //! changed the discrete state or `r`. Steps (accepted, rejected and the trials of the location)
-//! are counted against a budget that ends the run with [`RunStatus::BudgetExhausted`].
+//! are counted against a budget that ends the run with [`RunStatus::BudgetExhausted`]; more
+//! than `simulation.max_crossings` plant region crossings in one sample interval end it with
+//! [`RunStatus::Chattering`] (a sliding mode; [`crate::chatter`]).
 
 use nalgebra::SVector;
 use pwlctl_core::block::{Block, Continuous};
 
 use super::{A, Crossing, E, RunEnd, RunSpec, RunStatus, finite, sample};
+use crate::chatter::{ChatterReport, CrossingStop, MAX_KEPT_CROSSINGS};
 use crate::trace::Recorder;
 
 /// Stage times `c_i` of the Dormand-Prince tableau.
@@ -137,7 +140,7 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
     spec: &RunSpec<'_, N, L, H>,
     rtol: f64,
     atol: f64,
-    max_steps: u64,
+    (max_steps, max_crossings): (u64, usize),
     rec: &mut impl Recorder,
 ) -> RunEnd {
     let dt = spec.dt;
@@ -146,11 +149,15 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
     let (mut cont, mut disc) = block.initial();
     let mut x = spec.x0;
     let mut crossings = Vec::new();
-    let end = |status, crossings| RunEnd {
+    let mut chatter = ChatterReport::default();
+    // Crossings in the current sample interval: (its index, how many).
+    let mut crossed = (0u64, 0usize);
+    let end = |status, crossings, chatter| RunEnd {
         status,
         crossings,
         refusal: None,
         events: Vec::new(),
+        chatter,
     };
     let stop_of = |e: pwlctl_core::StepError, t: f64| match e {
         pwlctl_core::StepError::StateOutsidePartition
@@ -159,11 +166,11 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
     };
 
     let Some(mut ip) = spec.partition.classify(&x) else {
-        return end(RunStatus::OutsidePartition { t: 0.0 }, crossings);
+        return end(RunStatus::OutsidePartition { t: 0.0 }, crossings, chatter);
     };
     let r0 = sig.value(0.0);
     if let Err(e) = block.sample(&mut cont, &mut disc, dt, r0, &x) {
-        return end(stop_of(e, 0.0), crossings);
+        return end(stop_of(e, 0.0), crossings, chatter);
     }
     let ev = block.eval(&cont, &disc, r0, &x);
     rec.record(&sample(
@@ -208,12 +215,16 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
         } else {
             used += 1;
             if used > max_steps {
-                return end(RunStatus::BudgetExhausted { t, steps: used - 1 }, crossings);
+                return end(
+                    RunStatus::BudgetExhausted { t, steps: used - 1 },
+                    crossings,
+                    chatter,
+                );
             }
             let clipped = h >= gap - tiny(t);
             let hh = if clipped { gap } else { h };
             if hh < 1e-14 * t.abs().max(1.0) {
-                return end(RunStatus::StepSizeUnderflow { t }, crossings);
+                return end(RunStatus::StepSizeUnderflow { t }, crossings, chatter);
             }
             let disc_now = disc.clone();
             let f = |s: f64, x: &SVector<f64, N>, c: &B::Cont| {
@@ -237,7 +248,7 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
                 continue;
             }
             if !finite(&st.x1) {
-                return end(RunStatus::Diverged { t }, crossings);
+                return end(RunStatus::Diverged { t }, crossings, chatter);
             }
             let g = |x: &SVector<f64, N>, c: &B::Cont| {
                 let gp = regions.get(ip).map_or(1.0, |r| r.margin(x));
@@ -266,7 +277,11 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
                     }
                     used += 1;
                     if used > max_steps {
-                        return end(RunStatus::BudgetExhausted { t, steps: used - 1 }, crossings);
+                        return end(
+                            RunStatus::BudgetExhausted { t, steps: used - 1 },
+                            crossings,
+                            chatter,
+                        );
                     }
                     let mid = if (ghi - glo).abs() > 0.0 {
                         (lo - glo * (hi - lo) / (ghi - glo))
@@ -351,20 +366,46 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
                         .or_else(|| spec.partition.classify(&x));
                     match next {
                         Some(j) => {
-                            crossings.push(Crossing {
-                                t,
-                                from: ip + 1,
-                                to: j + 1,
-                            });
+                            chatter.located_crossings += 1;
+                            if crossings.len() < MAX_KEPT_CROSSINGS {
+                                crossings.push(Crossing {
+                                    t,
+                                    from: ip + 1,
+                                    to: j + 1,
+                                });
+                            }
+                            // The sample interval [k dt, (k + 1) dt) of the crossing.
+                            let k = (t / dt).floor().max(0.0) as u64;
+                            crossed = if crossed.0 == k {
+                                (k, crossed.1 + 1)
+                            } else {
+                                (k, 1)
+                            };
+                            if crossed.1 > max_crossings {
+                                chatter.stop = Some(CrossingStop {
+                                    t_sample: k as f64 * dt,
+                                    t,
+                                    crossings: crossed.1 as u64,
+                                    from: ip + 1,
+                                    to: j + 1,
+                                    x: x.as_slice().to_vec(),
+                                });
+                                chatter.chattering = true;
+                                let status = RunStatus::Chattering {
+                                    t,
+                                    events: crossed.1,
+                                };
+                                return end(status, crossings, chatter);
+                            }
                             ip = j;
                         }
-                        None => return end(RunStatus::OutsidePartition { t }, crossings),
+                        None => return end(RunStatus::OutsidePartition { t }, crossings, chatter),
                     }
                 }
                 if t > t_disc {
                     if let Err(e) = block.sample(&mut cont, &mut disc, t - t_disc, sig.value(t), &x)
                     {
-                        return end(stop_of(e, t), crossings);
+                        return end(stop_of(e, t), crossings, chatter);
                     }
                     t_disc = t;
                 }
@@ -374,14 +415,14 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
             let r = sig.value(t);
             if t > t_disc {
                 if let Err(e) = block.sample(&mut cont, &mut disc, t - t_disc, r, &x) {
-                    return end(stop_of(e, t), crossings);
+                    return end(stop_of(e, t), crossings, chatter);
                 }
                 t_disc = t;
             }
             let ev = block.eval(&cont, &disc, r, &x);
             let out = block.output(&cont, &disc, r, &x, &ev);
             if !finite(&out.xm) {
-                return end(RunStatus::Diverged { t }, crossings);
+                return end(RunStatus::Diverged { t }, crossings, chatter);
             }
             rec.record(&sample(t, r, &x, &out));
             k_next += 1;
@@ -392,5 +433,5 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
             fsal = None;
         }
     }
-    end(RunStatus::Completed, crossings)
+    end(RunStatus::Completed, crossings, chatter)
 }
