@@ -68,6 +68,7 @@ fn every_example_validates_and_runs() {
         "examples/paper",
         "examples/switching",
         "examples/readings",
+        "examples/chattering",
     ] {
         let Ok(rd) = std::fs::read_dir(root().join(dir)) else {
             continue;
