@@ -443,6 +443,7 @@ pub fn rerun(
         "handovers": result.trace.handovers().iter()
             .map(|(t, r)| serde_json::json!({"t": t, "region": r})).collect::<Vec<_>>(),
         "crossings": result.crossings,
+        "chattering": result.chatter,
         "metrics": windows,
     });
     std::fs::write(

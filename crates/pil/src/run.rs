@@ -481,6 +481,15 @@ fn identical(a: &LoopRun, b: &LoopRun) -> bool {
 /// [`PilError::QemuMissing`] without QEMU, [`PilError::Build`], [`PilError::Link`],
 /// [`PilError::Refused`].
 pub fn run_pil(sc: &Scenario, kind: ControllerKind, opts: &PilOptions) -> Result<PilRun, PilError> {
+    // The configuration protocol carries no hysteresis band: refuse rather than run the target
+    // without the band the host's controller has.
+    if sc.hysteresis > 0.0 {
+        return Err(PilError::Unsupported(format!(
+            "regions.hysteresis = {} is not sent to the target (its configuration protocol has \
+             no band); run without --pil, or with hysteresis = 0",
+            sc.hysteresis
+        )));
+    }
     let method = method_of(sc)?;
     let (sizes, config) = encode(sc, kind, method)?;
     let sizes = sizes.check()?;

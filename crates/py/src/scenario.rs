@@ -419,6 +419,7 @@ pub(crate) fn summary(sc: &Scenario, kind: ControllerKind, r: &RunResult) -> ser
             .map(|(t, reg)| serde_json::json!({"t": t, "region": reg})).collect::<Vec<_>>(),
         "crossings": r.crossings,
         "events": r.events,
+        "chattering": r.chatter,
         // Python keeps every sample of a run, so every metric uses every sample.
         "step_metrics_from": "every sample",
         "metrics": windows,

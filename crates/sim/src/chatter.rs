@@ -339,9 +339,12 @@ impl ChatterDetector {
     }
 }
 
+/// A scenario's regions: per region, its half-spaces `(row, rhs)` meaning `row . x <= rhs`.
+pub type HalfSpaces = [Vec<(Vec<f64>, f64)>];
+
 /// The first region (0-based) whose half-spaces `row . x <= rhs` all hold, as
 /// [`Partition::classify`](pwlctl_core::region::Partition::classify) on the scenario's regions.
-pub fn classify(regions: &[Vec<(Vec<f64>, f64)>], x: &[f64]) -> Option<usize> {
+pub fn classify(regions: &HalfSpaces, x: &[f64]) -> Option<usize> {
     regions.iter().position(|hs| {
         hs.iter().all(|(row, rhs)| {
             let v: f64 = row.iter().zip(x).map(|(a, b)| a * b).sum();
@@ -358,7 +361,7 @@ pub struct ChatterRecorder<'a, R: ?Sized> {
     /// The detector.
     pub det: ChatterDetector,
     /// The scenario's partition, to classify the plant's own state (`None`: not known).
-    pub regions: Option<&'a [Vec<(Vec<f64>, f64)>]>,
+    pub regions: Option<&'a HalfSpaces>,
     /// Whether the plant's true state is in the sample's plant signals (behind `[faults]`)
     /// rather than in `x` (the measurement).
     pub true_state: bool,
