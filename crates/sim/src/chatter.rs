@@ -259,6 +259,11 @@ impl Stream {
         }
     }
 
+    /// No change in the window and no open episode: the same region again is a no-op.
+    fn quiet(&self) -> bool {
+        self.recent.is_empty() && self.open.is_none()
+    }
+
     fn close(&mut self) {
         if let Some(e) = self.open.take() {
             self.report.episodes_total += 1;
@@ -281,6 +286,10 @@ impl Stream {
 pub struct ChatterDetector {
     set: ChatterSettings,
     k: u64,
+    /// The regions fed last, and whether no stream has a change in its window: then the same
+    /// regions again change nothing but the sample count.
+    last: Option<(Option<usize>, usize, usize)>,
+    quiet: bool,
     plant: Option<Stream>,
     controller: Stream,
     reference: Stream,
@@ -292,6 +301,8 @@ impl ChatterDetector {
         Self {
             set,
             k: 0,
+            last: None,
+            quiet: false,
             plant: plant.then(Stream::default),
             controller: Stream::default(),
             reference: Stream::default(),
@@ -311,11 +322,19 @@ impl ChatterDetector {
     ) {
         let k = self.k;
         self.k += 1;
+        let now = Some((plant, controller, reference));
+        if self.quiet && self.last == now {
+            return;
+        }
+        self.last = now;
         if let (Some(s), Some(r)) = (&mut self.plant, plant) {
             s.feed(k, t, r, x, &self.set);
         }
         self.controller.feed(k, t, controller, x, &self.set);
         self.reference.feed(k, t, reference, x, &self.set);
+        self.quiet = self.plant.as_ref().is_none_or(Stream::quiet)
+            && self.controller.quiet()
+            && self.reference.quiet();
     }
 
     /// The report, closing any open episode at its last change.
@@ -360,8 +379,12 @@ pub struct ChatterRecorder<'a, R: ?Sized> {
     pub inner: &'a mut R,
     /// The detector.
     pub det: ChatterDetector,
-    /// The scenario's partition, to classify the plant's own state (`None`: not known).
+    /// The scenario's partition, to classify the plant's own state (`None`: not classified).
     pub regions: Option<&'a HalfSpaces>,
+    /// Whether the plant's region is the controller's (`region` of the sample): a PWL plant
+    /// without a hysteresis band or faults, whose partition the controller classifies at every
+    /// sample on the same state. Used when `regions` is `None`.
+    pub plant_is_controller: bool,
     /// Whether the plant's true state is in the sample's plant signals (behind `[faults]`)
     /// rather than in `x` (the measurement).
     pub true_state: bool,
@@ -375,7 +398,10 @@ impl<R: crate::trace::Recorder + ?Sized> crate::trace::Recorder for ChatterRecor
         } else {
             s.x
         };
-        let plant = self.regions.and_then(|r| classify(r, x));
+        let plant = match self.regions {
+            Some(r) => classify(r, x),
+            None => self.plant_is_controller.then(|| s.region.saturating_sub(1)),
+        };
         self.det.feed(
             s.t,
             plant,

@@ -44,12 +44,16 @@ pub fn run_recorded(
     check_solver_for(sc, kind)?;
     // Every sample also feeds the chattering detector (crate::chatter): the plant's own region
     // from the scenario's partition at its (true) state, the controller's and the reference
-    // model's regions from the sample.
+    // model's regions from the sample. Without a hysteresis band or faults the controller
+    // classifies the plant's state with the plant's partition at every sample, so the plant's
+    // region is the controller's and is not classified again.
     let pwl = matches!(sc.plant, PlantModel::Pwl(_));
+    let own = sc.hysteresis > 0.0 || sc.faults.is_some();
     let mut rec = ChatterRecorder {
         inner: rec,
         det: ChatterDetector::new(sc.chatter, pwl),
-        regions: pwl.then_some(sc.regions.as_slice()),
+        regions: (pwl && own).then_some(sc.regions.as_slice()),
+        plant_is_controller: pwl && !own,
         true_state: sc.faults.is_some(),
     };
     let mut end = run_dispatch(sc, kind, &mut rec)?;

@@ -119,7 +119,9 @@ pub enum RunStatus {
     /// allows (end-stop chattering: more than 200 for the subsea actuator, §5.3 of its
     /// specification).
     Chattering {
-        /// Start of the interval (s).
+        /// When it stopped (s): the start of the interval for a plant's events, the last
+        /// located crossing for the adaptive solver (the interval's start is in
+        /// `chatter.stop.t_sample`).
         t: f64,
         /// Events (crossings) located in it.
         events: usize,

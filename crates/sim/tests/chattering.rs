@@ -150,6 +150,11 @@ fn hysteresis_removes_the_chattering_of_the_eq43_mrac_preset() {
 
     let band = load("examples/faults/eq43-hysteresis.toml");
     assert_abs_diff_eq!(band.hysteresis, 0.05);
+    // A sweep or compare sets the key by its path: the same band on the preset.
+    let via = load("examples/paper/eq43-case1.toml")
+        .with_overrides(&[("regions.hysteresis".into(), toml::Value::Float(0.05))])
+        .unwrap();
+    assert_abs_diff_eq!(via.hysteresis, 0.05);
     let h = runner::run(&band, ControllerKind::Mrac).unwrap();
     assert_eq!(h.status, RunStatus::Completed);
     assert!(!h.chatter.chattering, "{:?}", h.chatter);
