@@ -137,6 +137,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         crossings: &result.crossings,
         events: &result.events,
         step_metrics_from: &from,
+        chatter: &result.chatter,
     };
     let summary = run_summary(&sc, &facts, &windows, &prov);
     let text = serde_json::to_string_pretty(&summary)? + "\n";
@@ -150,6 +151,14 @@ pub fn run(a: RunArgs) -> Result<()> {
     } else {
         out!("{}", report::run(&sc, kind, &result, &windows));
         outln!("Wrote {} to {}", wrote(&files), out.display());
+    }
+    if result.status == RunStatus::Completed && result.chatter.chattering {
+        // The result is valid (a fixed-step solver follows a sliding mode to the end), but it
+        // is not what a real controller would see.
+        eprintln!(
+            "warning: {}",
+            report::chatter_warning(&result.chatter, sc.simulation.steps + 1)
+        );
     }
     if result.status != RunStatus::Completed {
         crate::exit::flag(crate::exit::ENDED_EARLY);

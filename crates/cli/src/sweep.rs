@@ -477,6 +477,7 @@ pub fn rerun(
         crossings: &result.crossings,
         events: &result.events,
         step_metrics_from: "every sample",
+        chatter: &result.chatter,
     };
     let prov = Provenance::of(sc, Provenance::command_line()).with_study(&st.file);
     let mut summary = run_summary(sc, &facts, &windows, &prov);

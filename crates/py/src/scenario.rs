@@ -420,6 +420,7 @@ pub(crate) fn summary(sc: &Scenario, kind: ControllerKind, r: &RunResult) -> ser
         events: &r.events,
         // Python keeps every sample of a run, so every metric uses every sample.
         step_metrics_from: "every sample",
+        chatter: &r.chatter,
     };
     run_summary(sc, &facts, &windows, &Provenance::of(sc, None))
 }

@@ -12,6 +12,7 @@ use serde::Serialize;
 use serde_json::{Value, json};
 use sha2::{Digest, Sha256};
 
+use pwlctl_sim::chatter::ChatterReport;
 use pwlctl_sim::format::{on_grid, status_json};
 use pwlctl_sim::metrics::Metrics;
 use pwlctl_sim::scenario::{ControllerKind, Scenario, SolverSettings};
@@ -205,6 +206,8 @@ pub struct RunFacts<'a> {
     pub events: &'a [PlantEvent],
     /// Which samples the step-response figures use (`every sample`, `every 20th sample`).
     pub step_metrics_from: &'a str,
+    /// Region changes and chattering episodes.
+    pub chatter: &'a ChatterReport,
 }
 
 /// The `summary.json` of a run of `sc`: scenario, controller, status, hand-overs, crossings,
@@ -237,6 +240,7 @@ pub fn run_summary(
             .map(|(t, r)| json!({"t": on_grid(*t, dt), "region": r})).collect::<Vec<_>>(),
         "crossings": crossings,
         "events": events,
+        "chattering": f.chatter,
         "step_metrics_from": f.step_metrics_from,
         "metrics": windows,
         "provenance": prov,
