@@ -4,7 +4,7 @@ use std::fmt::Write;
 
 use pwlctl_sim::metrics::Metrics;
 use pwlctl_sim::scenario::{ControllerKind, Scenario};
-use pwlctl_sim::solver::{RunResult, RunStatus};
+use pwlctl_sim::solver::{OutsideState, RunResult, RunStatus, Violation};
 use pwlctl_studies::reproduce::{Pair, PresetRun, Tables};
 
 /// A time in seconds without the rounding noise of `k dt` (`0.7000000000000001` prints `0.7`).
@@ -149,7 +149,13 @@ pub fn status_text(st: &RunStatus) -> String {
     match st {
         RunStatus::Completed => "completed".into(),
         RunStatus::Diverged { t } => format!("diverged at t = {} s", secs(*t)),
-        RunStatus::OutsidePartition { t } => format!("left every region at t = {} s", secs(*t)),
+        RunStatus::OutsidePartition {
+            t,
+            state,
+            x,
+            left,
+            violated,
+        } => outside_text(*t, *state, x, *left, violated),
         RunStatus::StepSizeUnderflow { t } => format!("step size underflow at t = {} s", secs(*t)),
         RunStatus::Chattering { t, events } => format!(
             "chattered ({events} plant events in the interval from t = {} s)",
@@ -165,10 +171,86 @@ pub fn status_text(st: &RunStatus) -> String {
     }
 }
 
+/// A vector with 4 significant digits per entry: `[0.3, -1.25e-5]`.
+pub fn vector(x: &[f64]) -> String {
+    let v: Vec<String> = x.iter().map(|v| g(*v, 4)).collect();
+    format!("[{}]", v.join(", "))
+}
+
+/// `stopped: the reference model's state x_m = [0, 0] lies in no region at t = 0 s (...)`: which
+/// state, its value, the region it left and the half-spaces that exclude it.
+fn outside_text(
+    t: f64,
+    state: OutsideState,
+    x: &[f64],
+    left: Option<usize>,
+    violated: &[Violation],
+) -> String {
+    let who = match state {
+        OutsideState::Plant => "the plant state x",
+        OutsideState::Controller => "the plant state x (in the controller's regions)",
+        OutsideState::ReferenceModel => "the reference model's state x_m",
+    };
+    let value = if x.is_empty() {
+        String::new()
+    } else {
+        format!(" = {}", vector(x))
+    };
+    let mut why = Vec::new();
+    let beyond = |v: &Violation| {
+        format!(
+            "half-space {}, {} beyond its bound",
+            v.halfspace,
+            g(v.excess, 3)
+        )
+    };
+    match left {
+        Some(i) => match violated.iter().find(|v| v.region == i) {
+            Some(v) => why.push(format!("it left region {i} across its {}", beyond(v))),
+            None => why.push(format!("it was in region {i} at the sample before")),
+        },
+        None if t == 0.0 => why.push("its initial value".to_string()),
+        None => {}
+    }
+    for v in violated.iter().filter(|v| Some(v.region) != left) {
+        why.push(format!(
+            "region {} excludes it by its {}",
+            v.region,
+            beyond(v)
+        ));
+    }
+    let why = if why.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", why.join("; "))
+    };
+    format!(
+        "stopped: {who}{value} lies in no region at t = {} s{why}",
+        secs(t)
+    )
+}
+
 /// What to try when a run ends early.
 pub fn divergence_hint(sc: &Scenario, st: &RunStatus) -> String {
     match st {
         RunStatus::Completed => String::new(),
+        RunStatus::OutsidePartition {
+            state: OutsideState::ReferenceModel,
+            t,
+            ..
+        } => {
+            let start = if *t == 0.0 {
+                " x_m starts at 0, which no region covers."
+            } else {
+                ""
+            };
+            format!(
+                "With reference_model.source = \"reference\" the reference model's own state x_m \
+                 picks its region, so the regions must cover x_m's whole path, not only the \
+                 plant's.{start} Close the gap in [regions] or set reference_model.source = \
+                 \"plant\"."
+            )
+        }
         RunStatus::OutsidePartition { .. } => {
             "The plant state reached a point that no region covers: the partition has a gap there \
              (regions are closed half-spaces H x <= h; check [regions])."

@@ -41,6 +41,19 @@ pub fn run_recorded(
 ) -> Result<RunEnd, ScenarioError> {
     sc.require(kind)?;
     check_solver_for(sc, kind)?;
+    let mut end = run_dispatch(sc, kind, rec)?;
+    // A state in no region is explained against the scenario's regions (the plant's and the
+    // controller's for a PWL plant, the controller's only for the actuator).
+    let shared = matches!(sc.plant, PlantModel::Pwl(_));
+    crate::solver::explain_outside(&mut end.status, &sc.regions, shared);
+    Ok(end)
+}
+
+fn run_dispatch(
+    sc: &Scenario,
+    kind: ControllerKind,
+    rec: &mut dyn Recorder,
+) -> Result<RunEnd, ScenarioError> {
     match (&sc.plant, kind) {
         (PlantModel::Actuator(a), _) => {
             let mut plant = a.sampled().map_err(|e| sc.error("plant.initial", e))?;

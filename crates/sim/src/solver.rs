@@ -93,10 +93,21 @@ pub enum RunStatus {
         /// Time of the last finite sample (s).
         t: f64,
     },
-    /// The plant state left every region at time `t`.
+    /// A state lies in no region at time `t`: the plant state, the plant state as the
+    /// controller classifies it, or the reference model's state `x_m` (`state` says which).
     OutsidePartition {
         /// Time (s).
         t: f64,
+        /// Which state lies in no region.
+        state: OutsideState,
+        /// Its value at `t`.
+        x: Vec<f64>,
+        /// The region (1-based) it was in at the sample before, if there was one (`None` at
+        /// `t = 0`: its initial value lies in no region).
+        left: Option<usize>,
+        /// Per region, the half-space that excludes the state most (empty where the solver did
+        /// not know the partition).
+        violated: Vec<Violation>,
     },
     /// The adaptive solver's step size fell below its floor (a stiff or chattering system),
     /// or a plant's own solver failed (step size underflow or step budget used up).
@@ -130,6 +141,112 @@ pub enum RunStatus {
     },
 }
 
+/// Which state lies in no region when a run stops with [`RunStatus::OutsidePartition`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutsideState {
+    /// The plant state `x` lies in none of the plant's regions.
+    Plant,
+    /// The plant state lies in a plant region but in none of the controller's regions.
+    Controller,
+    /// The reference model's state `x_m` lies in no region (it picks the model's region with
+    /// `reference_model.source = "reference"`; it starts at 0).
+    ReferenceModel,
+}
+
+impl OutsideState {
+    /// The name used in `summary.json` (`plant`, `controller`, `reference_model`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Plant => "plant",
+            Self::Controller => "controller",
+            Self::ReferenceModel => "reference_model",
+        }
+    }
+}
+
+/// The half-space `H_k x <= h_k` of a region that excludes a state most.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Violation {
+    /// The region (1-based).
+    pub region: usize,
+    /// The half-space of that region (1-based, in file order).
+    pub halfspace: usize,
+    /// `H_k x - h_k > 0`: how far the state lies beyond that half-space's bound.
+    pub excess: f64,
+}
+
+/// Per region (each a list of half-spaces `(row, rhs)`, as [`crate::scenario::Scenario`]'s
+/// `regions`), the half-space that `x` violates most; a region that contains `x` has none.
+pub fn violations(regions: &[Vec<(Vec<f64>, f64)>], x: &[f64]) -> Vec<Violation> {
+    let mut out = Vec::new();
+    for (i, region) in regions.iter().enumerate() {
+        let mut worst: Option<(usize, f64)> = None;
+        for (k, (row, rhs)) in region.iter().enumerate() {
+            let dot: f64 = row.iter().zip(x).map(|(a, b)| a * b).sum();
+            let excess = dot - rhs;
+            // `!(excess <= 0)`: a NaN state is outside every half-space.
+            if !(excess <= 0.0) && worst.is_none_or(|(_, w)| excess > w) {
+                worst = Some((k, excess));
+            }
+        }
+        if let Some((k, excess)) = worst {
+            out.push(Violation {
+                region: i + 1,
+                halfspace: k + 1,
+                excess,
+            });
+        }
+    }
+    out
+}
+
+/// The half-spaces of `partition` as `(row, rhs)` lists, one per region in use.
+pub fn halfspaces<const N: usize, const L: usize, const H: usize>(
+    partition: &Partition<f64, N, L, H>,
+) -> Vec<Vec<(Vec<f64>, f64)>> {
+    partition
+        .regions()
+        .iter()
+        .map(|r| {
+            (0..r.len())
+                .map(|k| (r.rows().row(k).iter().copied().collect(), r.rhs()[k]))
+                .collect()
+        })
+        .collect()
+}
+
+/// The [`RunStatus::OutsidePartition`] of `state` with value `x` at `t`, explained against
+/// `partition`; `left` is the (1-based) region of the sample before.
+pub(crate) fn outside<const N: usize, const L: usize, const H: usize>(
+    t: f64,
+    state: OutsideState,
+    x: &[f64],
+    left: Option<usize>,
+    partition: &Partition<f64, N, L, H>,
+) -> RunStatus {
+    RunStatus::OutsidePartition {
+        t,
+        state,
+        x: x.to_vec(),
+        left,
+        violated: violations(&halfspaces(partition), x),
+    }
+}
+
+/// The reference model's state `x_m` the controller holds (its output's `x_m`, evaluated at
+/// `(r, x)` without any discrete update).
+pub(crate) fn reference_state<B: Block<f64, N>, const N: usize>(
+    block: &B,
+    cont: &B::Cont,
+    disc: &B::Disc,
+    r: f64,
+    x: &SVector<f64, N>,
+) -> SVector<f64, N> {
+    let ev = block.eval(cont, disc, r, x);
+    block.output(cont, disc, r, x, &ev).xm
+}
+
 impl RunStatus {
     /// The status as named in `summary.json` and `runs.csv` (`completed`, `diverged`, ...).
     pub fn name(&self) -> &'static str {
@@ -149,7 +266,7 @@ impl RunStatus {
         match *self {
             Self::Completed => None,
             Self::Diverged { t }
-            | Self::OutsidePartition { t }
+            | Self::OutsidePartition { t, .. }
             | Self::StepSizeUnderflow { t }
             | Self::Chattering { t, .. }
             | Self::BudgetExhausted { t, .. }
@@ -344,7 +461,10 @@ pub fn run_with<B: Block<f64, N>, const N: usize, const L: usize, const H: usize
                 substeps,
             };
             let mut ctl = Sampled::new(block, method);
-            run_sampled_with(&mut ctl, &mut plant, spec.signal, spec.dt, spec.steps, rec)
+            let mut end =
+                run_sampled_with(&mut ctl, &mut plant, spec.signal, spec.dt, spec.steps, rec);
+            explain_outside(&mut end.status, &halfspaces(&spec.partition), true);
+            end
         }
     }
 }
@@ -362,21 +482,18 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
     let mut status = RunStatus::Completed;
     let mut h_next = spec.dt;
     let mut held = HeldSignal::new(spec.signal);
+    // The plant's and the reference model's regions at the last recorded sample (1-based).
+    let mut prev: Option<(usize, usize)> = None;
     for k in 0..=spec.steps {
         let t = k as f64 * spec.dt;
         let (r_k, r) = held.at(spec.signal, t);
         let Some(mut ip) = spec.partition.classify(&x) else {
-            status = RunStatus::OutsidePartition { t };
+            let left = prev.map(|p| p.0);
+            status = outside(t, OutsideState::Plant, x.as_slice(), left, &spec.partition);
             break;
         };
         if let Err(e) = block.sample(&mut cont, &mut disc, spec.dt, r_k, &x) {
-            status = match e {
-                pwlctl_core::StepError::StateOutsidePartition
-                | pwlctl_core::StepError::ReferenceOutsidePartition => {
-                    RunStatus::OutsidePartition { t }
-                }
-                _ => RunStatus::Diverged { t },
-            };
+            status = sample_refusal(block, spec, (&cont, &disc), (t, r_k, &x), prev, e);
             break;
         }
         let ev = block.eval(&cont, &disc, r_k, &x);
@@ -399,6 +516,7 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             break;
         }
         rec.record(&sample(t, r_k, &x, &out));
+        prev = Some((out.region + 1, out.ref_region + 1));
         if k == spec.steps {
             break;
         }
@@ -486,7 +604,14 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                                 ip = j;
                             }
                             None => {
-                                status = RunStatus::OutsidePartition { t: tc };
+                                let xs = x.as_slice();
+                                status = outside(
+                                    tc,
+                                    OutsideState::Plant,
+                                    xs,
+                                    Some(ip + 1),
+                                    &spec.partition,
+                                );
                                 break;
                             }
                         }
@@ -526,6 +651,59 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         crossings,
         refusal: None,
         events: Vec::new(),
+    }
+}
+
+/// Completes an [`RunStatus::OutsidePartition`] of the sampled loop with the half-spaces of
+/// `regions` that exclude the state; with `shared` (the plant and the controller use these same
+/// regions) a plant state the controller refused is reported as the plant's.
+pub fn explain_outside(status: &mut RunStatus, regions: &[Vec<(Vec<f64>, f64)>], shared: bool) {
+    if let RunStatus::OutsidePartition {
+        state, x, violated, ..
+    } = status
+    {
+        if violated.is_empty() && !x.is_empty() {
+            *violated = violations(regions, x);
+        }
+        if shared && *state == OutsideState::Controller && !violated.is_empty() {
+            // The state lies outside a region of the shared partition exactly when that region
+            // has a violated half-space; outside all of them, the plant's own regions refuse it.
+            if violated.len() == regions.len() {
+                *state = OutsideState::Plant;
+            }
+        }
+    }
+}
+
+/// The status for a refusal of `Block::sample` at `t` (`prev`: the plant's and the reference
+/// model's regions at the sample before): which state lies in no region, or a divergence.
+pub(crate) fn sample_refusal<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
+    block: &B,
+    spec: &RunSpec<'_, N, L, H>,
+    (cont, disc): (&B::Cont, &B::Disc),
+    (t, r, x): (f64, f64, &SVector<f64, N>),
+    prev: Option<(usize, usize)>,
+    e: pwlctl_core::StepError,
+) -> RunStatus {
+    match e {
+        pwlctl_core::StepError::StateOutsidePartition => outside(
+            t,
+            OutsideState::Controller,
+            x.as_slice(),
+            prev.map(|p| p.0),
+            &spec.partition,
+        ),
+        pwlctl_core::StepError::ReferenceOutsidePartition => {
+            let xm = reference_state(block, cont, disc, r, x);
+            outside(
+                t,
+                OutsideState::ReferenceModel,
+                xm.as_slice(),
+                prev.map(|p| p.1),
+                &spec.partition,
+            )
+        }
+        _ => RunStatus::Diverged { t },
     }
 }
 
@@ -738,19 +916,44 @@ pub fn run_sampled_with(
     let mut status = RunStatus::Completed;
     let mut refusal = None;
     let mut events = Vec::new();
+    let mut rec = LastRegions {
+        inner: rec,
+        last: None,
+    };
+    // A state in no region: which one and its value (the partition's half-spaces are filled in
+    // by whoever knows the partition, `run_with` or the runner).
+    let outside =
+        |t: f64, state: OutsideState, x: &[f64], left: Option<usize>| RunStatus::OutsidePartition {
+            t,
+            state,
+            x: x.to_vec(),
+            left,
+            violated: Vec::new(),
+        };
     for k in 0..=steps {
         let t = k as f64 * dt;
         // The sampled controller reads r at the sample instant, like everything else it reads.
         let r = signal.value(t);
-        let u = match ctl.step_recorded(t, r, plant, dt, rec) {
+        let u = match ctl.step_recorded(t, r, plant, dt, &mut rec) {
             Ok(u) => u,
             Err(e) => {
                 refusal = Some(e);
+                let last = rec.last;
                 status = match e {
-                    ControlError::Step(
-                        pwlctl_core::StepError::StateOutsidePartition
-                        | pwlctl_core::StepError::ReferenceOutsidePartition,
-                    ) => RunStatus::OutsidePartition { t },
+                    ControlError::Step(pwlctl_core::StepError::StateOutsidePartition) => outside(
+                        t,
+                        OutsideState::Controller,
+                        plant.measure(),
+                        last.map(|l| l.0),
+                    ),
+                    ControlError::Step(pwlctl_core::StepError::ReferenceOutsidePartition) => {
+                        match ctl.reference_state(r, plant.measure()) {
+                            Some(xm) => {
+                                outside(t, OutsideState::ReferenceModel, &xm, last.map(|l| l.1))
+                            }
+                            None => outside(t, OutsideState::ReferenceModel, &[], None),
+                        }
+                    }
                     ControlError::Step(pwlctl_core::StepError::NonFiniteOutput) => {
                         RunStatus::NonFinite {
                             t,
@@ -781,7 +984,12 @@ pub fn run_sampled_with(
         if let Err(stop) = res {
             status = match stop {
                 PlantStop::Diverged => RunStatus::Diverged { t },
-                PlantStop::OutsidePartition => RunStatus::OutsidePartition { t },
+                PlantStop::OutsidePartition => outside(
+                    t,
+                    OutsideState::Plant,
+                    plant.measure(),
+                    rec.last.map(|l| l.0),
+                ),
                 PlantStop::StepSizeUnderflow | PlantStop::Budget => {
                     RunStatus::StepSizeUnderflow { t }
                 }
@@ -798,9 +1006,30 @@ pub fn run_sampled_with(
     }
 }
 
+/// A recorder that passes every sample on and remembers the regions of the last one.
+struct LastRegions<'a, R: Recorder + ?Sized> {
+    inner: &'a mut R,
+    /// `(region, ref_region)` of the last sample (1-based).
+    last: Option<(usize, usize)>,
+}
+
+impl<R: Recorder + ?Sized> Recorder for LastRegions<'_, R> {
+    #[inline]
+    fn record(&mut self, s: &Sample<'_>) {
+        self.last = Some((s.region, s.ref_region));
+        self.inner.record(s);
+    }
+}
+
 /// A controller the sampled loop can step: it reads the plant's measurement, records the sample
 /// (with the plant's own signals) and returns the command.
 pub trait LoopController {
+    /// The reference model's state `x_m` the controller holds, if it has one to show (for the
+    /// diagnosis of a refusal: `x_m` in no region); `None` by default.
+    fn reference_state(&self, _r: f64, _x: &[f64]) -> Option<Vec<f64>> {
+        None
+    }
+
     /// One sample at `t`: `u` for `(r, plant.measure())`, the sample handed to `rec`, the
     /// controller advanced over `dt`.
     ///
@@ -817,6 +1046,15 @@ pub trait LoopController {
 }
 
 impl<const N: usize, B: Block<f64, N>> LoopController for Sampled<f64, N, B> {
+    fn reference_state(&self, r: f64, x: &[f64]) -> Option<Vec<f64>> {
+        if x.len() != N {
+            return None;
+        }
+        let x = SVector::<f64, N>::from_column_slice(x);
+        let xm = reference_state(self.block(), self.cont(), self.disc(), r, &x);
+        Some(xm.as_slice().to_vec())
+    }
+
     fn step_recorded(
         &mut self,
         t: f64,

@@ -25,7 +25,10 @@
 use nalgebra::SVector;
 use pwlctl_core::block::{Block, Continuous};
 
-use super::{A, Crossing, E, RunEnd, RunSpec, RunStatus, finite, sample};
+use super::{
+    A, Crossing, E, OutsideState, RunEnd, RunSpec, RunStatus, finite, outside, sample,
+    sample_refusal,
+};
 use crate::trace::Recorder;
 
 /// Stage times `c_i` of the Dormand-Prince tableau.
@@ -152,18 +155,32 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
         refusal: None,
         events: Vec::new(),
     };
-    let stop_of = |e: pwlctl_core::StepError, t: f64| match e {
-        pwlctl_core::StepError::StateOutsidePartition
-        | pwlctl_core::StepError::ReferenceOutsidePartition => RunStatus::OutsidePartition { t },
-        _ => RunStatus::Diverged { t },
+    // A refused discrete update names the state in no region; a refused update leaves `disc`
+    // as it was, so its regions are those of the last update (none before the first).
+    let stop_of = |e: pwlctl_core::StepError,
+                   (cont, disc): (&B::Cont, &B::Disc),
+                   (t, r, x): (f64, f64, &SVector<f64, N>)| {
+        let prev = (t > 0.0).then(|| {
+            let ev = block.eval(cont, disc, r, x);
+            let o = block.output(cont, disc, r, x, &ev);
+            (o.region + 1, o.ref_region + 1)
+        });
+        sample_refusal(block, spec, (cont, disc), (t, r, x), prev, e)
     };
 
     let Some(mut ip) = spec.partition.classify(&x) else {
-        return end(RunStatus::OutsidePartition { t: 0.0 }, crossings);
+        let st = outside(
+            0.0,
+            OutsideState::Plant,
+            x.as_slice(),
+            None,
+            &spec.partition,
+        );
+        return end(st, crossings);
     };
     let r0 = sig.value(0.0);
     if let Err(e) = block.sample(&mut cont, &mut disc, dt, r0, &x) {
-        return end(stop_of(e, 0.0), crossings);
+        return end(stop_of(e, (&cont, &disc), (0.0, r0, &x)), crossings);
     }
     let ev = block.eval(&cont, &disc, r0, &x);
     rec.record(&sample(
@@ -358,13 +375,23 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
                             });
                             ip = j;
                         }
-                        None => return end(RunStatus::OutsidePartition { t }, crossings),
+                        None => {
+                            let left = Some(ip + 1);
+                            let st = outside(
+                                t,
+                                OutsideState::Plant,
+                                x.as_slice(),
+                                left,
+                                &spec.partition,
+                            );
+                            return end(st, crossings);
+                        }
                     }
                 }
                 if t > t_disc {
-                    if let Err(e) = block.sample(&mut cont, &mut disc, t - t_disc, sig.value(t), &x)
-                    {
-                        return end(stop_of(e, t), crossings);
+                    let r = sig.value(t);
+                    if let Err(e) = block.sample(&mut cont, &mut disc, t - t_disc, r, &x) {
+                        return end(stop_of(e, (&cont, &disc), (t, r, &x)), crossings);
                     }
                     t_disc = t;
                 }
@@ -374,7 +401,7 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
             let r = sig.value(t);
             if t > t_disc {
                 if let Err(e) = block.sample(&mut cont, &mut disc, t - t_disc, r, &x) {
-                    return end(stop_of(e, t), crossings);
+                    return end(stop_of(e, (&cont, &disc), (t, r, &x)), crossings);
                 }
                 t_disc = t;
             }
