@@ -69,6 +69,11 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
         "Analysis of {} ({} states, {} regions)",
         sc.file, sc.n, sc.l
     );
+    if let Some(ws) = v["warnings"].as_array() {
+        for w in ws.iter().filter_map(Value::as_str) {
+            let _ = writeln!(s, "  [warn] {w}");
+        }
+    }
     for r in &an.regions {
         let _ = writeln!(s, "\nRegion {}", r.index);
         let _ = writeln!(
@@ -195,6 +200,19 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
         );
         return s;
     }
+    let status = &v["run_status"];
+    if let Some(name) = status["status"].as_str()
+        && name != "completed"
+    {
+        let _ = writeln!(
+            s,
+            "  [FAIL] the {} run ended early ({}), so the run-based checks (Theorem 10's dwell \
+             condition, bound (27)) are not made: `pwlctl run` gives the diagnosis",
+            sc.controller.kind.as_str(),
+            status_summary(status)
+        );
+        return s;
+    }
     let t0 = v["min_dwell_in_run"].as_f64();
     let _ = writeln!(
         s,
@@ -221,6 +239,32 @@ pub fn report(sc: &Scenario, an: &Analysis, v: &Value) -> String {
         );
     }
     s
+}
+
+/// `diverged at t = 0.18 s`, `outside_partition at t = 0 s: the reference model's state
+/// x_m = [0, 0] lies in no region`, from the run status of the analysis's JSON.
+fn status_summary(st: &Value) -> String {
+    let name = st["status"].as_str().unwrap_or("?");
+    let mut text = match st["t"].as_f64() {
+        Some(t) => format!("{name} at t = {} s", crate::report::secs(t)),
+        None => name.to_string(),
+    };
+    if let Some(what) = st["what"].as_str() {
+        text += &format!(": {what}");
+    }
+    if name == "outside_partition" {
+        let who = match st["state"].as_str() {
+            Some("reference_model") => "the reference model's state x_m",
+            Some("controller") => "the plant state x (in the controller's regions)",
+            _ => "the plant state x",
+        };
+        let x: Vec<f64> = st["x"]
+            .as_array()
+            .map(|a| a.iter().filter_map(Value::as_f64).collect())
+            .unwrap_or_default();
+        text += &format!(": {who} = {} lies in no region", crate::report::vector(&x));
+    }
+    text
 }
 
 /// Loads, analyses and prints.

@@ -368,6 +368,15 @@ fn compare(path: &Path, labels: &[String], out: Option<PathBuf>, json: bool) -> 
         .iter()
         .map(|l| Variant::parse(&sc, l))
         .collect::<Result<Vec<_>, _>>()?;
+    // Each variant's own warnings (`switch:identifier` on a plant not in companion form), once.
+    let mut warned = std::collections::BTreeSet::new();
+    for v in &variants {
+        for w in v.scenario.warnings() {
+            if warned.insert(w.clone()) {
+                eprintln!("warning: {}: {w}", sc.file);
+            }
+        }
+    }
     let out = out.unwrap_or_else(|| PathBuf::from(format!("out/compare/{}", sc.name)));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut rows = Vec::new();
@@ -433,6 +442,9 @@ fn validate(path: &Path) -> Result<()> {
     }
     sc.require(c.kind)?;
     sc.check()?;
+    for w in sc.warnings() {
+        eprintln!("warning: {}: {w}", sc.file);
+    }
     outln!(
         "ok: {}: {} state{}, {} region{}, {} samples of {} s; controller {} (sections: {})",
         sc.file,

@@ -109,6 +109,10 @@ pub fn run(a: RunArgs) -> Result<()> {
     let kept = dec.finish();
     let windows = online.finish_with(Some(&kept));
     let result = RunResult::new(kept, end);
+    let warnings = run_warnings(&sc, &result, &windows);
+    for w in &warnings {
+        eprintln!("warning: {}: {w}", sc.file);
+    }
     let summary = serde_json::json!({
         "scenario": sc.file,
         "name": sc.name,
@@ -125,6 +129,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             format!("every {every}th sample")
         },
         "metrics": windows,
+        "warnings": warnings,
     });
     let text = serde_json::to_string_pretty(&summary)? + "\n";
     write_atomic(&out.join("summary.json"), text.as_bytes())?;
@@ -149,6 +154,33 @@ pub fn run(a: RunArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The scenario's warnings, and the `[[metrics.window]]`s this run left without a sample
+/// because it ended early.
+fn run_warnings(
+    sc: &Scenario,
+    result: &RunResult,
+    windows: &[pwlctl_sim::metrics::Metrics],
+) -> Vec<String> {
+    let mut out = sc.warnings();
+    let never = sc.empty_windows();
+    let last = result.trace.last().map(|s| s.t);
+    for (k, w) in sc.windows.iter().skip(1).enumerate() {
+        if never.contains(&k) || windows.iter().any(|m| m.window == w.name) {
+            continue;
+        }
+        out.push(format!(
+            "metrics.window[{k}] (`{}`) holds no sample of this run, which {}: it has no \
+             metrics and is left out of the summary",
+            w.name,
+            last.map_or("recorded no sample".into(), |t| format!(
+                "ended at t = {} s",
+                report::secs(t)
+            ))
+        ));
+    }
+    out
 }
 
 /// `pwlctl run --pil`: the controller on the target under QEMU, the plant in the simulator; the

@@ -222,6 +222,10 @@ pub(crate) struct Panel {
     series: Vec<Series>,
 }
 
+/// The largest magnitude an axis shows: values beyond are drawn at the edge (the simulator
+/// calls a state beyond 1e150 diverged), so that no span or tick computation overflows.
+pub(crate) const CLIP: f64 = 1e150;
+
 impl Panel {
     pub(crate) fn new(y_desc: String, series: Vec<Series>) -> Self {
         Self { y_desc, series }
@@ -239,8 +243,9 @@ impl Panel {
         if !(lo.is_finite() && hi.is_finite()) {
             return (-1.0, 1.0);
         }
-        // Keep the span finite for absurd (diverged) values.
-        let (lo, hi) = (lo.max(-1e300), hi.min(1e300));
+        // Keep the span finite for absurd (diverged) values: both ends clipped to +-CLIP (so
+        // that data all beyond one end still gives lo <= hi).
+        let (lo, hi) = (lo.clamp(-CLIP, CLIP), hi.clamp(-CLIP, CLIP));
         let span = hi - lo;
         if span <= 1e-12 * lo.abs().max(hi.abs()).max(1e-300) {
             let pad = (lo.abs() * 0.1).max(0.5);

@@ -41,7 +41,8 @@ fn to_axis(v: f64, log: bool) -> Option<f64> {
     } else if log {
         (v > 0.0).then(|| v.log10())
     } else {
-        Some(v)
+        // Absurd values are drawn at the edge of a finite axis (see `figure::CLIP`).
+        Some(v.clamp(-crate::figure::CLIP, crate::figure::CLIP))
     }
 }
 

@@ -9,6 +9,7 @@ use pwlctl_analysis::{
 };
 use pwlctl_sim::runner;
 use pwlctl_sim::scenario::{Scenario, ScenarioError};
+use pwlctl_sim::solver::RunStatus;
 use serde_json::{Value, json};
 
 /// Why a scenario could not be analysed.
@@ -71,17 +72,23 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value), AnalyzeError> {
         .map_err(|e| AnalyzeError::Analysis(format!("{}: {e}", sc.file)))?;
     // The run-based checks need a controller that can be built; otherwise they are skipped and
     // the reason is reported.
-    let (changes, run_error) = match runner::run(sc, sc.controller.kind) {
+    let (changes, run_error, run_status) = match runner::run(sc, sc.controller.kind) {
         Ok(run) => (
             crate::compare::region_jumps(&run.trace)
                 .iter()
                 .map(|j| j.t)
                 .collect::<Vec<f64>>(),
             None,
+            Some(run.status),
         ),
-        Err(e) => (Vec::new(), Some(e.to_string())),
+        Err(e) => (Vec::new(), Some(e.to_string()), None),
     };
-    let t0 = if run_error.is_some() {
+    // A run that ended early (diverged, a state in no region) tells nothing about the dwell
+    // time of the closed loop: the run-based checks are not made on it.
+    let ended_early = run_status
+        .as_ref()
+        .is_some_and(|s| *s != RunStatus::Completed);
+    let t0 = if run_error.is_some() || ended_early {
         None
     } else {
         min_dwell(&changes)
@@ -101,7 +108,7 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value), AnalyzeError> {
             .filter_map(|d| d.t_d.value().map(|t| (d.kappa, t)))
             .min_by(|a, b| a.1.total_cmp(&b.1));
         let met = match (t0, best) {
-            _ if run_error.is_some() => None,
+            _ if run_error.is_some() || ended_early => None,
             (None, Some(_)) => Some(true),
             (Some(t0), Some((_, td))) => Some(t0 >= td),
             _ => None,
@@ -115,7 +122,7 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value), AnalyzeError> {
     // The bound (27) over the whole horizon, where its constants exist: c from the projection
     // box with P_F = 1/R_1, P_K = 1/R_2, V(t_0) from the initial error and parameters.
     let mut tracking = serde_json::Map::new();
-    if let (Some(m), Some(t0v)) = (&sc.controller.mrac, t0)
+    if let (Some(m), Some(t0v), false) = (&sc.controller.mrac, t0, ended_early)
         && let Some([lo, hi]) = m.bounds
     {
         let mut boxes = Vec::new();
@@ -172,6 +179,31 @@ pub fn analyze(sc: &Scenario) -> Result<(Analysis, Value), AnalyzeError> {
         o.insert("tracking_bound".into(), Value::Object(tracking));
         o.insert("scenario".into(), json!(sc.file));
         o.insert("run_error".into(), json!(run_error));
+        o.insert("run_status".into(), json!(run_status));
+        o.insert("warnings".into(), json!(warnings(sc)));
     }
     Ok((an, v))
+}
+
+/// What the analysis assumes and the scenario does not give: an affine offset `c_i` of the
+/// plant (the analysis is of `x' = A_i x + b_i u`, the paper's eq. (1)), and the scenario's own
+/// warnings ([`Scenario::warnings`]).
+pub fn warnings(sc: &Scenario) -> Vec<String> {
+    let mut out = Vec::new();
+    if let Ok(p) = sc.pwl("analyze") {
+        for (i, c) in p.c.iter().enumerate() {
+            if c.iter().any(|v| *v != 0.0) {
+                let v: Vec<String> = c.iter().map(|v| pwlctl_sim::scenario::num(*v)).collect();
+                out.push(format!(
+                    "plant.region[{i}].c = [{}] is not zero: the analysis (Lyapunov pairs, \
+                     matching conditions (8), Theorem 10 and bound (27)) is of the paper's \
+                     x' = A_i x + b_i u and ignores the offset c_i, which moves the plant's \
+                     equilibria; only the run-based checks include it",
+                    v.join(", ")
+                ));
+            }
+        }
+    }
+    out.extend(sc.warnings());
+    out
 }

@@ -18,6 +18,18 @@ pub struct ScenarioError {
     pub reason: String,
 }
 
+/// A number for a message, short at any magnitude: Rust's shortest round-trip form between
+/// `1e-4` and `1e15` (`0.01`, `40`, `0.35000000000000003`), scientific outside (`1e300`,
+/// `2.5e-7`), and `inf`, `-inf`, `NaN` as such; never hundreds of digits.
+pub fn num(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || !v.is_finite() || (1e-4..1e15).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// The context every check of one file reports through: the file's name.
 pub(crate) struct Ctx<'a> {
     pub(crate) file: &'a str,
@@ -173,5 +185,22 @@ pub(crate) fn config_key(e: &ConfigError) -> String {
         Param::THold => switch(SwitchKey::THold),
         Param::TBlend => switch(SwitchKey::TBlend),
         Param::TMax => switch(SwitchKey::TMax),
+    }
+}
+
+#[cfg(test)]
+mod num_tests {
+    use super::num;
+
+    #[test]
+    fn short_at_every_magnitude() {
+        assert_eq!(num(1e300), "1e300");
+        assert_eq!(num(-2.5e-7), "-2.5e-7");
+        assert_eq!(num(0.01), "0.01");
+        assert_eq!(num(40.0), "40");
+        assert_eq!(num(0.0), "0");
+        assert_eq!(num(f64::INFINITY), "inf");
+        assert_eq!(num(1e15), "1e15");
+        assert!(num(f64::MAX).len() < 30);
     }
 }

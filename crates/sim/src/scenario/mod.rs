@@ -35,8 +35,9 @@ pub mod file;
 pub mod keys;
 mod overrides;
 mod resolve;
+mod warnings;
 
-pub use error::ScenarioError;
+pub use error::{ScenarioError, num};
 pub use file::ControllerKind;
 pub use keys::SwitchKey;
 pub use pwlctl_core::switch::{CriterionKind, EstimatorKind};

@@ -6,7 +6,7 @@ use nalgebra::DVector;
 use pwlctl_core::pid::{AntiWindup, AntiWindupKind};
 use pwlctl_core::switch::{Criterion, SwitchSpec};
 
-use super::error::{Ctx, config_key};
+use super::error::{Ctx, config_key, num};
 use super::file::*;
 use super::keys::{self, SwitchKey};
 use super::{
@@ -294,7 +294,7 @@ fn actuator(ctx: &Ctx<'_>, pl: &PlantSection, n: usize) -> Result<ActuatorSettin
                 .map_err(|e| {
                     ctx.err(
                         "plant.initial.x1",
-                        format!("no equilibrium at x1 = {x1}: {e}"),
+                        format!("no equilibrium at x1 = {}: {e}", num(x1)),
                     )
                 })?
                 .u0,
@@ -379,7 +379,7 @@ fn plant(
                 if !(v > 0.0 && v.is_finite()) {
                     return Err(ctx.err(
                         format!("plant.parameters.{k}"),
-                        format!("must be a positive physical value, found {v}"),
+                        format!("must be a positive physical value, found {}", num(v)),
                     ));
                 }
             }
@@ -387,7 +387,10 @@ fn plant(
                 if v < 0.0 {
                     return Err(ctx.err(
                         format!("plant.parameters.{k}"),
-                        format!("must be >= 0 (a physical length or viscosity), found {v}"),
+                        format!(
+                            "must be >= 0 (a physical length or viscosity), found {}",
+                            num(v)
+                        ),
                     ));
                 }
             }
@@ -604,29 +607,49 @@ fn simulation(
     if sim.dt.is_nan() || sim.dt <= 0.0 || !sim.dt.is_finite() {
         return Err(ctx.err(
             "simulation.dt",
-            format!("must be a finite number > 0, found {}", sim.dt),
+            format!("must be a finite number > 0, found {}", num(sim.dt)),
         ));
     }
     if sim.t_end.is_nan() || sim.t_end < 0.0 || !sim.t_end.is_finite() {
         return Err(ctx.err(
             "simulation.t_end",
-            format!("must be a finite number >= 0, found {}", sim.t_end),
+            format!("must be a finite number >= 0, found {}", num(sim.t_end)),
         ));
     }
     let steps_f = (sim.t_end / sim.dt).round();
+    // More than 1e8 steps is checked first: a huge t_end is the problem, whatever dt is.
+    if steps_f > 1e8 {
+        return Err(ctx.err(
+            "simulation.t_end",
+            format!(
+                "t_end / dt = {} / {} = {} steps, more than 1e8: choose a shorter t_end or a \
+                 larger dt",
+                num(sim.t_end),
+                num(sim.dt),
+                num(steps_f)
+            ),
+        ));
+    }
+    if sim.t_end > 0.0 && sim.dt > sim.t_end * (1.0 + 1e-9) {
+        // Not one step fits: the step is the problem (t_end = 40 with dt = 1e300).
+        return Err(ctx.err(
+            "simulation.dt",
+            format!(
+                "must be at most t_end = {} s (found dt = {} s: not one step fits)",
+                num(sim.t_end),
+                num(sim.dt)
+            ),
+        ));
+    }
     if (steps_f * sim.dt - sim.t_end).abs() > 1e-9 * sim.t_end.max(1.0) {
         return Err(ctx.err(
             "simulation.t_end",
             format!(
-                "must be a whole number of steps dt = {} (found t_end = {})",
-                sim.dt, sim.t_end
+                "must be a whole number of steps dt = {} (found t_end = {}, {} steps)",
+                num(sim.dt),
+                num(sim.t_end),
+                num(sim.t_end / sim.dt)
             ),
-        ));
-    }
-    if steps_f > 1e8 {
-        return Err(ctx.err(
-            "simulation.t_end",
-            "more than 1e8 steps: choose a larger dt",
         ));
     }
     let spresent = [
@@ -665,7 +688,7 @@ fn simulation(
         ("simulation.atol", sim.atol()),
     ] {
         if !(v > 0.0 && v.is_finite()) {
-            return Err(ctx.err(k, format!("must be a finite number > 0, found {v}")));
+            return Err(ctx.err(k, format!("must be a finite number > 0, found {}", num(v))));
         }
     }
     let x0 = match &sim.x0 {
@@ -706,7 +729,11 @@ fn windows(ctx: &Ctx<'_>, m: &MetricsSection) -> Result<Vec<Window>, ScenarioErr
         if w.start > w.end {
             return Err(ctx.err(
                 key,
-                format!("needs start <= end, found [{}, {}]", w.start, w.end),
+                format!(
+                    "needs start <= end, found [{}, {}]",
+                    num(w.start),
+                    num(w.end)
+                ),
             ));
         }
         windows.push(w.clone());
