@@ -185,8 +185,8 @@ pub fn violations(regions: &[Vec<(Vec<f64>, f64)>], x: &[f64]) -> Vec<Violation>
         for (k, (row, rhs)) in region.iter().enumerate() {
             let dot: f64 = row.iter().zip(x).map(|(a, b)| a * b).sum();
             let excess = dot - rhs;
-            // `!(excess <= 0)`: a NaN state is outside every half-space.
-            if !(excess <= 0.0) && worst.is_none_or(|(_, w)| excess > w) {
+            // A NaN state is outside every half-space.
+            if (excess > 0.0 || excess.is_nan()) && worst.is_none_or(|(_, w)| excess > w) {
                 worst = Some((k, excess));
             }
         }

@@ -15,6 +15,9 @@ const GAP_SAMPLES: usize = 20_000;
 const FACE_SAMPLES: usize = 400;
 /// How far outside a face (relative to `1 + |h|`) the face points are moved.
 const FACE_STEP: f64 = 1e-7;
+/// How far an entry of `A` or `b` may be from the shift structure's 0 or 1 (the files and the
+/// hydraulic readings give them exactly; this only absorbs rounding of computed plants).
+const SHIFT_TOL: f64 = 1e-12;
 /// The largest half-width of the box searched for gaps.
 const GAP_BOX_MAX: f64 = 1e100;
 /// Most inequalities Fourier-Motzkin elimination may hold before it gives up (no warning).
@@ -158,8 +161,10 @@ fn find_gap(regions: &[Vec<(Vec<f64>, f64)>], n: usize, w: f64) -> (Option<Vec<f
 /// `A` are the shift (`a_(i, i+1) = 1`, every other entry 0) and `b` is zero there.
 fn companion(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DVector<f64>) -> bool {
     let n = a.nrows();
-    (0..n.saturating_sub(1))
-        .all(|i| b[i] == 0.0 && (0..n).all(|j| a[(i, j)] == if j == i + 1 { 1.0 } else { 0.0 }))
+    let near = |v: f64, want: f64| (v - want).abs() <= SHIFT_TOL;
+    (0..n.saturating_sub(1)).all(|i| {
+        near(b[i], 0.0) && (0..n).all(|j| near(a[(i, j)], if j == i + 1 { 1.0 } else { 0.0 }))
+    })
 }
 
 /// The first sample index `k` (of `0..=steps`) at `t = k dt` that window `w` holds, if any.
