@@ -453,7 +453,7 @@ fn validate(path: &Path) -> Result<()> {
         sc.l,
         if sc.l == 1 { "" } else { "s" },
         sc.simulation.steps + 1,
-        sc.simulation.dt,
+        pwlctl_sim::scenario::num(sc.simulation.dt),
         c.kind.as_str(),
         sections.join(", ")
     );

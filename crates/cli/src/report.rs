@@ -290,7 +290,7 @@ pub fn divergence_hint(sc: &Scenario, st: &RunStatus) -> String {
                      integration itself unstable (on the hydraulic presets with r = 10, R = 30 \
                      diverges at dt = 0.01 and not at dt = 0.001): try a smaller simulation.dt or \
                      solver = \"adaptive\".",
-                    sc.simulation.dt
+                    pwlctl_sim::scenario::num(sc.simulation.dt)
                 );
             }
             h
