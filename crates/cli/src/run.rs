@@ -109,7 +109,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let kept = dec.finish();
     let windows = online.finish_with(Some(&kept));
     let result = RunResult::new(kept, end);
-    let warnings = run_warnings(&sc, &result, &windows);
+    let warnings = sc.run_warnings(&windows, result.trace.last().map(|s| s.t));
     for w in &warnings {
         eprintln!("warning: {}: {w}", sc.file);
     }
@@ -154,33 +154,6 @@ pub fn run(a: RunArgs) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// The scenario's warnings, and the `[[metrics.window]]`s this run left without a sample
-/// because it ended early.
-fn run_warnings(
-    sc: &Scenario,
-    result: &RunResult,
-    windows: &[pwlctl_sim::metrics::Metrics],
-) -> Vec<String> {
-    let mut out = sc.warnings();
-    let never = sc.empty_windows();
-    let last = result.trace.last().map(|s| s.t);
-    for (k, w) in sc.windows.iter().skip(1).enumerate() {
-        if never.contains(&k) || windows.iter().any(|m| m.window == w.name) {
-            continue;
-        }
-        out.push(format!(
-            "metrics.window[{k}] (`{}`) holds no sample of this run, which {}: it has no \
-             metrics and is left out of the summary",
-            w.name,
-            last.map_or("recorded no sample".into(), |t| format!(
-                "ended at t = {} s",
-                report::secs(t)
-            ))
-        ));
-    }
-    out
 }
 
 /// `pwlctl run --pil`: the controller on the target under QEMU, the plant in the simulator; the

@@ -421,6 +421,7 @@ pub(crate) fn summary(sc: &Scenario, kind: ControllerKind, r: &RunResult) -> ser
         "events": r.events,
         // Python keeps every sample of a run, so every metric uses every sample.
         "step_metrics_from": "every sample",
+        "warnings": sc.run_warnings(&windows, r.trace.last().map(|s| s.t)),
         "metrics": windows,
     })
 }

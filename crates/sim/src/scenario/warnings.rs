@@ -192,6 +192,35 @@ impl Scenario {
             .collect()
     }
 
+    /// [`Scenario::warnings`], and the `[[metrics.window]]`s a run left without a sample
+    /// because it ended early: `metrics` are the run's windows (those that held a sample),
+    /// `last` the time of its last sample (`None` when it recorded none). The `warnings` of
+    /// `summary.json`.
+    pub fn run_warnings(
+        &self,
+        metrics: &[crate::metrics::Metrics],
+        last: Option<f64>,
+    ) -> Vec<String> {
+        let mut out = self.warnings();
+        let never = self.empty_windows();
+        for (k, w) in self.windows.iter().skip(1).enumerate() {
+            if never.contains(&k) || metrics.iter().any(|m| m.window == w.name) {
+                continue;
+            }
+            out.push(format!(
+                "metrics.window[{k}] (`{}`) holds no sample of this run, which {}: it has no \
+                 metrics and is left out of the summary",
+                w.name,
+                // Rounded to the ns: `k dt` without its rounding noise.
+                last.map_or("recorded no sample".into(), |t| format!(
+                    "ended at t = {} s",
+                    num((t * 1e9).round() / 1e9)
+                ))
+            ));
+        }
+        out
+    }
+
     /// The warnings about this scenario (see the module docs), each a sentence naming the key.
     pub fn warnings(&self) -> Vec<String> {
         let mut out = Vec::new();
