@@ -498,6 +498,15 @@ fn compare(
         .iter()
         .map(|l| Variant::parse(&sc, l))
         .collect::<Result<Vec<_>, _>>()?;
+    // Each variant's own warnings (`switch:identifier` on a plant not in companion form), once.
+    let mut warned = std::collections::BTreeSet::new();
+    for v in &variants {
+        for w in v.scenario.warnings() {
+            if warned.insert(w.clone()) {
+                eprintln!("warning: {}: {w}", sc.file);
+            }
+        }
+    }
     let out = out.unwrap_or_else(|| PathBuf::from(format!("out/compare/{}", sc.name)));
     let dir = output::OutDir::open(&out, force)?;
     let mut planned: Vec<String> = labels
@@ -561,6 +570,9 @@ fn validate(path: &Path) -> Result<()> {
     }
     sc.require(c.kind)?;
     sc.check()?;
+    for w in sc.warnings() {
+        eprintln!("warning: {}: {w}", sc.file);
+    }
     outln!(
         "ok: {}: {} state{}, {} region{}, {} samples of {} s; controller {} (sections: {})",
         sc.file,
@@ -569,7 +581,7 @@ fn validate(path: &Path) -> Result<()> {
         sc.l,
         output::plural(sc.l),
         sc.simulation.steps + 1,
-        sc.simulation.dt,
+        pwlctl_sim::scenario::num(sc.simulation.dt),
         c.kind.as_str(),
         sections.join(", ")
     );

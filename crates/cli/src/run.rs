@@ -124,6 +124,10 @@ pub fn run(a: RunArgs) -> Result<()> {
     let kept = dec.finish();
     let windows = online.finish_with(Some(&kept));
     let result = RunResult::new(kept, end);
+    let warnings = sc.run_warnings(&windows, result.trace.last().map(|s| s.t));
+    for w in &warnings {
+        eprintln!("warning: {}: {w}", sc.file);
+    }
     let from = if every == 1 {
         "every sample".to_string()
     } else {
@@ -138,6 +142,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         events: &result.events,
         step_metrics_from: &from,
         chatter: &result.chatter,
+        warnings: &warnings,
     };
     let summary = run_summary(&sc, &facts, &windows, &prov);
     let text = serde_json::to_string_pretty(&summary)? + "\n";

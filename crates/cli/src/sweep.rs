@@ -478,6 +478,7 @@ pub fn rerun(
         events: &result.events,
         step_metrics_from: "every sample",
         chatter: &result.chatter,
+        warnings: &sc.run_warnings(&windows, result.trace.last().map(|s| s.t)),
     };
     let prov = Provenance::of(sc, Provenance::command_line()).with_study(&st.file);
     let mut summary = run_summary(sc, &facts, &windows, &prov);

@@ -421,6 +421,7 @@ pub(crate) fn summary(sc: &Scenario, kind: ControllerKind, r: &RunResult) -> ser
         // Python keeps every sample of a run, so every metric uses every sample.
         step_metrics_from: "every sample",
         chatter: &r.chatter,
+        warnings: &sc.run_warnings(&windows, r.trace.last().map(|s| s.t)),
     };
     run_summary(sc, &facts, &windows, &Provenance::of(sc, None))
 }

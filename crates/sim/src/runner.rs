@@ -64,6 +64,9 @@ pub fn run_recorded(
     end.chatter.located_crossings = located;
     end.chatter.chattering |= stop.is_some();
     end.chatter.stop = stop;
+    // A state in no region is explained against the scenario's regions (the plant's and the
+    // controller's for a PWL plant, the controller's only for the actuator).
+    crate::solver::explain_outside(&mut end.status, &sc.regions, pwl);
     Ok(end)
 }
 

@@ -208,6 +208,8 @@ pub struct RunFacts<'a> {
     pub step_metrics_from: &'a str,
     /// Region changes and chattering episodes.
     pub chatter: &'a ChatterReport,
+    /// What the scenario allows but a user almost surely did not mean (`Scenario::run_warnings`).
+    pub warnings: &'a [String],
 }
 
 /// The `summary.json` of a run of `sc`: scenario, controller, status, hand-overs, crossings,
@@ -241,6 +243,7 @@ pub fn run_summary(
         "crossings": crossings,
         "events": events,
         "chattering": f.chatter,
+        "warnings": f.warnings,
         "step_metrics_from": f.step_metrics_from,
         "metrics": windows,
         "provenance": prov,
