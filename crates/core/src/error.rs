@@ -89,6 +89,18 @@ pub enum Param {
     TBlend,
     /// The switch's time-out.
     TMax,
+    /// The MRAC controller's lower command limit (also names disordered command limits).
+    MracUMin,
+    /// The MRAC controller's upper command limit.
+    MracUMax,
+    /// The MRAC controller's command rate limit.
+    MracRateLimit,
+    /// The switch's lower command limit on its final command (also names disordered limits).
+    SwitchUMin,
+    /// The switch's upper command limit on its final command.
+    SwitchUMax,
+    /// The switch's command rate limit.
+    SwitchRateLimit,
 }
 
 impl Param {
@@ -135,6 +147,12 @@ impl Param {
             Self::THold => "T_hold",
             Self::TBlend => "T_blend",
             Self::TMax => "T_max",
+            Self::MracUMin => "MRAC u_min",
+            Self::MracUMax => "MRAC u_max",
+            Self::MracRateLimit => "MRAC rate limit",
+            Self::SwitchUMin => "switch u_min",
+            Self::SwitchUMax => "switch u_max",
+            Self::SwitchRateLimit => "switch rate limit",
         }
     }
 }
@@ -336,6 +354,8 @@ impl fmt::Display for ConfigError {
             Self::BoundsOrder { param } => {
                 let what = match param {
                     Param::UMin | Param::UMax => "output limits",
+                    Param::MracUMin | Param::MracUMax => "MRAC command limits",
+                    Param::SwitchUMin | Param::SwitchUMax => "switch command limits",
                     p => p.symbol(),
                 };
                 write!(f, "{what}: lower bound above upper bound")
@@ -367,6 +387,8 @@ impl fmt::Display for ConfigError {
             Self::OutOfRange { param } => match param {
                 Param::B0 => write!(f, "b0 must exceed b_min"),
                 Param::PMax => write!(f, "p_max must be at least p0"),
+                Param::MracUMin | Param::SwitchUMin => write!(f, "{param} must be below +inf"),
+                Param::MracUMax | Param::SwitchUMax => write!(f, "{param} must be above -inf"),
                 p => write!(f, "{p} is out of range"),
             },
             Self::Incompatible { param } => match param {

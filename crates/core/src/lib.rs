@@ -60,6 +60,7 @@ extern crate std;
 
 pub mod block;
 pub mod error;
+pub mod limits;
 pub mod linalg;
 pub mod mrac;
 pub mod output;

@@ -19,12 +19,16 @@
 //! a dead zone (no adaptation while `||e||_2 <= e_0`, state units). Box projection onto
 //! `[f_min, f_max]`, `[k_min, k_max]` ([`crate::projection`]).
 //!
+//! Command limits and a rate limit on the output, with the laws protected while the command is
+//! limited: [`MracSpec::limits`] ([`crate::limits`], off by default).
+//!
 //! Units: with `u` in input units, `F` is u per state unit, `K` u per unit of `r`; `R_i1`,
 //! `R_i2` make the laws' units consistent (they are adaptation gains).
 
 use nalgebra::{RowSVector, SMatrix, SVector};
 
 use crate::block::{Block, Continuous};
+use crate::limits::{CommandLimits, LimitParams, Limited, LimiterState};
 use crate::projection::{clamp, project};
 use crate::refmodel::ReferenceModel;
 use crate::shared::RegionState;
@@ -95,6 +99,14 @@ pub struct MracSpec<T: Real, const N: usize, const L: usize> {
     pub dead_zone: T,
     /// Parameter sets per region or shared.
     pub sharing: ParamSharing,
+    /// Limits on the [`Mrac`] controller's command, and the laws' protection while it is
+    /// limited (default none). The switch controller limits its final command with its own
+    /// [`crate::switch::SwitchSpec::limits`] and does not read these.
+    #[cfg_attr(
+        feature = "serde",
+        serde(default, skip_serializing_if = "CommandLimits::is_none")
+    )]
+    pub limits: CommandLimits<T>,
 }
 
 impl<T: Real, const N: usize, const L: usize> MracSpec<T, N, L> {
@@ -114,6 +126,7 @@ impl<T: Real, const N: usize, const L: usize> MracSpec<T, N, L> {
             sigma: T::zero(),
             dead_zone: T::zero(),
             sharing: ParamSharing::PerRegion,
+            limits: CommandLimits::none(),
         }
     }
 
@@ -186,7 +199,11 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
     /// [`ConfigError::NonFinite`] (P, gains, initial values, sigma, dead zone),
     /// [`ConfigError::NotSymmetric`], [`ConfigError::NotPositiveDefinite`] for a `P_mi`,
     /// [`ConfigError::BoundsOrder`], [`ConfigError::InitialOutsideBounds`],
-    /// [`ConfigError::Negative`] for sigma or the dead zone.
+    /// [`ConfigError::Negative`] for sigma or the dead zone; for the command limits
+    /// [`ConfigError::NonFinite`] (NaN), [`ConfigError::BoundsOrder`] (`u_min > u_max`),
+    /// [`ConfigError::OutOfRange`] (`u_min = +inf`, `u_max = -inf`) and
+    /// [`ConfigError::NotPositive`] (rate limit `<= 0`), naming [`Param::MracUMin`],
+    /// [`Param::MracUMax`] or [`Param::MracRateLimit`].
     pub fn try_new<const H: usize>(
         spec: MracSpec<T, N, L>,
         rm: &ReferenceModel<T, N, L, H>,
@@ -288,6 +305,7 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
                 param: Param::DeadZone,
             });
         }
+        spec.limits.validate(LimitParams::MRAC)?;
         Ok(Self { spec, bp })
     }
 
@@ -337,16 +355,42 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
         x: &SVector<T, N>,
         r: T,
     ) -> MracCont<T, N, L> {
+        self.derivative_gated(st, region, e, x, r, Limited::No)
+    }
+
+    /// [`Self::derivative`] with the saturation gate of [`crate::limits`]: with `gate` the side
+    /// at which the applied command is limited, the gradient part `s` of the laws is dropped
+    /// when it would push `F x + K r` further past that side (`push = s (R_1 |x|^2 + R_2 r^2)`
+    /// positive at [`Limited::Upper`], negative at [`Limited::Lower`]). Leakage, dead zone
+    /// and projection act as in [`Self::derivative`]; [`Limited::No`] is exactly it.
+    #[inline]
+    pub fn derivative_gated(
+        &self,
+        st: &MracCont<T, N, L>,
+        region: usize,
+        e: &SVector<T, N>,
+        x: &SVector<T, N>,
+        r: T,
+        gate: Limited,
+    ) -> MracCont<T, N, L> {
         let mut d = MracCont::zero();
         // The dead zone first: without one (the usual case) no norm is computed.
         if self.spec.dead_zone > T::zero() && e.norm() <= self.spec.dead_zone {
             return d;
         }
         let k = self.set(region);
-        let s = self.signal(region, e);
+        let mut s = self.signal(region, e);
         let sigma = self.spec.sigma;
         let gf = self.spec.gamma_f[region];
         let gk = self.spec.gamma_k[region];
+        if gate != Limited::No {
+            let push = s * (gf * x.norm_squared() + gk * r * r);
+            if (gate == Limited::Upper && push > T::zero())
+                || (gate == Limited::Lower && push < T::zero())
+            {
+                s = T::zero();
+            }
+        }
         for j in 0..N {
             let raw = gf * (s * x[j] - sigma * st.f[k][j]);
             d.f[k][j] = project(st.f[k][j], raw, self.spec.f_min[j], self.spec.f_max[j]);
@@ -425,13 +469,37 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Mrac<T, N, L, H> {
 pub struct MracEval<T: Real, const N: usize> {
     /// Tracking error `e = x_m - x`.
     pub e: SVector<T, N>,
-    /// `u = F_i x + K_i r`.
+    /// The law's command `F_i x + K_i r`.
+    pub u_law: T,
+    /// The command applied: `u_law` inside the limits' window of this period.
     pub u: T,
+    /// Whether (and at which side) the limits changed `u_law`.
+    pub limited: Limited,
+}
+
+/// Discrete state of an [`Mrac`] controller: its regions and its rate limiter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MracDisc<T: Real> {
+    /// The regions decided at the last sample.
+    pub regions: RegionState,
+    /// The command limits' window of this period and the last command.
+    pub limiter: LimiterState<T>,
+}
+
+impl<T: Real> MracDisc<T> {
+    /// In `regions`, with the window `[-inf, inf]` and no previous command (what a test that
+    /// builds a discrete state by hand for an unlimited MRAC needs).
+    pub fn in_regions(regions: RegionState) -> Self {
+        Self {
+            regions,
+            limiter: CommandLimits::none().initial(),
+        }
+    }
 }
 
 impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mrac<T, N, L, H> {
     type Cont = MracState<T, N, L>;
-    type Disc = RegionState;
+    type Disc = MracDisc<T>;
     type Eval = MracEval<T, N>;
 
     fn initial(&self) -> (Self::Cont, Self::Disc) {
@@ -440,7 +508,10 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
                 xm: SVector::zeros(),
                 params: self.law.initial(),
             },
-            RegionState::default(),
+            MracDisc {
+                regions: RegionState::default(),
+                limiter: self.law.spec.limits.initial(),
+            },
         )
     }
 
@@ -448,25 +519,41 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         &self,
         cont: &mut Self::Cont,
         disc: &mut Self::Disc,
-        _dt: T,
+        dt: T,
         r: T,
         x: &SVector<T, N>,
     ) -> Result<(), StepError> {
         crate::block::check_inputs(r, x)?;
         let (i, j) = self.rm.classify(x, &cont.xm)?;
-        *disc = RegionState {
+        disc.regions = RegionState {
             region: i,
             ref_region: j,
             started: true,
         };
+        let limits = &self.law.spec.limits;
+        if limits.has_rate_limit() {
+            let (lo, hi) = limits.window(disc.limiter.last, dt);
+            disc.limiter.lo = lo;
+            disc.limiter.hi = hi;
+            disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
+        }
         Ok(())
     }
 
     #[inline]
     fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>) -> Self::Eval {
+        let u_law = self.law.output(&cont.params, disc.regions.region, r, x);
+        let limits = &self.law.spec.limits;
+        let (u, limited) = if limits.is_active() {
+            limits.apply(&disc.limiter, u_law)
+        } else {
+            (u_law, Limited::No)
+        };
         MracEval {
             e: cont.xm - x,
-            u: self.law.output(&cont.params, disc.region, r, x),
+            u_law,
+            u,
+            limited,
         }
     }
 
@@ -482,13 +569,16 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         disc: &Self::Disc,
         r: T,
         x: &SVector<T, N>,
-        _eval: &Self::Eval,
+        eval: &Self::Eval,
     ) -> Self::Cont {
         // The error of this state (in sampled semantics `eval` is held from the sample).
         let e = cont.xm - x;
+        let gate = self.law.spec.limits.gate(eval.limited);
         MracState {
-            xm: self.rm.derivative(disc.ref_region, &cont.xm, r),
-            params: self.law.derivative(&cont.params, disc.region, &e, x, r),
+            xm: self.rm.derivative(disc.regions.ref_region, &cont.xm, r),
+            params: self
+                .law
+                .derivative_gated(&cont.params, disc.regions.region, &e, x, r, gate),
         }
     }
 
@@ -500,12 +590,13 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         _x: &SVector<T, N>,
         eval: &Self::Eval,
     ) -> Output<T, N> {
-        let s = self.law.set(disc.region);
+        let s = self.law.set(disc.regions.region);
         Output {
             u: eval.u,
-            u_mrac: eval.u,
-            region: disc.region,
-            ref_region: disc.ref_region,
+            u_mrac: eval.u_law,
+            saturated: eval.limited.is_limited(),
+            region: disc.regions.region,
+            ref_region: disc.regions.ref_region,
             stage: Stage::Mrac,
             e: eval.e,
             blend: T::one(),
@@ -520,11 +611,12 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
     }
 
     fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {
-        crate::shared::region_margin(&self.rm, disc, x, &cont.xm)
+        crate::shared::region_margin(&self.rm, &disc.regions, x, &cont.xm)
     }
 
-    /// An MRAC's discrete state is its regions only: events suffice.
+    /// An MRAC's discrete state is its regions and, with a rate limit, the window of each
+    /// period: events suffice without a rate limit; with one, every sample moves the window.
     fn needs_samples(&self, _disc: &Self::Disc) -> bool {
-        false
+        self.law.spec.limits.has_rate_limit()
     }
 }

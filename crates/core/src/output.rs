@@ -35,7 +35,8 @@ impl Stage {
 /// vectors in state units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Output<T: Real, const N: usize> {
-    /// The control applied to the plant (after the PID's output limits where they apply).
+    /// The control applied to the plant (after the PID's output limits and the command limits
+    /// where they apply).
     pub u: T,
     /// Proportional part `k_p e` of the PID (0 for MRAC).
     pub u_p: T,
@@ -47,7 +48,9 @@ pub struct Output<T: Real, const N: usize> {
     pub u_pid_unsat: T,
     /// The PID output after the limits.
     pub u_pid_sat: T,
-    /// Whether the PID output limits were active (`u_pid_sat != u_pid_unsat`).
+    /// Whether the command was limited: the PID's output limits were active
+    /// (`u_pid_sat != u_pid_unsat`; PID, and the switch's PID part), or the command limits of
+    /// an MRAC or switch controller (position or rate, [`crate::limits`]) changed `u`.
     pub saturated: bool,
     /// The MRAC output `F_i x + K_i r` (0 for a PID).
     pub u_mrac: T,

@@ -29,7 +29,7 @@ fn mrac_margin_is_the_larger_of_plant_and_reference_model() {
     // After the discrete logic runs there, the reference model is in region 2 (x_m1 > 0.1:
     // margin 0.1 - 0.12) and the plant still in 1: the largest is -0.02.
     m.sample(&mut cont, &mut disc, 0.005, 1.0, &x).unwrap();
-    assert_eq!(disc.ref_region, 1);
+    assert_eq!(disc.regions.ref_region, 1);
     assert_abs_diff_eq!(m.event_margin(&cont, &disc, &x), -0.02, epsilon = TOL);
     assert!(!m.needs_samples(&disc));
 }

@@ -109,6 +109,7 @@ fn applied<T: Real>(cont: &SwitchCont<T, 2, 2>, x: &Vector2<T>, u: f64) -> Switc
         },
         u_mrac: T::zero(),
         u: c(u),
+        limited: pwlctl_core::limits::Limited::No,
     }
 }
 

@@ -50,6 +50,7 @@ fn switch<T: Real>() -> Switch<T, 2, 2, 1> {
         t_hold: c(0.3),
         t_blend: c(0.5),
         t_max: c(0.8),
+        limits: pwlctl_core::limits::CommandLimits::none(),
     };
     Switch::try_new(ref_model(), pid, mrac, spec).unwrap()
 }

@@ -11,7 +11,7 @@ mod common;
 use approx::assert_abs_diff_eq;
 use common::{col, mrac_spec, p_m, ref_model, row};
 use pwlctl_core::block::Block;
-use pwlctl_core::mrac::{MracCont, MracState};
+use pwlctl_core::mrac::{MracCont, MracDisc, MracState};
 use pwlctl_core::prelude::*;
 use pwlctl_core::shared::RegionState;
 
@@ -36,12 +36,12 @@ fn state(f: [[f64; 2]; 2], k: [f64; 2]) -> MracState<f64, 2, 2> {
     }
 }
 
-fn disc(region: usize) -> RegionState {
-    RegionState {
+fn disc<T: Real>(region: usize) -> MracDisc<T> {
+    MracDisc::in_regions(RegionState {
         region,
         ref_region: 0,
         started: true,
-    }
+    })
 }
 
 #[test]

@@ -302,7 +302,7 @@ proptest! {
             params: MracCont { f: [RowVector2::new(f[0], f[1]); 2], k: [k; 2] },
         };
         // Plant and reference model in region 1 (the matching holds region by region).
-        let disc = RegionState { region: 0, ref_region: 0, started: true };
+        let disc = pwlctl_core::mrac::MracDisc::in_regions(RegionState { region: 0, ref_region: 0, started: true });
         let x = Vector2::new(x[0], x[1]);
         let out = m.output(&st, &disc, r, &x, &m.eval(&st, &disc, r, &x));
         let d = m.derivative(&st, &disc, r, &x, &m.eval(&st, &disc, r, &x));

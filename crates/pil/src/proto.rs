@@ -40,6 +40,7 @@
 
 use nalgebra::{RowSVector, SMatrix, SVector};
 use pwlctl_core::block::Method;
+use pwlctl_core::limits::CommandLimits;
 use pwlctl_core::mrac::{Mrac, MracSpec, ParamSharing};
 use pwlctl_core::pid::{AntiWindup, IntegratorPolicy, Pid, PidGains, PidSpec};
 use pwlctl_core::refmodel::{RefRegionSource, ReferenceModel};
@@ -48,7 +49,7 @@ use pwlctl_core::switch::{Criterion, Latch, MracInit, Rls, Switch, SwitchSpec};
 use pwlctl_core::{ConfigError, Stage, StepError};
 
 /// Protocol version (in [`T_HELLO`] and the configuration).
-pub const VERSION: u8 = 2;
+pub const VERSION: u8 = 3;
 /// First byte of every frame.
 pub const SYNC: u8 = 0xA5;
 /// Largest payload either end accepts (bytes).
@@ -528,6 +529,24 @@ fn encode_mrac<const N: usize, const L: usize>(
         ParamSharing::PerRegion => 0,
         ParamSharing::Shared => 1,
     });
+    encode_limits(w, &s.limits);
+}
+
+/// Command limits (protocol version 3): `u_min`, `u_max`, rate limit, protection flag.
+fn encode_limits(w: &mut Writer<'_>, l: &CommandLimits<f32>) {
+    w.f32(l.u_min);
+    w.f32(l.u_max);
+    w.f32(l.rate_limit);
+    w.u8(u8::from(l.protect_adaptation));
+}
+
+fn decode_limits(r: &mut Reader<'_>) -> Result<CommandLimits<f32>, DecodeError> {
+    Ok(CommandLimits {
+        u_min: r.f32()?,
+        u_max: r.f32()?,
+        rate_limit: r.f32()?,
+        protect_adaptation: bool_tag(r.u8()?)?,
+    })
 }
 
 fn encode_switch(w: &mut Writer<'_>, s: &SwitchSpec<f32>) {
@@ -598,6 +617,7 @@ fn encode_switch(w: &mut Writer<'_>, s: &SwitchSpec<f32>) {
     for v in [s.t_min, s.t_hold, s.t_blend, s.t_max] {
         w.f32(v);
     }
+    encode_limits(w, &s.limits);
 }
 
 /// The largest number of half-spaces of any region of `part` (at least 1): the `H` a firmware
@@ -770,6 +790,7 @@ fn decode_mrac<const N: usize, const L: usize>(
         1 => ParamSharing::Shared,
         _ => return Err(DecodeError::BadTag(field::SHARING)),
     };
+    s.limits = decode_limits(r)?;
     Ok(s)
 }
 
@@ -838,6 +859,7 @@ fn decode_switch(r: &mut Reader<'_>) -> Result<SwitchSpec<f32>, DecodeError> {
         t_hold: r.f32()?,
         t_blend: r.f32()?,
         t_max: r.f32()?,
+        limits: decode_limits(r)?,
     })
 }
 

@@ -12,6 +12,7 @@
 
 use nalgebra::{RowSVector, SMatrix, SVector};
 use pwlctl_core::block::{Method, Sampled};
+use pwlctl_core::limits::CommandLimits;
 use pwlctl_core::mrac::{Mrac, MracSpec};
 use pwlctl_core::pid::{Pid, PidGains, PidSpec};
 use pwlctl_core::refmodel::ReferenceModel;
@@ -173,7 +174,18 @@ pub fn mrac_spec<T: Real, const N: usize, const L: usize>(m: &MracSettings) -> M
     spec.sigma = t(m.sigma);
     spec.dead_zone = t(m.dead_zone);
     spec.sharing = m.sharing;
+    spec.limits = limits(&m.limits);
     spec
+}
+
+/// Command limits in `T`.
+fn limits<T: Real>(l: &CommandLimits<f64>) -> CommandLimits<T> {
+    CommandLimits {
+        u_min: t(l.u_min),
+        u_max: t(l.u_max),
+        rate_limit: t(l.rate_limit),
+        protect_adaptation: l.protect_adaptation,
+    }
 }
 
 /// The switch settings in `T`.
@@ -228,6 +240,7 @@ pub fn switch_spec<T: Real>(s: &SwitchSpec<f64>) -> SwitchSpec<T> {
         t_hold: t(s.t_hold),
         t_blend: t(s.t_blend),
         t_max: t(s.t_max),
+        limits: limits(&s.limits),
     }
 }
 

@@ -126,8 +126,11 @@ fn edits_for(l: usize, kind: ControllerKind, key: &str, v: Value) -> Result<Vec<
     if MRAC_REGION_KEYS.contains(&key) {
         return Ok(regions(key, &v));
     }
+    // `u_min` / `u_max` of a switch variant stay the PID's (as before the switch had command
+    // limits of its own); its command limits are reached by their dotted paths.
     if kind == ControllerKind::Switch
         && let Some(sk) = SwitchKey::from_name(key)
+        && !matches!(sk, SwitchKey::UMin | SwitchKey::UMax)
     {
         return Ok(match sk {
             SwitchKey::Criterion => vec![Edit::Criterion(named(&v)?)],

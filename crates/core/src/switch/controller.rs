@@ -1,6 +1,12 @@
 //! The switch controller itself: its settings, its continuous state, and its [`Block`] impl,
 //! which ties the PID and MRAC laws, the criteria, the hand-over rules and the identifier
 //! together.
+//!
+//! The final command `(1 - l) u_PID + l u_MRAC` is limited in every stage by
+//! [`SwitchSpec::limits`] (position and rate, [`crate::limits`]; none by default), and the MRAC
+//! laws are protected while it is limited. The PID stage's integrator keeps the PID's own limits
+//! and anti-windup ([`PidSpec::u_min`], [`PidSpec::u_max`]): give the PID the same (or tighter)
+//! limits for a PID stage without integrator windup.
 
 use nalgebra::{RowSVector, SVector};
 
@@ -8,6 +14,7 @@ use super::criteria::Criterion;
 use super::handover::{Latch, MracInit, SwitchDisc};
 use super::identifier::IdentCont;
 use crate::block::{Block, Continuous};
+use crate::limits::{CommandLimits, LimitParams, Limited};
 use crate::mrac::{MracCont, MracLaw, MracSpec};
 use crate::output::IdentEstimate;
 use crate::pid::{PidCont, PidGains, PidParts, PidSpec};
@@ -43,6 +50,13 @@ pub struct SwitchSpec<T: Real> {
     /// Time-out: hand over after this long in the region whatever the criterion (s, > 0;
     /// `+inf` = off).
     pub t_max: T,
+    /// Limits on the final command in every stage (after the blend), and the MRAC laws'
+    /// protection while it is limited (default none; [`crate::limits`]).
+    #[cfg_attr(
+        feature = "serde",
+        serde(default, skip_serializing_if = "CommandLimits::is_none")
+    )]
+    pub limits: CommandLimits<T>,
 }
 
 impl<T: Real> SwitchSpec<T> {
@@ -58,6 +72,7 @@ impl<T: Real> SwitchSpec<T> {
             t_hold: T::zero(),
             t_blend: T::zero(),
             t_max: inf(),
+            limits: CommandLimits::none(),
         }
     }
 
@@ -103,7 +118,9 @@ impl<T: Real> SwitchSpec<T> {
     ///
     /// # Errors
     /// [`ConfigError::NotPositive`], [`ConfigError::Negative`], [`ConfigError::OutOfRange`],
-    /// [`ConfigError::NonFinite`], [`ConfigError::Incompatible`] naming the setting.
+    /// [`ConfigError::NonFinite`], [`ConfigError::Incompatible`] naming the setting; the command
+    /// limits' errors naming [`Param::SwitchUMin`], [`Param::SwitchUMax`] or
+    /// [`Param::SwitchRateLimit`] (see [`crate::mrac::MracLaw::try_new`]).
     pub fn validate(&self) -> Result<(), ConfigError> {
         let pos = |v: T, param| {
             if v > T::zero() && v.is_finite() {
@@ -185,6 +202,7 @@ impl<T: Real> SwitchSpec<T> {
         if !crate::positive(self.t_max) {
             return Err(ConfigError::NotPositive { param: Param::TMax });
         }
+        self.limits.validate(LimitParams::SWITCH)?;
         Ok(())
     }
 }
@@ -237,8 +255,10 @@ pub struct SwitchEval<T: Real, const N: usize> {
     pub parts: PidParts<T>,
     /// `u_MRAC = F_i x + K_i r` in the MRAC stage (0 in the PID stage, where it is not applied).
     pub u_mrac: T,
-    /// The applied control `(1 - l) u_PID + l u_MRAC`.
+    /// The applied control: `(1 - l) u_PID + l u_MRAC` inside the limits' window.
     pub u: T,
+    /// Whether (and at which side) the limits changed the blended command.
+    pub limited: Limited,
 }
 
 impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H> {
@@ -348,7 +368,10 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
                 mrac: self.mrac.initial(),
                 ident: IdentCont::initial(&self.spec.criterion),
             },
-            SwitchDisc::initial(),
+            SwitchDisc {
+                limiter: self.spec.limits.initial(),
+                ..SwitchDisc::initial()
+            },
         )
     }
 
@@ -415,6 +438,13 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             }
         }
         disc.update_blend(i, self.spec.t_blend);
+        let limits = &self.spec.limits;
+        if limits.has_rate_limit() {
+            let (lo, hi) = limits.window(disc.limiter.last, dt);
+            disc.limiter.lo = lo;
+            disc.limiter.hi = hi;
+            disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
+        }
         Ok(())
     }
 
@@ -423,22 +453,25 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         let i = disc.regions.region;
         let e = cont.xm - x;
         let parts = self.pid.parts(&cont.pid, i, &e);
-        if disc.stage[i] == Stage::Mrac {
+        let (u_mrac, u) = if disc.stage[i] == Stage::Mrac {
             let u_mrac = self.mrac.output(&cont.mrac, i, r, x);
             let l = disc.blend;
-            SwitchEval {
-                e,
-                parts,
-                u_mrac,
-                u: (T::one() - l) * parts.sat + l * u_mrac,
-            }
+            (u_mrac, (T::one() - l) * parts.sat + l * u_mrac)
         } else {
-            SwitchEval {
-                e,
-                parts,
-                u_mrac: T::zero(),
-                u: parts.sat,
-            }
+            (T::zero(), parts.sat)
+        };
+        let limits = &self.spec.limits;
+        let (u, limited) = if limits.is_active() {
+            limits.apply(&disc.limiter, u)
+        } else {
+            (u, Limited::No)
+        };
+        SwitchEval {
+            e,
+            parts,
+            u_mrac,
+            u,
+            limited,
         }
     }
 
@@ -459,6 +492,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         let mut out = pid_output(&eval.parts, &disc.regions, eval.e, cont.xm);
         out.stage = disc.stage[i];
         out.u = eval.u;
+        out.saturated |= eval.limited.is_limited();
         out.u_mrac = if out.stage == Stage::Mrac {
             eval.u_mrac
         } else {
@@ -503,7 +537,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             xm: self.rm.derivative(disc.regions.ref_region, &cont.xm, r),
             pid: self.pid.derivative(&cont.pid, i, e, &eval.parts),
             mrac: if adapt {
-                self.mrac.derivative(&cont.mrac, i, e, x, r)
+                let gate = self.spec.limits.gate(eval.limited);
+                self.mrac.derivative_gated(&cont.mrac, i, e, x, r, gate)
             } else {
                 MracCont::zero()
             },
@@ -524,6 +559,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
     /// done, only region changes (events) touch the discrete state.
     fn needs_samples(&self, disc: &Self::Disc) -> bool {
         let i = disc.regions.region;
-        disc.stage.get(i).is_none_or(|s| *s == Stage::Pid) || disc.blend < T::one()
+        disc.stage.get(i).is_none_or(|s| *s == Stage::Pid)
+            || disc.blend < T::one()
+            || self.spec.limits.has_rate_limit()
     }
 }

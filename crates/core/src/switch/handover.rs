@@ -5,6 +5,7 @@
 use nalgebra::SVector;
 
 use super::controller::SwitchSpec;
+use crate::limits::{CommandLimits, LimiterState};
 use crate::shared::RegionState;
 use crate::{Real, Stage, c};
 
@@ -131,6 +132,9 @@ pub struct SwitchDisc<T: Real, const N: usize, const L: usize> {
     pub criterion: Option<T>,
     /// Whether the plant's region handed over at the last sample.
     pub handover: bool,
+    /// The command limits' window of this period and the last command (see
+    /// [`crate::limits`]; `[-inf, inf]` until [`super::Switch`] sets its limits' window).
+    pub limiter: LimiterState<T>,
 }
 
 /// The tolerance of time comparisons at elapsed time `t`: 1e-9 s plus a few rounding units of `T`
@@ -153,6 +157,7 @@ impl<T: Real, const N: usize, const L: usize> SwitchDisc<T, N, L> {
             x_hat: None,
             criterion: None,
             handover: false,
+            limiter: CommandLimits::none().initial(),
         }
     }
 

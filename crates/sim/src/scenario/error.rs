@@ -173,5 +173,11 @@ pub(crate) fn config_key(e: &ConfigError) -> String {
         Param::THold => switch(SwitchKey::THold),
         Param::TBlend => switch(SwitchKey::TBlend),
         Param::TMax => switch(SwitchKey::TMax),
+        Param::MracUMin => "controller.mrac.u_min".into(),
+        Param::MracUMax => "controller.mrac.u_max".into(),
+        Param::MracRateLimit => "controller.mrac.rate_limit".into(),
+        Param::SwitchUMin => switch(SwitchKey::UMin),
+        Param::SwitchUMax => switch(SwitchKey::UMax),
+        Param::SwitchRateLimit => switch(SwitchKey::RateLimit),
     }
 }

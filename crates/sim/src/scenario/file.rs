@@ -25,6 +25,9 @@ fn neg_inf() -> f64 {
 fn one() -> f64 {
     1.0
 }
+fn yes() -> bool {
+    true
+}
 
 /// The file as written.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -365,6 +368,18 @@ pub struct MracSection {
     /// Dead zone on `||e||` (state units).
     #[serde(default)]
     pub dead_zone: f64,
+    /// Lower limit of the MRAC controller's command (default none).
+    #[serde(default = "neg_inf")]
+    pub u_min: f64,
+    /// Upper limit of the MRAC controller's command (default none).
+    #[serde(default = "inf")]
+    pub u_max: f64,
+    /// Rate limit of the MRAC controller's command (units per second; default none).
+    #[serde(default = "inf")]
+    pub rate_limit: f64,
+    /// Whether the laws stop pushing further into a limit while the command is limited.
+    #[serde(default = "yes")]
+    pub protect_adaptation: bool,
     /// `[[controller.mrac.region]]`.
     pub region: Vec<MracRegion>,
 }

@@ -82,11 +82,19 @@ pub enum SwitchKey {
     P0,
     /// Identifier, RLS: bound on the covariance's trace.
     PMax,
+    /// Lower limit of the final command (every stage).
+    UMin,
+    /// Upper limit of the final command (every stage).
+    UMax,
+    /// Rate limit of the final command (units per second).
+    RateLimit,
+    /// Whether the MRAC laws are protected while the command is limited.
+    ProtectAdaptation,
 }
 
 impl SwitchKey {
     /// Every key, in the order of the docs.
-    pub const ALL: [Self; 24] = [
+    pub const ALL: [Self; 28] = [
         Self::Criterion,
         Self::Latch,
         Self::MracInit,
@@ -111,6 +119,10 @@ impl SwitchKey {
         Self::Forgetting,
         Self::P0,
         Self::PMax,
+        Self::UMin,
+        Self::UMax,
+        Self::RateLimit,
+        Self::ProtectAdaptation,
     ];
 
     /// The key as written in files.
@@ -140,6 +152,10 @@ impl SwitchKey {
             Self::Forgetting => "forgetting",
             Self::P0 => "p0",
             Self::PMax => "p_max",
+            Self::UMin => "u_min",
+            Self::UMax => "u_max",
+            Self::RateLimit => "rate_limit",
+            Self::ProtectAdaptation => "protect_adaptation",
         }
     }
 
@@ -165,6 +181,10 @@ impl SwitchKey {
                 | Self::THold
                 | Self::TBlend
                 | Self::TMax
+                | Self::UMin
+                | Self::UMax
+                | Self::RateLimit
+                | Self::ProtectAdaptation
         )
     }
 
@@ -213,6 +233,10 @@ impl SwitchKey {
             Self::THold => spec.t_hold = number(v)?,
             Self::TBlend => spec.t_blend = number(v)?,
             Self::TMax => spec.t_max = number(v)?,
+            Self::UMin => spec.limits.u_min = number(v)?,
+            Self::UMax => spec.limits.u_max = number(v)?,
+            Self::RateLimit => spec.limits.rate_limit = number(v)?,
+            Self::ProtectAdaptation => spec.limits.protect_adaptation = boolean(v)?,
             _ => self.apply_criterion(&mut spec.criterion, v)?,
         }
         Ok(())

@@ -191,6 +191,8 @@ pub struct MracSettings {
     pub dead_zone: f64,
     /// Parameter sets per region or shared.
     pub sharing: ParamSharing,
+    /// The MRAC controller's command limits (validated when the controller is built).
+    pub limits: pwlctl_core::limits::CommandLimits<f64>,
 }
 
 /// The solver and its settings.

@@ -532,6 +532,12 @@ fn mrac(ctx: &Ctx<'_>, m: &MracSection, n: usize, l: usize) -> Result<MracSettin
         sigma: m.sigma,
         dead_zone: m.dead_zone,
         sharing: m.sharing,
+        limits: pwlctl_core::limits::CommandLimits {
+            u_min: m.u_min,
+            u_max: m.u_max,
+            rate_limit: m.rate_limit,
+            protect_adaptation: m.protect_adaptation,
+        },
     })
 }
 
