@@ -13,7 +13,9 @@
 //!   (48), (49)), a filtered derivative, output limits with anti-windup and bumpless retuning;
 //! * [`mrac::Mrac`]: state-feedback MRAC `u = F_i x + K_i r` with the adaptive laws (11)-(12), box
 //!   projection ([`projection`]), optional sigma-modification and dead zone;
-//! * [`switch::Switch`]: the PID/MRAC switch controller of Section 3.4 (eqs. (15)-(25)).
+//! * [`switch::Switch`]: the PID/MRAC switch controller of Section 3.4 (eqs. (15)-(25));
+//! * [`limits`]: command limits and a rate limit on the MRAC's and the switch's command, with
+//!   the adaptive laws protected while the command is limited.
 //!
 //! Every controller owns its piecewise-linear reference model ([`refmodel::ReferenceModel`],
 //! eq. (2)) and is a *continuous-time block with discrete logic* ([`block::Block`]): it exposes a

@@ -201,7 +201,13 @@ fn mrac_limits_hold<T: Real>(tol: f64) {
     spec.k0 = [c(10.0); 2];
     let m = Mrac::try_new(ref_model(), spec).unwrap();
     let mut ctl = Sampled::new(m, Method::Rk4);
-    let r = |k: usize| if (k / 100).is_multiple_of(2) { 1.0 } else { -1.0 };
+    let r = |k: usize| {
+        if (k / 100).is_multiple_of(2) {
+            1.0
+        } else {
+            -1.0
+        }
+    };
     let run = closed_loop(&mut ctl, 3000, r);
     assert_within(&run, -8.0, 8.0, 20.0, tol);
     // The first command is the law's 10 clamped to 8 (no previous command: no rate limit).

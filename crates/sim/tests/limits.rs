@@ -54,8 +54,12 @@ fn with(path: &str, v: Value) -> Value {
 fn bad_limits_name_their_key() {
     let f = Value::Float;
     let cases: [(&str, Value, &str); 9] = [
-        ("controller.mrac.u_min", f(200.0), "lower bound above upper bound"),
-        ("controller.mrac.u_max", f(f64::NAN), ""),
+        (
+            "controller.mrac.u_min",
+            f(200.0),
+            "lower bound above upper bound",
+        ),
+        ("controller.mrac.u_max", f(f64::NAN), "not finite"),
         ("controller.mrac.rate_limit", f(0.0), "must be > 0"),
         ("controller.mrac.rate_limit", f(f64::NAN), ""),
         (
@@ -63,10 +67,18 @@ fn bad_limits_name_their_key() {
             Value::String("yes".into()),
             "",
         ),
-        ("controller.switch.u_min", f(200.0), "lower bound above upper bound"),
-        ("controller.switch.u_max", f(f64::NEG_INFINITY), ""),
+        (
+            "controller.switch.u_min",
+            f(200.0),
+            "lower bound above upper bound",
+        ),
+        ("controller.switch.u_max", f(f64::NAN), "not finite"),
         ("controller.switch.rate_limit", f(-1.0), "must be > 0"),
-        ("controller.switch.protect_adaptation", Value::Integer(1), "boolean"),
+        (
+            "controller.switch.protect_adaptation",
+            Value::Integer(1),
+            "boolean",
+        ),
     ];
     for (path, v, reason) in cases {
         let msg = scenario(&with(path, v.clone())).expect_err(path);
@@ -84,16 +96,9 @@ fn numbers(sc: &Scenario, kind: ControllerKind) -> (RunStatus, f64, f64, f64, f6
     let r = runner::run(sc, kind).unwrap();
     let u = r.trace.u();
     let umax = u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let dumax = u
-        .windows(2)
-        .fold(0.0f64, |m, w| m.max((w[1] - w[0]).abs()));
+    let dumax = u.windows(2).fold(0.0f64, |m, w| m.max((w[1] - w[0]).abs()));
     let (x, xm) = (r.trace.x(0), r.trace.xm(0));
-    let mse = x
-        .iter()
-        .zip(&xm)
-        .map(|(a, b)| (a - b).powi(2))
-        .sum::<f64>()
-        / x.len() as f64;
+    let mse = x.iter().zip(&xm).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / x.len() as f64;
     let kmax = (0..r.trace.len())
         .filter_map(|k| r.trace.get(k).params.map(|(_, kk)| kk.abs()))
         .fold(0.0f64, f64::max);
