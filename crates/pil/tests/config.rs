@@ -117,6 +117,25 @@ fn every_kind_and_criterion_survives_the_wire() {
 }
 
 #[test]
+fn command_limits_survive_the_wire() {
+    // Protocol version 3: the MRAC's and the switch's command limits (position, rate,
+    // protection) reach the firmware, which then limits exactly as the host does.
+    let sc = load("examples/faults/eq43-case2-limited.toml");
+    assert_eq!(round_trip::<2, 2, 1>(&sc, ControllerKind::Mrac), 301);
+    assert_eq!(round_trip::<2, 2, 1>(&sc, ControllerKind::Switch), 301);
+    let (_, bytes) = encode(&sc, ControllerKind::Switch, Method::Rk4).unwrap();
+    let (built, _) = proto::decode_config::<2, 2, 1>(&bytes, proto::kind::ALL).unwrap();
+    let Built::Switch(sw) = built else {
+        panic!("not a switch")
+    };
+    let l = sw.spec().limits;
+    assert_eq!(
+        (l.u_min, l.u_max, l.rate_limit, l.protect_adaptation),
+        (-150.0, 150.0, 500.0, true)
+    );
+}
+
+#[test]
 fn malformed_configurations_are_refused_without_panicking() {
     let sc = load("examples/paper/eq43-case1.toml");
     let (_, bytes) = encode(&sc, ControllerKind::Switch, Method::Rk4).unwrap();
