@@ -505,3 +505,64 @@ fn default_limits_are_none_and_inactive() {
         CommandLimits::none()
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// The fault guards still hold with limits
+
+/// One sample's input: any finite or non-finite `r`, `x`, `dt` from a mix of ordinary and
+/// extreme values.
+fn any_input() -> impl proptest::strategy::Strategy<Value = (f64, f64, f64, f64)> {
+    use proptest::prelude::*;
+    let v = prop_oneof![
+        -20.0..20.0f64,
+        prop::sample::select(vec![0.0, 1e300, -1e300, f64::NAN, f64::INFINITY, 1e20]),
+    ];
+    let dt = prop_oneof![
+        0.001..0.05f64,
+        prop::sample::select(vec![0.0, -0.01, 1e300, f64::NAN]),
+    ];
+    (v.clone(), v.clone(), v, dt)
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+    /// Whatever the inputs, every `Ok` command lies in `[u_min, u_max]` and within
+    /// `rate * dt_prev` of the previous accepted command, and `F, K` stay finite and inside
+    /// the projection box (`[-1000, 1000]`), for MRAC and the switch.
+    #[test]
+    fn limited_controllers_keep_their_guards(
+        steps in proptest::collection::vec(any_input(), 1..200),
+        protect: bool,
+    ) {
+        let limits = CommandLimits::range(-5.0, 5.0)
+            .with_rate_limit(100.0)
+            .with_protection(protect);
+        let check = |u: f64, prev: Option<(f64, f64)>, params: Option<(nalgebra::RowVector2<f64>, f64)>| {
+            proptest::prop_assert!((-5.0..=5.0).contains(&u), "u = {u}");
+            if let Some((p, dt)) = prev {
+                proptest::prop_assert!((u - p).abs() <= 100.0 * dt * (1.0 + 1e-12) + 1e-12);
+            }
+            let (f, k) = params.unwrap();
+            for v in f.iter().chain(core::iter::once(&k)) {
+                proptest::prop_assert!(v.is_finite() && v.abs() <= 1000.0, "{v}");
+            }
+            Ok(())
+        };
+        let mut mrac = Sampled::new(mrac_with(limits).unwrap(), Method::Rk4);
+        let mut sw = Sampled::new(switch_with(SwitchSpec::paper(), limits).unwrap(), Method::Rk4);
+        // The time since the previous accepted sample is the dt passed with it.
+        let (mut prev_m, mut prev_s): (Option<(f64, f64)>, Option<(f64, f64)>) = (None, None);
+        for (r, x1, x2, dt) in steps {
+            let x = Vector2::new(x1, x2);
+            if let Ok(out) = mrac.step(r, &x, dt) {
+                check(out.u, prev_m, out.params)?;
+                prev_m = Some((out.u, dt));
+            }
+            if let Ok(out) = sw.step(r, &x, dt) {
+                check(out.u, prev_s, out.params)?;
+                prev_s = Some((out.u, dt));
+            }
+        }
+    }
+}
