@@ -552,7 +552,8 @@ proptest::proptest! {
         let mut mrac = Sampled::new(mrac_with(limits).unwrap(), Method::Rk4);
         let mut sw = Sampled::new(switch_with(SwitchSpec::paper(), limits).unwrap(), Method::Rk4);
         // The time since the previous accepted sample is the dt passed with it.
-        let (mut prev_m, mut prev_s): (Option<(f64, f64)>, Option<(f64, f64)>) = (None, None);
+        let mut prev_m: Option<(f64, f64)> = None;
+        let mut prev_s: Option<(f64, f64)> = None;
         for (r, x1, x2, dt) in steps {
             let x = Vector2::new(x1, x2);
             if let Ok(out) = mrac.step(r, &x, dt) {
