@@ -186,6 +186,12 @@ pub(crate) fn config_key(e: &ConfigError) -> String {
         Param::TBlend => switch(SwitchKey::TBlend),
         Param::TMax => switch(SwitchKey::TMax),
         Param::Hysteresis => "regions.hysteresis".into(),
+        Param::MracUMin => "controller.mrac.u_min".into(),
+        Param::MracUMax => "controller.mrac.u_max".into(),
+        Param::MracRateLimit => "controller.mrac.rate_limit".into(),
+        Param::SwitchUMin => switch(SwitchKey::UMin),
+        Param::SwitchUMax => switch(SwitchKey::UMax),
+        Param::SwitchRateLimit => switch(SwitchKey::RateLimit),
     }
 }
 
