@@ -371,37 +371,39 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
         }
         observe(&cont, &disc, &out);
         let f = |c: &B::Cont| self.block.derivative(c, &disc, r, x, &ev);
-        let start = cont.clone();
+        // The advanced state is computed into a scratch `next`; `cont` (the state after the
+        // discrete logic, finite) stays untouched, so a refused advance keeps it without a copy.
+        let mut next = cont.clone();
         match self.method {
             Method::Euler => {
                 let k1 = f(&cont);
-                cont.axpy(dt, &k1);
+                next.axpy(dt, &k1);
             }
             Method::Rk4 => {
                 let half = dt * c::<T>(0.5);
                 let k1 = f(&cont);
-                let mut s = cont.clone();
-                s.axpy(half, &k1);
-                let k2 = f(&s);
-                let mut s = cont.clone();
-                s.axpy(half, &k2);
-                let k3 = f(&s);
-                let mut s = cont.clone();
-                s.axpy(dt, &k3);
-                let k4 = f(&s);
+                next.axpy(half, &k1);
+                let k2 = f(&next);
+                next.clone_from(&cont);
+                next.axpy(half, &k2);
+                let k3 = f(&next);
+                next.clone_from(&cont);
+                next.axpy(dt, &k3);
+                let k4 = f(&next);
                 let sixth = dt / c::<T>(6.0);
-                cont.axpy(sixth, &k1);
-                cont.axpy(sixth * c::<T>(2.0), &k2);
-                cont.axpy(sixth * c::<T>(2.0), &k3);
-                cont.axpy(sixth, &k4);
+                next.clone_from(&cont);
+                next.axpy(sixth, &k1);
+                next.axpy(sixth * c::<T>(2.0), &k2);
+                next.axpy(sixth * c::<T>(2.0), &k3);
+                next.axpy(sixth, &k4);
             }
         }
-        self.block.constrain(&mut cont);
-        if cont.is_finite() {
-            self.cont = cont;
+        self.block.constrain(&mut next);
+        // One finiteness check, on the result: commit it, or keep the state after the logic.
+        if next.is_finite() {
+            self.cont = next;
         } else {
-            // Refused: the state after the discrete logic (finite, inside its bounds) is kept.
-            self.cont = start;
+            self.cont = cont;
             out.fault = Some(StepError::NonFiniteUpdate);
         }
         self.disc = disc;

@@ -104,6 +104,13 @@ pub(crate) fn positive_finite<T: Real>(v: T) -> bool {
     positive(v) && v.is_finite()
 }
 
+/// Whether every value is finite, in one pass without a branch per value (the guard of
+/// [`block::Continuous::is_finite`]; a non-short-circuit `&` the compiler can vectorise).
+#[inline]
+pub(crate) fn all_finite<'a, T: Real>(values: impl IntoIterator<Item = &'a T>) -> bool {
+    values.into_iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
 /// Positive infinity in `T`.
 #[inline]
 pub(crate) fn inf<T: Real>() -> T {

@@ -174,8 +174,7 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for MracCont<T, N, L
         }
     }
     fn is_finite(&self) -> bool {
-        self.f.iter().all(|f| f.iter().all(|v| v.is_finite()))
-            && self.k.iter().all(|v| v.is_finite())
+        crate::all_finite(self.f.iter().flat_map(|f| f.iter())) & crate::all_finite(&self.k)
     }
 }
 
@@ -378,12 +377,21 @@ pub struct Mrac<T: Real, const N: usize, const L: usize, const H: usize> {
 }
 
 /// Continuous state of an [`Mrac`] controller.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Copy, PartialEq)]
 pub struct MracState<T: Real, const N: usize, const L: usize> {
     /// Reference-model state `x_m`.
     pub xm: SVector<T, N>,
     /// Adaptive parameters.
     pub params: MracCont<T, N, L>,
+}
+
+// A plain copy: the derived `Clone` of a generic struct clones field by field, which the
+// sampled step (a few clones per sample) pays for.
+impl<T: Real, const N: usize, const L: usize> Clone for MracState<T, N, L> {
+    #[inline]
+    fn clone(&self) -> Self {
+        *self
+    }
 }
 
 impl<T: Real, const N: usize, const L: usize> Continuous<T> for MracState<T, N, L> {
@@ -392,7 +400,7 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for MracState<T, N, 
         self.params.axpy(a, &d.params);
     }
     fn is_finite(&self) -> bool {
-        self.xm.iter().all(|v| v.is_finite()) && self.params.is_finite()
+        crate::all_finite(self.xm.iter()) & self.params.is_finite()
     }
 }
 

@@ -286,8 +286,7 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for PidCont<T, N, L>
         self.w.axpy(a, &d.w, T::one());
     }
     fn is_finite(&self) -> bool {
-        self.z.iter().all(|z| z.iter().all(|v| v.is_finite()))
-            && self.w.iter().all(|v| v.is_finite())
+        crate::all_finite(self.z.iter().flat_map(|z| z.iter())) & crate::all_finite(self.w.iter())
     }
 }
 
@@ -426,12 +425,21 @@ pub struct Pid<T: Real, const N: usize, const L: usize, const H: usize> {
 }
 
 /// Continuous state of a [`Pid`] controller.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Copy, PartialEq)]
 pub struct PidState<T: Real, const N: usize, const L: usize> {
     /// Reference-model state `x_m`.
     pub xm: SVector<T, N>,
     /// PID law state.
     pub pid: PidCont<T, N, L>,
+}
+
+// A plain copy: the derived `Clone` of a generic struct clones field by field, which the
+// sampled step (a few clones per sample) pays for.
+impl<T: Real, const N: usize, const L: usize> Clone for PidState<T, N, L> {
+    #[inline]
+    fn clone(&self) -> Self {
+        *self
+    }
 }
 
 impl<T: Real, const N: usize, const L: usize> Continuous<T> for PidState<T, N, L> {
@@ -440,7 +448,7 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for PidState<T, N, L
         self.pid.axpy(a, &d.pid);
     }
     fn is_finite(&self) -> bool {
-        self.xm.iter().all(|v| v.is_finite()) && self.pid.is_finite()
+        crate::all_finite(self.xm.iter()) & self.pid.is_finite()
     }
 }
 

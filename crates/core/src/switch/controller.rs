@@ -201,7 +201,7 @@ pub struct Switch<T: Real, const N: usize, const L: usize, const H: usize> {
 }
 
 /// Continuous state of a [`Switch`] controller.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Copy, PartialEq)]
 pub struct SwitchCont<T: Real, const N: usize, const L: usize> {
     /// Reference-model state `x_m`.
     pub xm: SVector<T, N>,
@@ -213,6 +213,15 @@ pub struct SwitchCont<T: Real, const N: usize, const L: usize> {
     pub ident: IdentCont<T, N, L>,
 }
 
+// A plain copy: the derived `Clone` of a generic struct clones field by field, which the
+// sampled step (a few clones per sample) pays for.
+impl<T: Real, const N: usize, const L: usize> Clone for SwitchCont<T, N, L> {
+    #[inline]
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
 impl<T: Real, const N: usize, const L: usize> Continuous<T> for SwitchCont<T, N, L> {
     fn axpy(&mut self, a: T, d: &Self) {
         self.xm.axpy(a, &d.xm, T::one());
@@ -221,10 +230,10 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for SwitchCont<T, N,
         self.ident.axpy(a, &d.ident);
     }
     fn is_finite(&self) -> bool {
-        self.xm.iter().all(|v| v.is_finite())
-            && self.pid.is_finite()
-            && self.mrac.is_finite()
-            && self.ident.is_finite()
+        crate::all_finite(self.xm.iter())
+            & self.pid.is_finite()
+            & self.mrac.is_finite()
+            & self.ident.is_finite()
     }
 }
 

@@ -120,13 +120,12 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, 
         }
     }
     fn is_finite(&self) -> bool {
-        let fin = |v: &T| v.is_finite();
         self.xn_hat.is_finite()
-            && self.a.iter().all(|a| a.iter().all(fin))
-            && self.b.iter().all(fin)
-            && self.paa.iter().all(|p| p.iter().all(fin))
-            && self.pab.iter().all(|p| p.iter().all(fin))
-            && self.pbb.iter().all(fin)
+            & crate::all_finite(self.a.iter().flat_map(|a| a.iter()))
+            & crate::all_finite(&self.b)
+            & crate::all_finite(self.paa.iter().flat_map(|p| p.iter()))
+            & crate::all_finite(self.pab.iter().flat_map(|p| p.iter()))
+            & crate::all_finite(&self.pbb)
     }
 }
 
