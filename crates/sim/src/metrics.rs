@@ -109,12 +109,82 @@ fn trapz(t: &[f64], y: &[f64]) -> f64 {
         .sum()
 }
 
+/// Rise time (10 % to 90 %), 2 % settling time and overshoot (%) of `x1` sampled at `t` (the
+/// samples of one window) towards `target` (`x_m1` at the window's last sample); no rise or
+/// settling time and 0 % overshoot for a step smaller than 1e-12.
+fn step_figures(t: &[f64], x1: &[f64], target: f64) -> (Option<f64>, Option<f64>, f64) {
+    let (Some(&start), Some(&t0)) = (x1.first(), t.first()) else {
+        return (None, None, 0.0);
+    };
+    let delta = target - start;
+    // Written as `> 1e-12` so that a NaN step gives no figures.
+    let big = delta.abs() > 1e-12;
+    if !big {
+        return (None, None, 0.0);
+    }
+    let frac: Vec<f64> = x1.iter().map(|v| (v - start) / delta).collect();
+    let t10 = frac.iter().position(|&f| f >= 0.1).map(|k| t[k]);
+    let t90 = frac.iter().position(|&f| f >= 0.9).map(|k| t[k]);
+    let rise_time = t10.zip(t90).map(|(a, b)| b - a);
+    let band = 0.02 * delta.abs();
+    let out = x1.iter().rposition(|v| (v - target).abs() > band);
+    let settling_time = match out {
+        None => Some(0.0),
+        Some(k) if k + 1 < t.len() => Some(t[k + 1] - t0),
+        Some(_) => None,
+    };
+    let overshoot = frac.iter().fold(0.0f64, |m, f| m.max((f - 1.0) * 100.0));
+    (rise_time, settling_time, overshoot)
+}
+
+/// What the step-response figures of [`metrics`] need from a run, and nothing more: `t`, `x1`
+/// and `x_m1` of every sample (24 bytes a sample, against the hundreds of a [`Trace`]). A run
+/// recorded into [`OnlineMetrics`] and this gives, through [`OnlineMetrics::finish_with_steps`],
+/// the same metrics as [`metrics`] of its whole trace, bit for bit (what a study records).
+#[derive(Debug, Clone, Default)]
+pub struct StepColumns {
+    t: Vec<f64>,
+    x1: Vec<f64>,
+    xm1: Vec<f64>,
+}
+
+impl StepColumns {
+    /// Empty columns with room for `samples` samples.
+    pub fn with_capacity(samples: usize) -> Self {
+        Self {
+            t: Vec::with_capacity(samples),
+            x1: Vec::with_capacity(samples),
+            xm1: Vec::with_capacity(samples),
+        }
+    }
+
+    /// The step-response figures over `w` (as [`metrics`] computes them), `None` when no
+    /// sample falls in it.
+    fn figures(&self, w: &Window) -> Option<(Option<f64>, Option<f64>, f64)> {
+        let idx: Vec<usize> = (0..self.t.len())
+            .filter(|&k| w.contains(self.t[k]))
+            .collect();
+        let &last = idx.last()?;
+        let t: Vec<f64> = idx.iter().map(|&k| self.t[k]).collect();
+        let x1: Vec<f64> = idx.iter().map(|&k| self.x1[k]).collect();
+        Some(step_figures(&t, &x1, self.xm1[last]))
+    }
+}
+
+impl crate::trace::Recorder for StepColumns {
+    fn record(&mut self, s: &crate::trace::Sample<'_>) {
+        self.t.push(s.t);
+        self.x1.push(s.x.first().copied().unwrap_or(0.0));
+        self.xm1.push(s.xm.first().copied().unwrap_or(0.0));
+    }
+}
+
 /// The metrics of `trace` over `w`, or `None` when no sample falls in it.
 pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
     let idx: Vec<usize> = (0..trace.len())
         .filter(|&k| w.contains(trace.t()[k]))
         .collect();
-    let (&first, &last) = (idx.first()?, idx.last()?);
+    let &last = idx.last()?;
     let s = |k: usize| trace.get(k);
     let n = trace.n;
     let t: Vec<f64> = idx.iter().map(|&k| s(k).t).collect();
@@ -135,27 +205,11 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
                 .collect::<Vec<_>>(),
         ));
     }
-    let (mut rise_time, mut settling_time, mut overshoot) = (None, None, 0.0);
-    if n > 0 {
-        let x1 = col(&|k| s(k).x[0]);
-        let target = s(last).xm[0];
-        let start = s(first).x[0];
-        let delta = target - start;
-        if delta.abs() > 1e-12 {
-            let frac: Vec<f64> = x1.iter().map(|v| (v - start) / delta).collect();
-            let t10 = frac.iter().position(|&f| f >= 0.1).map(|k| t[k]);
-            let t90 = frac.iter().position(|&f| f >= 0.9).map(|k| t[k]);
-            rise_time = t10.zip(t90).map(|(a, b)| b - a);
-            let band = 0.02 * delta.abs();
-            let out = x1.iter().rposition(|v| (v - target).abs() > band);
-            settling_time = match out {
-                None => Some(0.0),
-                Some(k) if k + 1 < t.len() => Some(t[k + 1] - t0),
-                Some(_) => None,
-            };
-            overshoot = frac.iter().fold(0.0f64, |m, f| m.max((f - 1.0) * 100.0));
-        }
-    }
+    let (rise_time, settling_time, overshoot) = if n > 0 {
+        step_figures(&t, &col(&|k| s(k).x[0]), s(last).xm[0])
+    } else {
+        (None, None, 0.0)
+    };
     let u = col(&|k| s(k).u);
     let changes = |same: &dyn Fn(usize) -> bool| -> Vec<f64> {
         idx.iter()
@@ -238,12 +292,30 @@ impl OnlineMetrics {
     /// The metrics of every window that holds a sample, in the windows' order, with the
     /// step-response figures taken from `trace` (the run's kept trace) where given.
     pub fn finish_with(self, trace: Option<&Trace>) -> Vec<Metrics> {
+        self.finish_by(|w| {
+            trace
+                .and_then(|tr| metrics(tr, w))
+                .map(|m| (m.rise_time, m.settling_time, m.overshoot))
+        })
+    }
+
+    /// [`Self::finish_with`] with the step-response figures computed from `steps`, the
+    /// [`StepColumns`] of the same run: the metrics of [`metrics`] on the run's whole trace,
+    /// without keeping it.
+    pub fn finish_with_steps(self, steps: &StepColumns) -> Vec<Metrics> {
+        self.finish_by(|w| steps.figures(w))
+    }
+
+    fn finish_by(
+        self,
+        figures: impl Fn(&Window) -> Option<(Option<f64>, Option<f64>, f64)>,
+    ) -> Vec<Metrics> {
         let n = self.n;
         self.windows
             .into_iter()
             .filter(|(_, a)| a.count > 0)
             .map(|(w, a)| {
-                let step = trace.and_then(|tr| metrics(tr, &w));
+                let step = figures(&w);
                 Metrics {
                     window: w.name.clone(),
                     samples: a.count,
@@ -251,9 +323,9 @@ impl OnlineMetrics {
                     iae: a.iae,
                     ise: a.ise,
                     itae: a.itae,
-                    rise_time: step.as_ref().and_then(|m| m.rise_time),
-                    settling_time: step.as_ref().and_then(|m| m.settling_time),
-                    overshoot: step.as_ref().map_or(0.0, |m| m.overshoot),
+                    rise_time: step.and_then(|m| m.0),
+                    settling_time: step.and_then(|m| m.1),
+                    overshoot: step.map_or(0.0, |m| m.2),
                     steady_state_error: if n > 0 { a.e1_last.abs() } else { 0.0 },
                     control_effort: a.effort,
                     max_abs_u: a.max_u,
@@ -386,9 +458,15 @@ mod tests {
         for s in tr.iter() {
             crate::trace::Recorder::record(&mut on, &s);
         }
-        let got = on.finish_with(Some(&tr));
+        let got = on.clone().finish_with(Some(&tr));
         assert_eq!(got[0], metrics(&tr, &Window::all()).unwrap());
         assert_eq!(got[1], m);
+        // And with the step-response figures from the three columns instead of the trace.
+        let mut cols = StepColumns::default();
+        for s in tr.iter() {
+            crate::trace::Recorder::record(&mut cols, &s);
+        }
+        assert_eq!(on.finish_with_steps(&cols), got);
         assert_abs_diff_eq!(m.mse[0], 0.005, epsilon = 1e-15);
     }
 }

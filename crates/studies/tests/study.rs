@@ -344,6 +344,35 @@ fn a_row_has_the_metrics_of_its_run() {
 }
 
 #[test]
+fn a_row_without_a_kept_trace_has_the_same_bits() {
+    // `run_index(i, false)` (what `run_many` does) records the metrics online, the columns of
+    // the step-response figures and the hand-overs instead of a trace; `run_index(i, true)`
+    // computes the row from the whole trace with `metrics`. Every cell must agree bit for bit,
+    // rise and settling times and overshoot included, over every window.
+    let st = monte_carlo();
+    let bits = |r: &pwlctl_studies::study::RunRow| -> Vec<Option<u64>> {
+        r.metrics.iter().map(|m| m.map(f64::to_bits)).collect()
+    };
+    let mut step_figures = 0;
+    for i in 0..st.runs() {
+        let kept = st.run_index(i, true).unwrap().row;
+        let online = st.run_index(i, false).unwrap().row;
+        assert_eq!(bits(&kept), bits(&online), "run {i}");
+        assert_eq!(kept.handovers, online.handovers, "run {i}");
+        assert_eq!(
+            (kept.status.as_str(), kept.status_t),
+            (online.status.as_str(), online.status_t),
+            "run {i}"
+        );
+        let names = st.metric_columns();
+        let rise = names.iter().position(|n| n == "all.rise_time").unwrap();
+        step_figures += usize::from(online.metrics[rise].is_some());
+    }
+    // The comparison covers runs that have a rise time, not only empty cells.
+    assert!(step_figures > 0);
+}
+
+#[test]
 fn diverging_and_rejected_points_are_recorded() {
     // R = 1e6 makes the MRAC diverge (at 0.27 s); eps = -1 is rejected by the scenario.
     let st = study(&format!(

@@ -6,11 +6,11 @@ use toml::Value;
 use super::draw::perturb_last_row;
 use super::results::{RunRow, metric_values};
 use super::spec::Study;
-use pwlctl_sim::metrics::metrics;
+use pwlctl_sim::metrics::{Metrics, OnlineMetrics, StepColumns, metrics};
 use pwlctl_sim::runner;
 use pwlctl_sim::scenario::{ControllerKind, Edit, Scenario, ScenarioError};
 use pwlctl_sim::solver::{RunResult, RunStatus};
-use pwlctl_sim::trace::Num;
+use pwlctl_sim::trace::{Num, Recorder, Sample};
 
 /// One run of a study, with its scenario and result when they could be built.
 #[derive(Debug, Clone)]
@@ -31,6 +31,19 @@ pub fn value_cell(v: &Value) -> String {
         Value::Float(f) => Num(*f).to_string(),
         Value::String(s) => s.clone(),
         other => other.to_string(),
+    }
+}
+
+/// The hand-overs `(t, region)` (region 1-based) of a run, as [`pwlctl_sim::trace::Trace::handovers`]
+/// lists them.
+#[derive(Debug, Default)]
+struct Handovers(Vec<(f64, usize)>);
+
+impl Recorder for Handovers {
+    fn record(&mut self, s: &Sample<'_>) {
+        if s.handover {
+            self.0.push((s.t, s.region));
+        }
     }
 }
 
@@ -184,32 +197,70 @@ impl Study {
         for (c, x) in row.values.iter_mut().zip(cells) {
             *c = x;
         }
-        let result = match runner::run(&sc, kind) {
-            Ok(r) => r,
-            Err(e) => {
-                row.error = e.to_string();
-                return Ok(Outcome {
-                    row,
-                    scenario: keep.then_some(sc),
-                    kind,
-                    result: None,
-                });
-            }
+        // Without `keep`, the run records only what the row needs (the metrics online, the
+        // columns of the step-response figures, the hand-overs), not a whole trace: the same
+        // numbers, bit for bit (tests/study.rs compares the two).
+        let (status, handovers, window_metrics, result) = if keep {
+            let result = match runner::run(&sc, kind) {
+                Ok(r) => r,
+                Err(e) => {
+                    row.error = e.to_string();
+                    return Ok(Outcome {
+                        row,
+                        scenario: Some(sc),
+                        kind,
+                        result: None,
+                    });
+                }
+            };
+            let m: Vec<Metrics> = sc
+                .windows
+                .iter()
+                .filter_map(|w| metrics(&result.trace, w))
+                .collect();
+            (
+                result.status.clone(),
+                result.trace.handovers(),
+                m,
+                Some(result),
+            )
+        } else {
+            let steps = sc.simulation.steps + 1;
+            let mut rec = (
+                OnlineMetrics::new(sc.n, &sc.windows),
+                StepColumns::with_capacity(steps),
+                Handovers::default(),
+            );
+            let end = match runner::run_recorded(&sc, kind, &mut rec) {
+                Ok(end) => end,
+                Err(e) => {
+                    row.error = e.to_string();
+                    return Ok(Outcome {
+                        row,
+                        scenario: None,
+                        kind,
+                        result: None,
+                    });
+                }
+            };
+            let (online, cols, handovers) = rec;
+            (
+                end.status,
+                handovers.0,
+                online.finish_with_steps(&cols),
+                None,
+            )
         };
-        let (status, t) = status_of(&result.status);
-        row.status = status.into();
+        let (name, t) = status_of(&status);
+        row.status = name.into();
         row.status_t = t;
-        row.handovers = result.trace.handovers();
-        if result.status == RunStatus::Completed {
+        row.handovers = handovers;
+        if status == RunStatus::Completed {
             let mut k = 0;
             for name in self.window_names() {
-                let m = sc
-                    .windows
-                    .iter()
-                    .find(|w| w.name == name)
-                    .and_then(|w| metrics(&result.trace, w));
+                let m = window_metrics.iter().find(|m| m.window == name);
                 let vals = match m {
-                    Some(m) => metric_values(&m, self.base.n),
+                    Some(m) => metric_values(m, self.base.n),
                     None => vec![None; self.metrics_per_window()],
                 };
                 for x in vals {
@@ -224,7 +275,7 @@ impl Study {
             row,
             scenario: keep.then_some(sc),
             kind,
-            result: keep.then_some(result),
+            result,
         })
     }
 
