@@ -90,7 +90,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     };
     let mut csv = file
         .as_ref()
-        .map(|f| CsvWriter::new(f.file(), sc.n, &extra, names));
+        .map(|f| CsvWriter::new(f.file(), sc.n, &extra, names).with_time_step(sc.simulation.dt));
     let end = runner::run_recorded(
         &sc,
         kind,

@@ -9,8 +9,11 @@
 //!   `(a, b, c)`) to feed several at once.
 //!
 //! The CSV's default columns are `t,r,region,ref_region,stage,u,x..,xm..,e..,F..,K,xhat..`
-//! (shortest round-trip numbers, empty where a value does not exist); [`Signal`] columns are
-//! optional additions (the controller's diagnostics, the plant's own signals).
+//! (empty where a value does not exist); [`Signal`] columns are optional additions (the
+//! controller's diagnostics, the plant's own signals). Numbers are in shortest round-trip form
+//! (the fewest digits that read back as the same `f64`, positional between 1e-5 and 1e16,
+//! scientific outside; [`Num`]), except the time column, printed on the sample grid with the
+//! decimals of `dt` (`0.35`, not `0.35000000000000003`; [`CsvWriter::with_time_step`]).
 
 use std::io::Write;
 
@@ -359,12 +362,29 @@ impl Trace {
         csv_header(self.n, extra, &self.plant_names)
     }
 
-    /// Writes the trace CSV with the default columns and `extra` (see [`CsvWriter`]).
+    /// The period of the sample grid the trace lies on: `t_1` when the first time is 0 and every
+    /// time is a multiple of `t_1` (what every solver records, `t_k = k dt`), else `None` (a
+    /// decimated trace whose last sample is off its grid, hand-made samples).
+    pub fn time_grid(&self) -> Option<f64> {
+        let (&t0, &t1) = (self.t.first()?, self.t.get(1)?);
+        if t0.to_bits() != 0 {
+            return None;
+        }
+        let g = TimeGrid::new(t1)?;
+        self.t.iter().all(|&t| g.holds(t)).then_some(t1)
+    }
+
+    /// Writes the trace CSV with the default columns and `extra` (see [`CsvWriter`]), the time
+    /// column on the trace's [`Self::time_grid`] where it has one
+    /// ([`CsvWriter::with_time_step`]).
     ///
     /// # Errors
     /// I/O errors of `w`.
     pub fn write_csv<W: Write>(&self, w: W, extra: &[Signal]) -> std::io::Result<()> {
         let mut out = CsvWriter::new(w, self.n, extra, &self.plant_names);
+        if let Some(dt) = self.time_grid() {
+            out = out.with_time_step(dt);
+        }
         for s in self.iter() {
             out.record(&s);
         }
@@ -511,8 +531,8 @@ fn csv_header(n: usize, extra: &[Signal], plant: &[&str]) -> String {
 }
 
 /// The trace CSV written sample by sample: header first, one row per sample, shortest
-/// round-trip floats, empty fields where a value does not exist (no adaptive parameters, test
-/// not evaluated). Buffered; the first I/O error stops the writing and is returned by
+/// round-trip floats (the time column on the sample grid with [`Self::with_time_step`]), empty
+/// fields where a value does not exist (no adaptive parameters, test not evaluated). Buffered; the first I/O error stops the writing and is returned by
 /// [`Self::finish`], which also flushes.
 #[derive(Debug)]
 pub struct CsvWriter<W: Write> {
@@ -523,6 +543,68 @@ pub struct CsvWriter<W: Write> {
     header: Option<String>,
     error: Option<std::io::Error>,
     rows: usize,
+    time: Option<TimeGrid>,
+}
+
+/// The sample grid `t_k = k dt` of the time column: `dt` and the number of decimals that print
+/// it exactly (2 for 0.01).
+#[derive(Debug, Clone, Copy)]
+struct TimeGrid {
+    dt: f64,
+    decimals: usize,
+}
+
+impl TimeGrid {
+    /// The grid of period `dt`, if `dt` is positive, finite and printed exactly with at most 30
+    /// decimals (the fewest decimals whose fixed-point form reads back as `dt`).
+    fn new(dt: f64) -> Option<Self> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return None;
+        }
+        let decimals = (0..=30usize).find(|&d| {
+            format!("{dt:.d$}")
+                .parse::<f64>()
+                .is_ok_and(|b| b.to_bits() == dt.to_bits())
+        })?;
+        Some(Self { dt, decimals })
+    }
+
+    /// Whether `t` is a grid time `k dt` (to a millionth of `dt`: `k as f64 * dt` for any
+    /// `k` a run reaches is far closer).
+    fn holds(&self, t: f64) -> bool {
+        let k = (t / self.dt).round();
+        (t - k * self.dt).abs() <= 1e-6 * self.dt
+    }
+
+    /// Appends `t`: with the grid's decimals on the grid (`0.35`, not `0.35000000000000003`),
+    /// in shortest round-trip form off it.
+    fn push(&self, line: &mut String, buf: &mut ryu::Buffer, t: f64) {
+        use std::fmt::Write as _;
+        if self.holds(t) {
+            let _ = write!(line, "{t:.*}", self.decimals);
+        } else {
+            push_num(line, buf, t);
+        }
+    }
+}
+
+/// Appends `v` to `line` as [`Num`] prints it (shortest round-trip digits, positional between
+/// 1e-5 and 1e16, scientific outside; an exact tie between two shortest decimals may end in the
+/// other digit, both reading back as `v`), through `ryu` instead of the formatting machinery:
+/// the trace writer's hot path. `ryu` writes an integer as `20.0` where `Num` writes
+/// `20`, so a trailing `.0` is dropped; non-finite values are spelled as `Num` spells them.
+#[inline]
+fn push_num(line: &mut String, buf: &mut ryu::Buffer, v: f64) {
+    if v.is_finite() {
+        let s = buf.format_finite(v);
+        line.push_str(s.strip_suffix(".0").unwrap_or(s));
+    } else if v.is_nan() {
+        line.push_str("NaN");
+    } else if v > 0.0 {
+        line.push_str("inf");
+    } else {
+        line.push_str("-inf");
+    }
 }
 
 impl<W: Write> CsvWriter<W> {
@@ -537,7 +619,17 @@ impl<W: Write> CsvWriter<W> {
             header: Some(csv_header(n, extra, plant)),
             error: None,
             rows: 0,
+            time: None,
         }
+    }
+
+    /// Prints the time column on the sample grid `t_k = k dt`: every time with the decimals of
+    /// `dt` (`0.35` for `k = 35`, `dt = 0.01`, where `35.0 * 0.01` is `0.35000000000000003`),
+    /// one fixed-point format for the whole column. A time off the grid, or a `dt` that needs
+    /// more than 30 decimals, is printed in shortest round-trip form as without this.
+    pub fn with_time_step(mut self, dt: f64) -> Self {
+        self.time = TimeGrid::new(dt);
+        self
     }
 
     fn write_row(&mut self, s: &Sample<'_>) -> std::io::Result<()> {
@@ -547,19 +639,22 @@ impl<W: Write> CsvWriter<W> {
         }
         let n = self.n;
         let line = &mut self.line;
+        let buf = &mut ryu::Buffer::new();
         line.clear();
-        let _ = write!(
-            line,
-            "{},{},{},{},{},{}",
-            Num(s.t),
-            Num(s.r),
-            s.region,
-            s.ref_region,
-            s.stage.as_str(),
-            Num(s.u)
-        );
+        match &self.time {
+            Some(g) => g.push(line, buf, s.t),
+            None => push_num(line, buf, s.t),
+        }
+        line.push(',');
+        push_num(line, buf, s.r);
+        let _ = write!(line, ",{},{},{},", s.region, s.ref_region, s.stage.as_str());
+        push_num(line, buf, s.u);
+        let mut field = |line: &mut String, v: f64| {
+            line.push(',');
+            push_num(line, buf, v);
+        };
         for v in s.x.iter().chain(s.xm).chain(s.e) {
-            let _ = write!(line, ",{}", Num(*v));
+            field(line, *v);
         }
         let blanks = |line: &mut String, k: usize| {
             for _ in 0..k {
@@ -569,53 +664,47 @@ impl<W: Write> CsvWriter<W> {
         match s.params {
             Some((f, k)) => {
                 for v in f {
-                    let _ = write!(line, ",{}", Num(*v));
+                    field(line, *v);
                 }
-                let _ = write!(line, ",{}", Num(k));
+                field(line, k);
             }
             None => blanks(line, n + 1),
         }
         match s.xhat {
             Some(xh) => {
                 for v in xh {
-                    let _ = write!(line, ",{}", Num(*v));
+                    field(line, *v);
                 }
             }
             None => blanks(line, n),
         }
         for sig in &self.extra {
             match sig {
-                Signal::UPid => {
-                    let _ = write!(line, ",{}", Num(s.u_pid));
-                }
-                Signal::UMrac => {
-                    let _ = write!(line, ",{}", Num(s.u_mrac));
-                }
-                Signal::Blend => {
-                    let _ = write!(line, ",{}", Num(s.blend));
-                }
+                Signal::UPid => field(line, s.u_pid),
+                Signal::UMrac => field(line, s.u_mrac),
+                Signal::Blend => field(line, s.blend),
                 Signal::Criterion => match s.criterion {
-                    Some(c) => {
-                        let _ = write!(line, ",{}", Num(c));
-                    }
+                    Some(c) => field(line, c),
                     None => line.push(','),
                 },
                 Signal::Handover => {
-                    let _ = write!(line, ",{}", u8::from(s.handover));
+                    line.push(',');
+                    line.push(if s.handover { '1' } else { '0' });
                 }
                 Signal::Ident => match s.ident {
                     Some(id) => {
                         for v in id.a {
-                            let _ = write!(line, ",{}", Num(*v));
+                            field(line, *v);
                         }
-                        let _ = write!(line, ",{},{}", Num(id.b), Num(id.xn_hat));
+                        field(line, id.b);
+                        field(line, id.xn_hat);
                     }
                     None => blanks(line, n + 2),
                 },
             }
         }
         for v in s.plant {
-            let _ = write!(line, ",{}", Num(*v));
+            field(line, *v);
         }
         line.push('\n');
         self.w.write_all(line.as_bytes())
@@ -738,6 +827,141 @@ mod tests {
         );
         assert_eq!(lines[1], "0,1,1,2,mrac,0.5,1,2,1,2,1,2,,,,,,0.5,0.125");
         assert_eq!(lines[2], "1,1,1,2,mrac,0.5,3,4,3,4,3,4,5,6,7,,,0.5,0.125");
+    }
+
+    /// The writer's own number formatting prints what `Num` (std's shortest round-trip
+    /// `Display` / `LowerExp`) prints, an independent implementation: special values, the edges
+    /// of the positional range, integers, and 20,000 pseudo-random bit patterns and decimals;
+    /// the only difference allowed is the last digit of an exact tie, both reading back the same.
+    #[test]
+    fn fast_numbers_are_nums() {
+        let mut vals = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -20.0,
+            0.1,
+            0.35000000000000003,
+            1e-5,
+            9.999999999999999e-6,
+            1.0000000000000002e-5,
+            1e16,
+            9999999999999998.0,
+            1e15,
+            123456789012345.6,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::MAX,
+            f64::MIN,
+            f64::EPSILON,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e300,
+            -2.5e-300,
+        ];
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        for k in 0..10_000 {
+            // xorshift64
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            vals.push(f64::from_bits(x));
+            vals.push((x % 2_000_001) as f64 / 1000.0 - 1000.0 + f64::from(k % 7) * 1e-9);
+        }
+        let mut buf = ryu::Buffer::new();
+        let mut ties = 0;
+        for v in vals {
+            let mut line = String::new();
+            push_num(&mut line, &mut buf, v);
+            let std = Num(v).to_string();
+            if line != std {
+                // The one allowed difference: the exact binary value lies halfway between two
+                // shortest decimals (1658206780088562.25 between ...562.2 and ...562.3), where
+                // ryu rounds the last digit to even and std up. Both read back as `v`.
+                ties += 1;
+                assert_eq!(line.len(), std.len(), "{v:e}: {line} vs {std}");
+                assert_eq!(line[..line.len() - 1], std[..std.len() - 1], "{v:e}");
+                assert_eq!(
+                    line.parse::<f64>().unwrap().to_bits(),
+                    v.to_bits(),
+                    "{line}"
+                );
+                assert_eq!(std.parse::<f64>().unwrap().to_bits(), v.to_bits(), "{std}");
+            }
+        }
+        // Ties are rare (a handful of the 20,000 random values).
+        assert!(ties < 20, "{ties} ties");
+    }
+
+    /// The time column on the grid: `k dt` with the decimals of `dt` (hand-made expectations:
+    /// `35 * 0.01` is `0.35000000000000003` in `f64` and prints `0.35`); off the grid, the
+    /// shortest round-trip form.
+    #[test]
+    fn times_print_on_the_sample_grid() {
+        let grid = |dt: f64| TimeGrid::new(dt).unwrap();
+        assert_eq!(grid(0.01).decimals, 2);
+        assert_eq!(grid(0.025).decimals, 3);
+        assert_eq!(grid(1.0).decimals, 0);
+        assert_eq!(grid(1e-7).decimals, 7);
+        assert!(TimeGrid::new(0.0).is_none());
+        assert!(TimeGrid::new(f64::NAN).is_none());
+        let mut buf = ryu::Buffer::new();
+        let at = |g: TimeGrid, t: f64, buf: &mut ryu::Buffer| {
+            let mut s = String::new();
+            g.push(&mut s, buf, t);
+            s
+        };
+        assert_eq!(
+            (35.0_f64 * 0.01).to_bits(),
+            0.35000000000000003_f64.to_bits()
+        );
+        assert_eq!(at(grid(0.01), 35.0 * 0.01, &mut buf), "0.35");
+        assert_eq!(at(grid(0.01), 0.0, &mut buf), "0.00");
+        assert_eq!(at(grid(0.01), 100.0 * 0.01, &mut buf), "1.00");
+        assert_eq!(at(grid(0.01), 4e7 * 0.01, &mut buf), "400000.00");
+        assert_eq!(at(grid(0.01), 39_999_999.0 * 0.01, &mut buf), "399999.99");
+        assert_eq!(at(grid(0.025), 3.0 * 0.025, &mut buf), "0.075");
+        assert_eq!(at(grid(0.01), 0.123, &mut buf), "0.123");
+        // Every sample of a run's grid, against the decimal written by hand.
+        for k in 0..=10_000u32 {
+            let want = format!("{}.{:02}", k / 100, k % 100);
+            assert_eq!(at(grid(0.01), f64::from(k) * 0.01, &mut buf), want);
+        }
+    }
+
+    /// `write_csv` finds the grid of a run's trace; a decimated trace whose last sample is off
+    /// its grid keeps the shortest round-trip form for the whole column.
+    #[test]
+    fn write_csv_uses_the_trace_grid() {
+        let times = |tr: &Trace| -> Vec<String> {
+            let mut out = Vec::new();
+            tr.write_csv(&mut out, &[]).unwrap();
+            String::from_utf8(out)
+                .unwrap()
+                .lines()
+                .skip(1)
+                .map(|l| l.split(',').next().unwrap().to_string())
+                .collect()
+        };
+        let mut tr = Trace::new(1);
+        for k in 0..40 {
+            tr.push(&sample(f64::from(k) * 0.01, &[1.0], None));
+        }
+        assert_eq!(tr.time_grid(), Some(0.01));
+        let t = times(&tr);
+        assert_eq!(t[35], "0.35");
+        assert_eq!(t[0], "0.00");
+        let mut d = Decimated::new(1, 10, 36, &[]);
+        for k in 0..36 {
+            d.record(&sample(f64::from(k) * 0.01, &[1.0], None));
+        }
+        let dec = d.finish();
+        assert_eq!(dec.time_grid(), None);
+        assert_eq!(
+            times(&dec),
+            ["0", "0.1", "0.2", "0.3", "0.35000000000000003"]
+        );
     }
 
     /// A decimated trace keeps samples 0, k, 2k, ... and the last one.
