@@ -104,11 +104,12 @@ pub(crate) fn positive_finite<T: Real>(v: T) -> bool {
     positive(v) && v.is_finite()
 }
 
-/// Whether every value is finite, in one pass without a branch per value (the guard of
-/// [`block::Continuous::is_finite`]; a non-short-circuit `&` the compiler can vectorise).
+/// Whether every value is finite (the guard of [`block::Continuous::is_finite`]). A
+/// short-circuit `all`: on the Cortex-M4F it costs about 560 instructions per switch step less
+/// than a branch-free `&` fold (PIL, `firmware/pil`), on x86-64 about 50 more.
 #[inline]
 pub(crate) fn all_finite<'a, T: Real>(values: impl IntoIterator<Item = &'a T>) -> bool {
-    values.into_iter().fold(true, |ok, v| ok & v.is_finite())
+    values.into_iter().all(|v| v.is_finite())
 }
 
 /// Positive infinity in `T`.
