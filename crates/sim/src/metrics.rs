@@ -283,6 +283,80 @@ fn trapz(t: &[f64], y: &[f64]) -> f64 {
         .sum()
 }
 
+/// The step-response figures of the window `w`, from the columns of a whole run: the step
+/// segments run over the whole run (a step's response is measured until the next step, whatever
+/// the window), and the window reports the steps whose response starts in it (the sample after
+/// the step's instant), each against `x_m1` at its segment's last sample; the window's figures
+/// are the worst over its steps ([`worst`]).
+#[derive(Debug, Clone)]
+struct StepFigures {
+    rise_time: (Option<f64>, FigureStatus),
+    settling_time: (Option<f64>, FigureStatus),
+    overshoot: (Option<f64>, FigureStatus),
+    steps: Vec<StepResponse>,
+}
+
+fn step_figures(t: &[f64], r: &[f64], x1: &[f64], xm1: &[f64], w: &Window) -> StepFigures {
+    let mut steps = Vec::new();
+    let starts = step_starts(r);
+    for (i, &a) in starts.iter().enumerate() {
+        let b = starts.get(i + 1).map_or(t.len(), |&b| b);
+        // The step's response starts at the sample after its instant.
+        if b < a + 2 || !w.contains(t[a + 1]) {
+            continue;
+        }
+        steps.push(step_response(&t[a..b], &x1[a..b], xm1[b - 1]));
+    }
+    StepFigures {
+        rise_time: worst(&steps, |s| (s.rise_time, s.rise_time_status)),
+        settling_time: worst(&steps, |s| (s.settling_time, s.settling_time_status)),
+        overshoot: worst(&steps, |s| (s.overshoot, s.overshoot_status)),
+        steps,
+    }
+}
+
+/// What the step-response figures of [`metrics`] need from a run, and nothing more: `t`, `r`,
+/// `x1` and `x_m1` of every sample (32 bytes a sample, against the hundreds of a [`Trace`]). A run
+/// recorded into [`OnlineMetrics`] and this gives, through [`OnlineMetrics::finish_with_steps`],
+/// the same metrics as [`metrics`] of its whole trace, bit for bit (what a study records).
+#[derive(Debug, Clone, Default)]
+pub struct StepColumns {
+    t: Vec<f64>,
+    r: Vec<f64>,
+    x1: Vec<f64>,
+    xm1: Vec<f64>,
+}
+
+impl StepColumns {
+    /// Empty columns with room for `samples` samples.
+    pub fn with_capacity(samples: usize) -> Self {
+        Self {
+            t: Vec::with_capacity(samples),
+            r: Vec::with_capacity(samples),
+            x1: Vec::with_capacity(samples),
+            xm1: Vec::with_capacity(samples),
+        }
+    }
+
+    /// The step-response figures over `w` (as [`metrics`] computes them), `None` when no
+    /// sample falls in it.
+    fn figures(&self, w: &Window) -> Option<StepFigures> {
+        if !self.t.iter().any(|&t| w.contains(t)) || self.x1.is_empty() {
+            return None;
+        }
+        Some(step_figures(&self.t, &self.r, &self.x1, &self.xm1, w))
+    }
+}
+
+impl crate::trace::Recorder for StepColumns {
+    fn record(&mut self, s: &crate::trace::Sample<'_>) {
+        self.t.push(s.t);
+        self.r.push(s.r);
+        self.x1.push(s.x.first().copied().unwrap_or(0.0));
+        self.xm1.push(s.xm.first().copied().unwrap_or(0.0));
+    }
+}
+
 /// The metrics of `trace` over `w`, or `None` when no sample falls in it.
 pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
     let idx: Vec<usize> = (0..trace.len())
@@ -309,27 +383,18 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
                 .collect::<Vec<_>>(),
         ));
     }
-    // The step segments run over the whole trace (a step's response is measured until the
-    // next step, whatever the window); the window reports the steps whose instant it holds.
-    let mut steps = Vec::new();
-    if n > 0 {
-        let all_t = trace.t();
-        let r: Vec<f64> = (0..trace.len()).map(|k| s(k).r).collect();
-        let starts = step_starts(&r);
-        for (i, &a) in starts.iter().enumerate() {
-            let b = starts.get(i + 1).map_or(trace.len(), |&b| b);
-            // The step's response starts at the sample after its instant.
-            if b < a + 2 || !w.contains(all_t[a + 1]) {
-                continue;
-            }
-            let x1: Vec<f64> = (a..b).map(|k| s(k).x[0]).collect();
-            steps.push(step_response(&all_t[a..b], &x1, s(b - 1).xm[0]));
-        }
-    }
-    let (rise_time, rise_time_status) = worst(&steps, |s| (s.rise_time, s.rise_time_status));
-    let (settling_time, settling_time_status) =
-        worst(&steps, |s| (s.settling_time, s.settling_time_status));
-    let (overshoot, overshoot_status) = worst(&steps, |s| (s.overshoot, s.overshoot_status));
+    let figs = (n > 0).then(|| {
+        let all = 0..trace.len();
+        let r: Vec<f64> = all.clone().map(|k| s(k).r).collect();
+        let x1: Vec<f64> = all.clone().map(|k| s(k).x[0]).collect();
+        let xm1: Vec<f64> = all.map(|k| s(k).xm[0]).collect();
+        step_figures(trace.t(), &r, &x1, &xm1, w)
+    });
+    let none = (None, FigureStatus::NoStep);
+    let (rise_time, rise_time_status) = figs.as_ref().map_or(none, |f| f.rise_time);
+    let (settling_time, settling_time_status) = figs.as_ref().map_or(none, |f| f.settling_time);
+    let (overshoot, overshoot_status) = figs.as_ref().map_or(none, |f| f.overshoot);
+    let steps = figs.map(|f| f.steps).unwrap_or_default();
     let u = col(&|k| s(k).u);
     let changes = |same: &dyn Fn(usize) -> bool| -> Vec<f64> {
         idx.iter()
@@ -416,12 +481,33 @@ impl OnlineMetrics {
     /// The metrics of every window that holds a sample, in the windows' order, with the
     /// step-response figures taken from `trace` (the run's kept trace) where given.
     pub fn finish_with(self, trace: Option<&Trace>) -> Vec<Metrics> {
+        self.finish_by(|w| {
+            trace.and_then(|tr| metrics(tr, w)).map(|m| StepFigures {
+                rise_time: (m.rise_time, m.rise_time_status),
+                settling_time: (m.settling_time, m.settling_time_status),
+                overshoot: (m.overshoot, m.overshoot_status),
+                steps: m.steps,
+            })
+        })
+    }
+
+    /// [`Self::finish_with`] with the step-response figures computed from `steps`, the
+    /// [`StepColumns`] of the same run: the metrics of [`metrics`] on the run's whole trace,
+    /// without keeping it.
+    pub fn finish_with_steps(self, steps: &StepColumns) -> Vec<Metrics> {
+        self.finish_by(|w| steps.figures(w))
+    }
+
+    fn finish_by(
+        self,
+        figures: impl Fn(&Window) -> Option<StepFigures>,
+    ) -> Vec<Metrics> {
         let n = self.n;
         self.windows
             .into_iter()
             .filter(|(_, a)| a.count > 0)
             .map(|(w, a)| {
-                let step = trace.and_then(|tr| metrics(tr, &w));
+                let step = figures(&w);
                 Metrics {
                     window: w.name.clone(),
                     samples: a.count,
@@ -429,18 +515,18 @@ impl OnlineMetrics {
                     iae: a.iae,
                     ise: a.ise,
                     itae: a.itae,
-                    rise_time: step.as_ref().and_then(|m| m.rise_time),
+                    rise_time: step.as_ref().and_then(|m| m.rise_time.0),
                     rise_time_status: step
                         .as_ref()
-                        .map_or(FigureStatus::NotComputed, |m| m.rise_time_status),
-                    settling_time: step.as_ref().and_then(|m| m.settling_time),
+                        .map_or(FigureStatus::NotComputed, |m| m.rise_time.1),
+                    settling_time: step.as_ref().and_then(|m| m.settling_time.0),
                     settling_time_status: step
                         .as_ref()
-                        .map_or(FigureStatus::NotComputed, |m| m.settling_time_status),
-                    overshoot: step.as_ref().and_then(|m| m.overshoot),
+                        .map_or(FigureStatus::NotComputed, |m| m.settling_time.1),
+                    overshoot: step.as_ref().and_then(|m| m.overshoot.0),
                     overshoot_status: step
                         .as_ref()
-                        .map_or(FigureStatus::NotComputed, |m| m.overshoot_status),
+                        .map_or(FigureStatus::NotComputed, |m| m.overshoot.1),
                     steps: step.map(|m| m.steps).unwrap_or_default(),
                     steady_state_error: if n > 0 { a.e1_last.abs() } else { 0.0 },
                     control_effort: a.effort,
@@ -580,9 +666,15 @@ mod tests {
         for s in tr.iter() {
             crate::trace::Recorder::record(&mut on, &s);
         }
-        let got = on.finish_with(Some(&tr));
+        let got = on.clone().finish_with(Some(&tr));
         assert_eq!(got[0], metrics(&tr, &Window::all()).unwrap());
         assert_eq!(got[1], m);
+        // And with the step-response figures from the three columns instead of the trace.
+        let mut cols = StepColumns::default();
+        for s in tr.iter() {
+            crate::trace::Recorder::record(&mut cols, &s);
+        }
+        assert_eq!(on.finish_with_steps(&cols), got);
         assert_abs_diff_eq!(m.mse[0], 0.005, epsilon = 1e-15);
     }
 
