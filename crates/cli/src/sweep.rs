@@ -502,7 +502,13 @@ pub fn rerun(
         &dir.path("summary.json")?,
         (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
     )?;
-    crate::figures::run(dir.stage(), &format!("{} run {i}", st.name), sc, o.kind, result)?;
+    crate::figures::run(
+        dir.stage(),
+        &format!("{} run {i}", st.name),
+        sc,
+        o.kind,
+        result,
+    )?;
     let files = dir.commit()?;
     if json {
         outln!("{}", serde_json::to_string_pretty(&summary)?);

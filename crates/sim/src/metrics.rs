@@ -498,10 +498,7 @@ impl OnlineMetrics {
         self.finish_by(|w| steps.figures(w))
     }
 
-    fn finish_by(
-        self,
-        figures: impl Fn(&Window) -> Option<StepFigures>,
-    ) -> Vec<Metrics> {
+    fn finish_by(self, figures: impl Fn(&Window) -> Option<StepFigures>) -> Vec<Metrics> {
         let n = self.n;
         self.windows
             .into_iter()

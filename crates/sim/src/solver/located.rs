@@ -187,7 +187,11 @@ pub(super) fn run_located<B: Block<f64, N>, const N: usize, const L: usize, cons
     };
     let r0 = sig.value(0.0);
     if let Err(e) = block.sample(&mut cont, &mut disc, dt, r0, &x) {
-        return end(stop_of(e, (&cont, &disc), (0.0, r0, &x)), crossings, chatter);
+        return end(
+            stop_of(e, (&cont, &disc), (0.0, r0, &x)),
+            crossings,
+            chatter,
+        );
     }
     let ev = block.eval(&cont, &disc, r0, &x);
     rec.record(&sample(

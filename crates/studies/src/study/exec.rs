@@ -266,7 +266,7 @@ impl Study {
             for name in self.window_names() {
                 let m = window_metrics.iter().find(|m| m.window == name);
                 let vals = match m {
-                    Some(m) => metric_values(&m.on_grid(dt), self.base.n),
+                    Some(m) => metric_values(&m.clone().on_grid(dt), self.base.n),
                     None => vec![None; self.metrics_per_window()],
                 };
                 for x in vals {
