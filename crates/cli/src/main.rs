@@ -574,13 +574,14 @@ fn validate(path: &Path) -> Result<()> {
         eprintln!("warning: {}: {w}", sc.file);
     }
     outln!(
-        "ok: {}: {} state{}, {} region{}, {} samples of {} s; controller {} (sections: {})",
+        "ok: {}: {} state{}, {} region{}, {} sample{} of {} s; controller {} (sections: {})",
         sc.file,
         sc.n,
         output::plural(sc.n),
         sc.l,
         output::plural(sc.l),
         sc.simulation.steps + 1,
+        output::plural(sc.simulation.steps + 1),
         pwlctl_sim::scenario::num(sc.simulation.dt),
         c.kind.as_str(),
         sections.join(", ")

@@ -185,7 +185,16 @@ fn pil(sc: &Scenario, kind: ControllerKind, dir: OutDir, json: bool) -> Result<(
         .map_err(|e| anyhow::anyhow!("{}: {e}", sc.file))?;
     run.write(dir.stage())
         .map_err(|e| anyhow::anyhow!("cannot write into {}: {e}", dir.dir().display()))?;
-    let text = std::fs::read_to_string(dir.stage().join("pil.json")).unwrap_or_default();
+    // pil.json is the PIL crate's record of the run; the CLI adds the provenance every JSON
+    // output carries.
+    let staged = dir.stage().join("pil.json");
+    let doc: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&staged)
+            .with_context(|| format!("cannot read {}", staged.display()))?,
+    )?;
+    let doc = Provenance::of(sc, Provenance::command_line()).attach(doc);
+    let text = serde_json::to_string_pretty(&doc)? + "\n";
+    write_atomic(&staged, text.as_bytes())?;
     let out = dir.dir().to_path_buf();
     let files = dir.commit()?;
     if json {
