@@ -108,6 +108,10 @@ fn check_nulls(v: &Value, allowed: &[&str], path: &str) {
 /// The provenance's own "no value" fields.
 const PROVENANCE_NULLS: [&str; 2] = ["git_commit", "study"];
 
+/// A run summary's own "no value" keys beside the provenance's: `chattering.stop` (the adaptive
+/// solver did not stop a sliding mode; docs/faults.md).
+const SUMMARY_NULLS: [&str; 3] = ["git_commit", "study", "stop"];
+
 /// Every time of a summary's metrics, hand-overs and status.
 fn times(summary_like: &Value) -> Vec<f64> {
     let mut out = Vec::new();
@@ -161,7 +165,7 @@ fn run_summary_has_provenance_statuses_and_grid_times() {
     let written: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(written, doc);
-    check_nulls(&doc, &PROVENANCE_NULLS, "$");
+    check_nulls(&doc, &SUMMARY_NULLS, "$");
     // dt = 0.01: every time has at most two decimals. Without the grid rounding some of them
     // would not: `k as f64 * 0.01` prints 17 digits for many k (this run's region changes
     // include such times, checked here so that the test can fail).
