@@ -551,25 +551,38 @@ impl crate::trace::Recorder for OnlineMetrics {
             a.count += 1;
             let u2 = s.u * s.u;
             a.max_u = a.max_u.max(s.u.abs());
-            for (j, e) in s.e.iter().enumerate().take(self.n) {
-                a.sq[j] += e * e;
+            // The first `n` errors (`sq` and the integrals hold `n`): zipped, no bounds checks.
+            let e_n = &s.e[..s.e.len().min(self.n)];
+            for (sq, e) in a.sq.iter_mut().zip(e_n) {
+                *sq += e * e;
             }
             if let Some((tp, up2, ep)) = &a.last {
                 let h = 0.5 * (s.t - tp);
                 a.effort += h * (up2 + u2);
-                for (j, e) in s.e.iter().enumerate().take(self.n) {
-                    let p = ep[j];
-                    a.iae[j] += h * (p.abs() + e.abs());
-                    a.ise[j] += h * (p * p + e * e);
-                    a.itae[j] += h * ((tp - a.t0) * p.abs() + (s.t - a.t0) * e.abs());
+                // The same products as per element, computed once (the same bits).
+                let (dt_p, dt_e) = (tp - a.t0, s.t - a.t0);
+                let ints = a
+                    .iae
+                    .iter_mut()
+                    .zip(a.ise.iter_mut())
+                    .zip(a.itae.iter_mut());
+                for (((iae, ise), itae), (e, p)) in ints.zip(e_n.iter().zip(ep.iter())) {
+                    let p = *p;
+                    *iae += h * (p.abs() + e.abs());
+                    *ise += h * (p * p + e * e);
+                    *itae += h * (dt_p * p.abs() + dt_e * e.abs());
                 }
             }
             match &mut a.last {
                 Some((tp, up2, ep)) => {
                     *tp = s.t;
                     *up2 = u2;
-                    ep.clear();
-                    ep.extend_from_slice(s.e);
+                    if ep.len() == s.e.len() {
+                        ep.copy_from_slice(s.e);
+                    } else {
+                        ep.clear();
+                        ep.extend_from_slice(s.e);
+                    }
                 }
                 None => a.last = Some((s.t, u2, s.e.to_vec())),
             }
