@@ -248,6 +248,18 @@ impl<T: Real> CommandLimits<T> {
         }
     }
 
+    /// At a sample, with a rate limit: opens the window of the period that starts now (from
+    /// `st.last` and `dt`) and returns `true`, so that the caller records the command evaluated
+    /// in it as `st.last`; without a rate limit nothing changes and it returns `false`.
+    #[inline]
+    pub fn open_period(&self, st: &mut LimiterState<T>, dt: T) -> bool {
+        if !self.has_rate_limit() {
+            return false;
+        }
+        (st.lo, st.hi) = self.window(st.last, dt);
+        true
+    }
+
     /// The command in the window `st`, and on which side it was limited. A NaN `u` stays NaN
     /// (the caller's guard refuses it).
     #[inline]

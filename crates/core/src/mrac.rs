@@ -542,11 +542,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
             ref_region: j,
             started: true,
         };
-        let limits = &self.law.spec.limits;
-        if limits.has_rate_limit() {
-            let (lo, hi) = limits.window(disc.limiter.last, dt);
-            disc.limiter.lo = lo;
-            disc.limiter.hi = hi;
+        if self.law.spec.limits.open_period(&mut disc.limiter, dt) {
             disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
         }
         Ok(())

@@ -447,11 +447,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             }
         }
         disc.update_blend(i, self.spec.t_blend);
-        let limits = &self.spec.limits;
-        if limits.has_rate_limit() {
-            let (lo, hi) = limits.window(disc.limiter.last, dt);
-            disc.limiter.lo = lo;
-            disc.limiter.hi = hi;
+        if self.spec.limits.open_period(&mut disc.limiter, dt) {
             disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
         }
         Ok(())
