@@ -6,6 +6,8 @@
   pwlctl_row.py adaptive TRACE.csv PLANTS WALL CPU   the row of pwlctl's adaptive solver: MSE
       from its trace.csv, time per simulation from a 1-thread robustness study of PLANTS x 2
       simulations that took WALL, CPU seconds
+  pwlctl_row.py located RTOL TRACE.csv PLANTS WALL CPU   the same for the adaptive solver with
+      every region change located (switching = "located") at tolerance RTOL
   pwlctl_row.py robustness THREADS PLANTS WALL CPU   a `pwlctl robustness` row: 2 variants per
       plant, so 2 PLANTS simulations in WALL seconds of wall time and CPU seconds of CPU time
 """
@@ -59,6 +61,15 @@ def main(argv):
                "semantics": "plant-ev", "mse": mse, "samples": n,
                "time_per_sim_s": number(argv[3], "WALL") / sims,
                "cpu_per_sim_s": number(argv[4], "CPU") / sims}
+    elif len(argv) == 6 and argv[0] == "located":
+        p = read(argv[2], ["x1", "x2", "xm1", "xm2"])
+        n = len(p)
+        mse = [sum((r[2] - r[0]) ** 2 for r in p) / n, sum((r[3] - r[1]) ** 2 for r in p) / n]
+        sims = 2 * int(number(argv[3], "PLANTS"))
+        row = {"row": f"pwlctl-located-{argv[1]}", "label": f"pwlctl located DP45 {argv[1]}",
+               "semantics": "events", "mse": mse, "samples": n, "rtol": float(argv[1]),
+               "time_per_sim_s": number(argv[4], "WALL") / sims,
+               "cpu_per_sim_s": number(argv[5], "CPU") / sims}
     elif len(argv) == 5 and argv[0] == "robustness":
         threads = int(number(argv[1], "THREADS"))
         plants = int(number(argv[2], "PLANTS"))

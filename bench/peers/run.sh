@@ -7,7 +7,7 @@
 #                                     the Python packages are installed)
 #
 # Creates target/peers-venv (numpy, scipy, control from PyPI if missing), builds the C program
-# and pwlctl, runs everything one after another, prints one table and the two ratios of issue 9,
+# and pwlctl, runs everything one after another, prints one table and the ratios of issue 9,
 # and exits non-zero if a peer's MSE is further from its yardstick than its semantics explains.
 # Results: target/peers/results.jsonl.
 set -euo pipefail
@@ -70,6 +70,9 @@ tols=(
   # and P_i at the samples only: the same first-order lag as "frozen" for those two, measured
   # earlier "about 0.6 %" off at any tolerance; bound 1 %.
   --tol pwlctl-adaptive=1e-2
+  # pwlctl's adaptive solver with every region change located: the semantics of the reference,
+  # so only the solver's tolerance: the same bound as SciPy's, 1e-4.
+  --tol pwlctl-located=1e-4
 )
 
 # --- environment -------------------------------------------------------------------------
@@ -104,6 +107,8 @@ d = json.loads(sys.stdin.read()); d["row"], d["label"] = sys.argv[1], sys.argv[2
 print(json.dumps(d))' "$1" "$2"
 }
 
+# The script's own output folders from an earlier run (possibly of an older pwlctl).
+rm -rf "$out"/pwlctl-*
 results="$out/results.jsonl"
 : > "$results"
 
@@ -149,6 +154,26 @@ read -r w c <<< "$(RAYON_NUM_THREADS=1 times_of "$reps" "$pw" robustness "$adapt
   --controller mrac --controller mrac:R=1.0 --plants "$a_plants")"
 "$py" "$here/pwlctl_row.py" adaptive "$out/pwlctl-adaptive/trace.csv" "$a_plants" "$w" "$c" \
   >> "$results"
+
+echo "pwlctl adaptive solver with every region change located (switching = \"located\")"
+# The semantics of the SciPy peer and the reference ("events"): at rtol 1e-6 (SciPy's setting)
+# and at 1e-7, the tolerance at which pwlctl is at least as accurate as SciPy at 1e-6 (issue 9's
+# ratio is taken at the same or better accuracy).
+for lt in 1e-6 1e-7; do
+  located="$out/peers-located-$lt.toml"
+  la=$(awk -v r="$lt" 'BEGIN { printf "%g", r / 1000 }')
+  sed "s/^solver = \"joint_rk4\"\$/solver = \"adaptive\"\nswitching = \"located\"\nrtol = $lt\natol = $la/" \
+    "$scenario" > "$located"
+  if ! grep -q '^switching = "located"$' "$located"; then
+    echo "could not set the solver in $located" >&2
+    exit 1
+  fi
+  "$pw" run "$located" --out "$out/pwlctl-located-$lt" > /dev/null
+  read -r w c <<< "$(RAYON_NUM_THREADS=1 times_of "$reps" "$pw" robustness "$located" \
+    --controller mrac --controller mrac:R=1.0 --plants "$a_plants")"
+  "$py" "$here/pwlctl_row.py" located "$lt" "$out/pwlctl-located-$lt/trace.csv" "$a_plants" \
+    "$w" "$c" >> "$results"
+done
 
 cd "$here"
 echo "numpy"

@@ -1,5 +1,5 @@
 """Collects the peers' results (one JSON object per line, written by run.sh), prints the table
-and the two ratios, and checks every peer's MSE against what its semantics explains.
+and the ratios of issue 9, and checks every peer's MSE against what its semantics explains.
 
 Usage: table.py RESULTS.jsonl --tol NAME=REL [--tol ...]
 Each tolerance is a bound on the relative difference of a row's MSE (both states) to the row it
@@ -24,7 +24,9 @@ and r(t_k+) chosen at each sample and held over the 10 ms step (pwlctl joint_rk4
 region changes located as terminal events (both boundaries), r split at t = 20; rhs = regions
 and r(t) evaluated in every right-hand-side call, no event location; plant-ev = the plant's
 region changes at its located crossing, the reference model's region and P_i at the samples
-(pwlctl adaptive; its time: robustness, 1 thread).
+(pwlctl adaptive; its time: robustness, 1 thread). pwlctl located: the adaptive solver with
+switching = "located" (every region change an event, the semantics of "events"; its time:
+robustness, 1 thread).
 Monte Carlo: C and numpy scale the two a21 entries by 1 + U(-0.2, 0.2) (SplitMix64, seed
 1 + k); pwlctl robustness scales every entry of the last row of A_i and b_i (a21, a22, b2 of
 both regions) and runs two variants (mrac, mrac:R=1.0, the same loop) per plant: its time per
@@ -87,7 +89,7 @@ def main():
     ref = rows["reference"]["mse"]
 
     order = ["c-stage", "c-frozen", "pwlctl-run", "pwlctl-robustness-1", "pwlctl-robustness-2",
-             "pwlctl-adaptive", "numpy", "scipy", "python-control", "reference"]
+             "pwlctl-adaptive", "pwlctl-located-1e-6", "pwlctl-located-1e-7", "numpy", "scipy", "python-control", "reference"]
     print()
     head = (f"{'peer':<26} {'semantics':<9} {'wall/sim':>9} {'CPU/sim':>9} {'MC sims/s':>9} "
             f"{'per CPU-s':>9} {'MSE x1':>16} {'MSE x2':>16} {'rel. x1':>8} {'rel. x2':>8}")
@@ -125,6 +127,21 @@ def main():
         print(f"  pwlctl MC sims/s (robustness, 2 threads) / C, 1 thread:  "
               f"{p2['sims_per_s'] / c_frozen['sims_per_s']:.2f} wall, "
               f"{p2['sims_per_cpu_s'] / c_frozen['sims_per_cpu_s']:.2f} per CPU-s")
+        sp = rows.get("scipy")
+        if sp:
+            # The fastest located row at least as accurate as SciPy (both states), against the
+            # reference; the issue's ratio is taken at the same or better accuracy.
+            acc = lambda d: [abs(a - b) / b for a, b in zip(d["mse"], ref)]
+            ok = [d for k, d in rows.items() if k.startswith("pwlctl-located-")
+                  and all(a <= b for a, b in zip(acc(d), acc(sp)))]
+            if ok:
+                best = min(ok, key=lambda d: d["cpu_per_sim_s"])
+                print(f"  SciPy solve_ivp RK45 with events / pwlctl located "
+                      f"(rtol {best['rtol']:g}, at least SciPy's accuracy): "
+                      f"{sp['time_per_sim_s'] / best['time_per_sim_s']:.0f} wall, "
+                      f"{sp['cpu_per_sim_s'] / best['cpu_per_sim_s']:.0f} CPU")
+            else:
+                print("  no pwlctl located row is as accurate as SciPy's")
         if "pwlctl-run" in rows:
             r = rows["pwlctl-run"]
             print(f"  pwlctl run (one simulation, CLI) / C:                    "
@@ -149,6 +166,8 @@ def main():
     for key, (base, tname) in against.items():
         if key in rows and base in rows:
             checks.append((f"{key} vs {base}", rel(rows[key]["mse"], rows[base]["mse"]), tname))
+    for key in [k for k in rows if k.startswith("pwlctl-located-")]:
+        checks.append((f"{key} vs reference", rel(rows[key]["mse"], ref), "pwlctl-located"))
     if "numpy" in rows and "c-stage" in rows and "batch_mean_mse" in rows["numpy"]:
         checks.append(("numpy batch mean MSE vs c-stage batch (same plants)",
                        rel(rows["numpy"]["batch_mean_mse"], rows["c-stage"]["batch_mean_mse"]),
