@@ -9,7 +9,7 @@
 # Creates target/peers-venv (numpy, scipy, control from PyPI if missing), builds the C program
 # and pwlctl, runs everything one after another, prints one table and the ratios of issue 9,
 # and exits non-zero if a peer's MSE is further from its yardstick than its semantics explains.
-# Results: target/peers/results.jsonl.
+# Results: target/peers/results.jsonl. The long-horizon runs (1e7 and 1e8 samples): bench/peers/long.sh.
 set -euo pipefail
 # No __pycache__ in the source tree.
 export PYTHONDONTWRITEBYTECODE=1
