@@ -12,6 +12,7 @@ use pwlctl_sim::build::{
 use pwlctl_sim::scenario::{ControllerKind, Scenario, ScenarioError, SolverSettings};
 use pwlctl_sim::solver::RunStatus;
 use pwlctl_sim::trace::Trace;
+use pwlctl_studies::output::Provenance;
 use serde::Serialize;
 
 use crate::closed_loop::{LoopRun, run_loop};
@@ -252,11 +253,49 @@ impl PilRun {
 
     /// Writes `trace.csv` (the usual trace; `xm`, `e` are NaN, see
     /// [`crate::closed_loop`]), `instructions.csv` (`k,t,instructions`) and `pil.json`
-    /// (everything else) into `dir`.
+    /// (everything else) into `dir`. This `pil.json` has no `provenance`: the `pwlctl-pil`
+    /// tool writes with [`Self::write_with_provenance`], and `pwlctl run --pil` adds it.
     ///
     /// # Errors
     /// I/O errors.
     pub fn write(&self, dir: &Path) -> Result<(), PilError> {
+        self.write_json(
+            dir,
+            serde_json::to_string_pretty(self).map_err(std::io::Error::other)?,
+        )
+    }
+
+    /// [`Self::write`], with `provenance` in `pil.json` under the key `provenance` (as every
+    /// JSON output of the `pwlctl` CLI has it: [`Provenance::attach`]).
+    ///
+    /// # Errors
+    /// I/O errors.
+    pub fn write_with_provenance(
+        &self,
+        dir: &Path,
+        provenance: &Provenance,
+    ) -> Result<(), PilError> {
+        let doc = self.json_with_provenance(provenance)?;
+        self.write_json(
+            dir,
+            serde_json::to_string_pretty(&doc).map_err(std::io::Error::other)?,
+        )
+    }
+
+    /// The document of `pil.json` with `provenance` attached.
+    ///
+    /// # Errors
+    /// A value serde cannot represent (none of `PilRun`'s), as an I/O error.
+    pub fn json_with_provenance(
+        &self,
+        provenance: &Provenance,
+    ) -> Result<serde_json::Value, PilError> {
+        let doc = serde_json::to_value(self).map_err(std::io::Error::other)?;
+        Ok(provenance.attach(doc))
+    }
+
+    /// Writes `trace.csv`, `instructions.csv` and `json` as `pil.json` into `dir`.
+    fn write_json(&self, dir: &Path, json: String) -> Result<(), PilError> {
         std::fs::create_dir_all(dir)?;
         let f = std::io::BufWriter::new(std::fs::File::create(dir.join("trace.csv"))?);
         self.trace.write_csv(f, &[])?;
@@ -266,7 +305,6 @@ impl PilRun {
             s += &format!("{k},{time},{i}\n");
         }
         std::fs::write(dir.join("instructions.csv"), s)?;
-        let json = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
         std::fs::write(dir.join("pil.json"), json + "\n")?;
         Ok(())
     }

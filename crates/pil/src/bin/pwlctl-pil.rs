@@ -1,6 +1,7 @@
 //! `pwlctl-pil`: runs a scenario's controller on the emulated Cortex-M4F in closed loop with the
 //! simulated plant, writes the trace and the per-step instruction counts, and checks the run
-//! against the host's `f32` controller and the given budgets.
+//! against the host's `f32` controller and the given budgets. Its `pil.json` carries the
+//! `provenance` object of every pwlctl JSON output.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,6 +12,7 @@ use clap::Parser;
 use pwlctl_pil::{PilOptions, run_pil, sampled_variant};
 use pwlctl_sim::scenario::{ControllerKind, Scenario, SolverSettings};
 use pwlctl_sim::solver::RunStatus;
+use pwlctl_studies::output::Provenance;
 
 /// Processor-in-the-loop: the controller on QEMU's Cortex-M4F, the plant simulated.
 #[derive(Debug, Parser)]
@@ -73,7 +75,10 @@ fn run() -> Result<bool> {
     let pil = run_pil(&sc, kind, &opts)?;
     print!("{}", pil.summary());
     if let Some(dir) = &a.out {
-        pil.write(dir)
+        // pil.json carries the provenance every JSON output of pwlctl has (the scenario file
+        // as given and its SHA-256, the solver that ran, dt, t_end, this command line).
+        let prov = Provenance::of(&sc, Provenance::command_line());
+        pil.write_with_provenance(dir, &prov)
             .with_context(|| format!("writing {}", dir.display()))?;
         println!("  wrote {}", dir.display());
     }
