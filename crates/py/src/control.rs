@@ -407,6 +407,7 @@ impl LoopController for Boxed<'_> {
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn simulate(
     py: Python<'_>,
+    command: Option<Vec<String>>,
     sc: &Scenario,
     plant: &Bound<'_, PyAny>,
     controller: Option<&str>,
@@ -496,5 +497,6 @@ pub(crate) fn simulate(
         kind,
         RunResult::new(trace, end),
         extra,
+        command,
     ))
 }

@@ -56,6 +56,35 @@ pub(crate) fn key_error(py: Python<'_>, file: &str, key: &str, reason: &str) -> 
     )
 }
 
+/// Python's `repr` of `v` (what the provenance of a Python call records of an argument).
+pub(crate) fn py_repr<'py, T>(py: Python<'py>, v: T) -> PyResult<String>
+where
+    T: pyo3::IntoPyObject<'py>,
+{
+    use pyo3::IntoPyObjectExt;
+    Ok(v.into_bound_py_any(py)?.repr()?.to_string())
+}
+
+/// The `command` of the provenance of an output computed by a call from Python (the CLI puts
+/// its command line there): the function's qualified name (`pwlctl.analyze`,
+/// `pwlctl.Scenario.run`), then every argument as Python's `repr` of it, in the order of the
+/// signature, defaults included, keyword arguments as `name=repr` (a method's scenario first,
+/// positional). So `f"{c[0]}({', '.join(c[1:])})"` is the call as Python code.
+pub(crate) fn python_call(
+    function: &str,
+    args: impl IntoIterator<Item = (&'static str, String)>,
+) -> Option<Vec<String>> {
+    let mut c = vec![function.to_string()];
+    c.extend(args.into_iter().map(|(name, repr)| {
+        if name.is_empty() {
+            repr
+        } else {
+            format!("{name}={repr}")
+        }
+    }));
+    Some(c)
+}
+
 /// The native module.
 #[pymodule]
 fn _pwlctl(m: &Bound<'_, PyModule>) -> PyResult<()> {

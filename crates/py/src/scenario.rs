@@ -14,7 +14,7 @@ use pwlctl_sim::solver::RunResult;
 use pwlctl_sim::trace::{Signal, Trace};
 
 use crate::convert::{json_to_py, py_to_toml, toml_to_py};
-use crate::{RunError, key_error, scenario_error};
+use crate::{RunError, key_error, py_repr, python_call, scenario_error};
 
 /// The controller kind named `name` (`pid`, `mrac`, `switch`), or the scenario's own.
 pub(crate) fn kind_of(
@@ -178,11 +178,19 @@ impl PyScenario {
     ) -> PyResult<PyRunResult> {
         let kind = kind_of(py, &self.inner, controller)?;
         let extra = signals_of(py, &self.inner, signals)?;
+        let command = python_call(
+            "pwlctl.Scenario.run",
+            [
+                ("", self.__repr__()),
+                ("controller", py_repr(py, controller)?),
+                ("signals", py_repr(py, signals)?),
+            ],
+        );
         let sc = &self.inner;
         let r = py
             .detach(|| runner::run(sc, kind))
             .map_err(|e| scenario_error(py, &e))?;
-        Ok(PyRunResult::new(sc, kind, r, extra))
+        Ok(PyRunResult::new(sc, kind, r, extra, command))
     }
 
     /// Controller `kind` of the scenario in its sampled-data form, to step one sample at a time
@@ -216,8 +224,21 @@ impl PyScenario {
         substeps: Option<usize>,
         signals: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyRunResult> {
+        let command = python_call(
+            "pwlctl.Scenario.simulate",
+            [
+                ("", self.__repr__()),
+                ("plant", py_repr(py, plant)?),
+                ("controller", py_repr(py, controller)?),
+                ("x0", py_repr(py, x0.clone())?),
+                ("method", py_repr(py, method)?),
+                ("substeps", py_repr(py, substeps)?),
+                ("signals", py_repr(py, signals)?),
+            ],
+        );
         crate::control::simulate(
             py,
+            command,
             &self.inner,
             plant,
             controller,
@@ -389,7 +410,7 @@ impl PyScenario {
         ))
     }
 
-    fn __repr__(&self) -> String {
+    pub(crate) fn __repr__(&self) -> String {
         format!(
             "Scenario(name={:?}, file={:?}, n={}, regions={}, controller={:?}, solver={:?})",
             self.inner.name,
@@ -403,8 +424,13 @@ impl PyScenario {
 }
 
 /// The summary of a run as the CLI's `summary.json` (the same function builds both; the
-/// provenance's `command` is `None` for a call from Python).
-pub(crate) fn summary(sc: &Scenario, kind: ControllerKind, r: &RunResult) -> serde_json::Value {
+/// provenance's `command` is the Python call, see [`crate::python_call`]).
+pub(crate) fn summary(
+    sc: &Scenario,
+    kind: ControllerKind,
+    r: &RunResult,
+    command: Option<Vec<String>>,
+) -> serde_json::Value {
     use pwlctl_studies::output::{Provenance, RunFacts, run_summary};
     let windows: Vec<_> = sc
         .windows
@@ -423,7 +449,7 @@ pub(crate) fn summary(sc: &Scenario, kind: ControllerKind, r: &RunResult) -> ser
         chatter: &r.chatter,
         warnings: &sc.run_warnings(&windows, r.trace.last().map(|s| s.t)),
     };
-    run_summary(sc, &facts, &windows, &Provenance::of(sc, None))
+    run_summary(sc, &facts, &windows, &Provenance::of(sc, command))
 }
 
 /// The result of a run: its status, metrics, hand-overs and trace.
@@ -437,15 +463,17 @@ pub struct PyRunResult {
 }
 
 impl PyRunResult {
-    /// Wraps a run of `kind` on `sc`; `extra` are the optional trace columns asked for.
+    /// Wraps a run of `kind` on `sc`; `extra` are the optional trace columns asked for,
+    /// `command` the Python call that made it (the provenance's `command`).
     pub(crate) fn new(
         sc: &Scenario,
         kind: ControllerKind,
         r: RunResult,
         extra: Vec<Signal>,
+        command: Option<Vec<String>>,
     ) -> Self {
         Self {
-            summary: summary(sc, kind, &r),
+            summary: summary(sc, kind, &r, command),
             result: r,
             extra,
             windows: sc.windows.clone(),

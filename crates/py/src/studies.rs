@@ -10,11 +10,12 @@ use pwlctl_sim::scenario::{Scenario, ScenarioError};
 use pwlctl_sim::solver::RunStatus;
 use pwlctl_sim::trace::Num;
 use pwlctl_studies::compare::{Variant, row, run_variant};
+use pwlctl_studies::output::Provenance;
 use pwlctl_studies::robustness::SplitMix64;
 
 use crate::convert::{py_to_toml, to_py, toml_to_py};
 use crate::scenario::PyScenario;
-use crate::{RunError, key_error, scenario_error};
+use crate::{RunError, key_error, py_repr, python_call, scenario_error};
 
 fn parse_variants(py: Python<'_>, sc: &Scenario, labels: &[String]) -> PyResult<Vec<Variant>> {
     labels
@@ -79,9 +80,19 @@ pub fn robustness<'py>(
             ),
         ));
     }
+    let command = python_call(
+        "pwlctl.robustness",
+        [
+            ("scenario", scenario.__repr__()),
+            ("variants", py_repr(py, &variants)?),
+            ("plants", py_repr(py, plants)?),
+            ("spread", py_repr(py, spread)?),
+            ("seed", py_repr(py, seed)?),
+        ],
+    );
     let sc = &scenario.inner;
     let text = sc.to_toml().map_err(|e| scenario_error(py, &e))?;
-    let st = py
+    let mut st = py
         .detach(|| {
             pwlctl_studies::robustness::run(
                 sc,
@@ -95,16 +106,22 @@ pub fn robustness<'py>(
             )
         })
         .map_err(|e| scenario_error(py, &e))?;
+    st.provenance.command = command;
     to_py(py, &st)
 }
 
-/// The stability and design analysis of `pwlctl analyze --json` as a dict.
+/// The stability and design analysis of `pwlctl analyze --json` as a dict, with its
+/// `provenance` (`command`: this call, see [`python_call`]).
 #[pyfunction]
 pub fn analyze<'py>(py: Python<'py>, scenario: &PyScenario) -> PyResult<Bound<'py, PyAny>> {
     let sc = &scenario.inner;
+    let command = python_call("pwlctl.analyze", [("scenario", scenario.__repr__())]);
     let r = py.detach(|| pwlctl_studies::analyze::analyze(sc));
     match r {
-        Ok((_, v)) => crate::convert::json_to_py(py, &v),
+        Ok((_, v)) => {
+            let v = Provenance::of(sc, command).attach(v);
+            crate::convert::json_to_py(py, &v)
+        }
         Err(pwlctl_studies::analyze::AnalyzeError::Scenario(e)) => Err(scenario_error(py, &e)),
         Err(e) => Err(RunError::new_err(e.to_string())),
     }
@@ -112,7 +129,8 @@ pub fn analyze<'py>(py: Python<'py>, scenario: &PyScenario) -> PyResult<Bound<'p
 
 /// The paper's Tables 3-5 for a preset (`"eq43"`, `"eq45"` or `"all"`), as `tables.json` of
 /// `pwlctl reproduce`: `{"presets": {name: {"table3": ..., "table4": ..., "table5": ...}},
-/// "paper": ...}`. The presets run in parallel.
+/// "paper": ..., "provenance": ...}` (the presets' scenario files hashed as built in, as the
+/// CLI does; `command`: this call, see [`python_call`]). The presets run in parallel.
 #[pyfunction]
 #[pyo3(signature = (preset="all"))]
 pub fn reproduce<'py>(py: Python<'py>, preset: &str) -> PyResult<Bound<'py, PyAny>> {
@@ -144,7 +162,19 @@ pub fn reproduce<'py>(py: Python<'py>, preset: &str) -> PyResult<Bound<'py, PyAn
             serde_json::to_value(&t).map_err(|e| RunError::new_err(e.to_string()))?,
         );
     }
-    let doc = serde_json::json!({ "presets": all, "paper": paper_tables() });
+    // The built-in scenarios in the order and under the names of `pwlctl reproduce`'s
+    // provenance (crates/cli/src/main.rs).
+    let mut prov = Provenance::bare(python_call(
+        "pwlctl.reproduce",
+        [("preset", py_repr(py, preset)?)],
+    ));
+    for p in PRESETS.iter().filter(|p| all.contains_key(p.name)) {
+        let dir = "examples/paper";
+        prov = prov
+            .with_builtin(&format!("{dir}/{}-case1.toml", p.name), p.case1)
+            .with_builtin(&format!("{dir}/{}-case2.toml", p.name), p.case2);
+    }
+    let doc = prov.attach(serde_json::json!({ "presets": all, "paper": paper_tables() }));
     crate::convert::json_to_py(py, &doc)
 }
 

@@ -81,13 +81,26 @@ def test_unknown_preset_is_a_value_error():
         pwlctl.reproduce("eq44")
 
 
-def split_provenance(doc, command=True):
-    """`doc` without its `provenance`, and the provenance, which has the command line from the
-    CLI (`None` from Python)."""
+def split_provenance(doc, call=None):
+    """`doc` without its `provenance`, and the provenance, whose `command` is the CLI's command
+    line (`call=None`: the binary, then its arguments) or the Python call `call`
+    (docs/python.md: the function, then each argument as its `repr`)."""
     doc = dict(doc)
     prov = doc.pop("provenance")
-    assert (prov["command"] is not None) == command, prov["command"]
+    if call is None:
+        assert prov["command"][0].endswith("pwlctl"), prov["command"]
+    else:
+        assert prov["command"] == call, prov["command"]
     return doc, prov
+
+
+def assert_same_provenance(py_prov, cli_prov):
+    """Everything but the command is the same from Python as from the CLI (and the git commit,
+    which each build records only when it was built with `PWLCTL_GIT_COMMIT` set)."""
+    assert set(py_prov) == set(cli_prov)
+    for k in py_prov:
+        if k not in ("command", "git_commit"):
+            assert py_prov[k] == cli_prov[k], k
 
 
 def test_reproduce_equals_cli(cli, tmp_path):
@@ -95,7 +108,9 @@ def test_reproduce_equals_cli(cli, tmp_path):
     doc, prov = split_provenance(json.loads(out.stdout))
     assert [b["path"] for b in prov["builtin"]][:2] == [
         "examples/paper/eq43-case1.toml", "examples/paper/eq43-case2.toml"]
-    assert_tree_close(pwlctl.reproduce(), doc, CLI_REL)
+    tables, py_prov = split_provenance(pwlctl.reproduce(), ["pwlctl.reproduce", "preset='all'"])
+    assert_same_provenance(py_prov, prov)
+    assert_tree_close(tables, doc, CLI_REL)
 
 
 @pytest.mark.parametrize("preset", ["eq43", "eq45"])
@@ -108,12 +123,15 @@ def test_run_equals_cli(cli, tmp_path, preset, case, controller):
     doc = json.loads(
         cli("run", rel, "--controller", controller, "--out", out, "--json").stdout
     )
-    res = pwlctl.Scenario.from_file(rel).run(controller)
+    sc = pwlctl.Scenario.from_file(rel)
+    res = sc.run(controller)
     doc, cli_prov = split_provenance(doc)
-    summary, py_prov = split_provenance(res.summary(), command=False)
+    summary, py_prov = split_provenance(
+        res.summary(),
+        ["pwlctl.Scenario.run", repr(sc), f"controller='{controller}'", "signals=None"],
+    )
     # The same scenario file, hashed alike, the same solver and grid.
-    for k in ("scenario", "solver", "dt", "t_end", "precision", "pwlctl_version"):
-        assert py_prov[k] == cli_prov[k], k
+    assert_same_provenance(py_prov, cli_prov)
     assert_tree_close(summary, doc, CLI_REL)
     assert res.status == doc["status"]["status"]
     # The trace: the CLI's trace.csv against the package's arrays, column by column.
@@ -148,13 +166,19 @@ def test_compare_robustness_analyze_equal_cli(cli, tmp_path):
         cli("robustness", rel, *args, "--plants", "6", "--seed", "3", "--json").stdout
     ))
     rob, py_prov = split_provenance(
-        pwlctl.robustness(sc, variants, plants=6, seed=3), command=False)
-    assert py_prov["scenario"] == cli_prov["scenario"]
+        pwlctl.robustness(sc, variants, plants=6, seed=3),
+        ["pwlctl.robustness", f"scenario={sc!r}", f"variants={variants!r}", "plants=6",
+         "spread=0.2", "seed=3"],
+    )
+    assert_same_provenance(py_prov, cli_prov)
     assert_tree_close(rob, doc, CLI_REL)
     # `pwlctl analyze` exits 4 when a check fails (README, "Exit statuses"): this scenario's run
     # does not meet Theorem 10's dwell condition.
     out = cli("analyze", rel, "--json", check=False)
     assert out.returncode in (0, 4), out.stderr
-    doc, _ = split_provenance(json.loads(out.stdout))
+    doc, cli_prov = split_provenance(json.loads(out.stdout))
     unchecked = pwlctl.Scenario.from_file(rel, check=False)
-    assert_tree_close(pwlctl.analyze(unchecked), doc, CLI_REL)
+    an, py_prov = split_provenance(
+        pwlctl.analyze(unchecked), ["pwlctl.analyze", f"scenario={unchecked!r}"])
+    assert_same_provenance(py_prov, cli_prov)
+    assert_tree_close(an, doc, CLI_REL)

@@ -116,7 +116,8 @@ pub struct Provenance {
     /// The floating-point type of the simulation: `f64` (the `f32` controllers run only in
     /// processor-in-the-loop and firmware builds).
     pub precision: &'static str,
-    /// The command line (`null` for a call from Python).
+    /// The command line; for a call from Python, the call (the function, then its arguments
+    /// as Python `repr`s: docs/python.md).
     pub command: Option<Vec<String>>,
 }
 
