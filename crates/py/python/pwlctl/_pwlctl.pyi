@@ -128,7 +128,8 @@ class RunResult:
     def metrics(self) -> Dict[str, Dict[str, Any]]:
         """Per window name, the metrics object of summary.json."""
     def summary(self) -> Dict[str, Any]:
-        """The whole summary.json of ``pwlctl run``."""
+        """The whole summary.json of ``pwlctl run``, with its ``provenance`` (``command``: the
+        ``run``/``simulate`` call)."""
     @property
     def handovers(self) -> List[Dict[str, Any]]:
         """``[{"t": s, "region": i}]`` (region 1-based)."""
@@ -195,13 +196,16 @@ def robustness(
     spread: float = 0.2,
     seed: int = 1,
 ) -> Dict[str, Any]:
-    """The study of ``pwlctl robustness --json``."""
+    """The study of ``pwlctl robustness --json``, with its ``provenance`` (``command``: this
+    call)."""
 
 def analyze(scenario: Scenario) -> Dict[str, Any]:
-    """The analysis of ``pwlctl analyze --json``."""
+    """The analysis of ``pwlctl analyze --json``, with its ``provenance`` (``command``: this
+    call)."""
 
 def reproduce(preset: Literal["eq43", "eq45", "all"] = "all") -> Dict[str, Any]:
-    """tables.json of ``pwlctl reproduce``."""
+    """tables.json of ``pwlctl reproduce``, with its ``provenance`` (the presets under
+    ``builtin``; ``command``: this call)."""
 
 def sweep_plan(study: Dict[str, Any]) -> Tuple[List[str], int]: ...
 def sweep_rows(study: Dict[str, Any], indices: Sequence[int]) -> List[list]: ...
