@@ -405,8 +405,11 @@ pub struct Decimated {
     pub trace: Trace,
     every: usize,
     seen: usize,
-    /// The last sample seen when it was not kept (kept at [`Self::finish`]).
-    pending: Option<Trace>,
+    /// The last sample seen (a one-sample scratch reused for every sample, so that recording
+    /// allocates nothing), kept at [`Self::finish`] when `pending`.
+    last: Trace,
+    /// Whether `last` holds a sample that was not kept.
+    pending: bool,
 }
 
 impl Decimated {
@@ -417,14 +420,15 @@ impl Decimated {
             trace: Trace::with_capacity(n, expected / every + 2, plant_names),
             every,
             seen: 0,
-            pending: None,
+            last: Trace::with_capacity(n, 1, plant_names),
+            pending: false,
         }
     }
 
     /// The kept samples, with the run's last sample appended if it was not kept.
     pub fn finish(mut self) -> Trace {
-        if let Some(p) = self.pending.take()
-            && let Some(s) = p.last()
+        if self.pending
+            && let Some(s) = self.last.last()
         {
             self.trace.push(&s);
         }
@@ -436,25 +440,61 @@ impl Recorder for Decimated {
     fn record(&mut self, s: &Sample<'_>) {
         if self.seen.is_multiple_of(self.every) {
             self.trace.push(s);
-            self.pending = None;
+            self.pending = false;
         } else {
-            let mut p = self
-                .pending
-                .take()
-                .unwrap_or_else(|| Trace::with_capacity(self.trace.n, 1, &self.trace.plant_names));
-            p.clear();
-            p.push(s);
-            self.pending = Some(p);
+            self.last.clear_samples();
+            self.last.push(s);
+            self.pending = true;
         }
         self.seen += 1;
     }
 }
 
 impl Trace {
-    fn clear(&mut self) {
-        let (n, names) = (self.n, std::mem::take(&mut self.plant_names));
-        *self = Self::new(n);
-        self.plant_names = names;
+    /// Removes every sample, keeping the columns' memory (and the plant's signal names).
+    fn clear_samples(&mut self) {
+        let Self {
+            n: _,
+            plant_names: _,
+            t,
+            r,
+            region,
+            ref_region,
+            stage,
+            handover,
+            u,
+            u_pid,
+            u_mrac,
+            blend,
+            criterion,
+            x,
+            xm,
+            e,
+            f,
+            k,
+            has_params,
+            xhat,
+            has_xhat,
+            ident_a,
+            ident_b,
+            ident_xn,
+            has_ident,
+            plant,
+        } = self;
+        for v in [t, r, u, u_pid, u_mrac, blend, x, xm, e, f, k, xhat] {
+            v.clear();
+        }
+        for v in [ident_a, ident_b, ident_xn, plant] {
+            v.clear();
+        }
+        for v in [region, ref_region] {
+            v.clear();
+        }
+        for v in [handover, has_params, has_xhat, has_ident] {
+            v.clear();
+        }
+        stage.clear();
+        criterion.clear();
     }
 }
 
@@ -532,17 +572,29 @@ fn csv_header(n: usize, extra: &[Signal], plant: &[&str]) -> String {
 
 /// The trace CSV written sample by sample: header first, one row per sample, shortest
 /// round-trip floats (the time column on the sample grid with [`Self::with_time_step`]), empty
-/// fields where a value does not exist (no adaptive parameters, test not evaluated). Buffered; the first I/O error stops the writing and is returned by
-/// [`Self::finish`], which also flushes.
+/// fields where a value does not exist (no adaptive parameters, test not evaluated).
+///
+/// Rows are formatted into a block of [`CsvWriter::BLOCK`] bytes that is written whole (few,
+/// large writes); the first I/O error stops the writing and is returned by [`Self::finish`],
+/// which also writes the last partial block and flushes. [`Self::spawn`] moves the formatting
+/// and the writing to a second thread.
 #[derive(Debug)]
 pub struct CsvWriter<W: Write> {
-    w: std::io::BufWriter<W>,
-    n: usize,
-    extra: Vec<Signal>,
-    line: String,
+    w: W,
+    fmt: RowFormat,
+    out: Vec<u8>,
     header: Option<String>,
     error: Option<std::io::Error>,
     rows: usize,
+}
+
+/// What a row of the CSV holds: the number of states, the optional columns and the time grid.
+#[derive(Debug, Clone)]
+struct RowFormat {
+    n: usize,
+    extra: Vec<Signal>,
+    /// The number of the plant's own signals.
+    plant: usize,
     time: Option<TimeGrid>,
 }
 
@@ -552,6 +604,9 @@ pub struct CsvWriter<W: Write> {
 struct TimeGrid {
     dt: f64,
     decimals: usize,
+    /// `(10^decimals as f64, 10^decimals)` where the integer fast path of [`Self::push`]
+    /// applies (`decimals <= 15`: both exact).
+    scale: Option<(f64, u64)>,
 }
 
 impl TimeGrid {
@@ -566,7 +621,16 @@ impl TimeGrid {
                 .parse::<f64>()
                 .is_ok_and(|b| b.to_bits() == dt.to_bits())
         })?;
-        Some(Self { dt, decimals })
+        // 10^d < 2^53 for d <= 15: exact as an `f64`.
+        let scale = u32::try_from(decimals)
+            .ok()
+            .filter(|&d| d <= 15)
+            .map(|d| (10u64.pow(d) as f64, 10u64.pow(d)));
+        Some(Self {
+            dt,
+            decimals,
+            scale,
+        })
     }
 
     /// Whether `t` is a grid time `k dt` (to a millionth of `dt`: `k as f64 * dt` for any
@@ -576,16 +640,73 @@ impl TimeGrid {
         (t - k * self.dt).abs() <= 1e-6 * self.dt
     }
 
-    /// Appends `t`: with the grid's decimals on the grid (`0.35`, not `0.35000000000000003`),
-    /// in shortest round-trip form off it.
-    fn push(&self, line: &mut String, buf: &mut ryu::Buffer, t: f64) {
-        use std::fmt::Write as _;
-        if self.holds(t) {
-            let _ = write!(line, "{t:.*}", self.decimals);
+    /// The integer `c` whose digits `format!("{t:.d$}")` prints (`d` the grid's decimals, the
+    /// point `d` digits from the right), where that can be shown cheaply; `None` sends `t` to
+    /// the formatting machinery.
+    ///
+    /// Why it is exact: with `p = 10^d` exact in `f64` (`d <= 15`), `y = fl(t p)` is within
+    /// `y 2^-53 < 2^-3` of the real `t 10^d` when `c = round(y) < 2^50`, and `y - c` is exact
+    /// (two floats within one half of each other). `|y - c| <= 1/4` then puts the real
+    /// `t 10^d` within `3/8 < 1/2` of `c`: `c 10^-d` is the correctly rounded `d`-decimal value
+    /// of `t`, which `{:.d$}` prints (exactly, never a tie). Negative times (and `-0.0`, which
+    /// prints `-0.00`) take the slow path.
+    #[inline]
+    fn digits(&self, t: f64) -> Option<u64> {
+        let (p, _) = self.scale?;
+        if t.is_sign_negative() {
+            return None;
+        }
+        let y = t * p;
+        let c = y.round();
+        if c < 1_125_899_906_842_624.0 && (y - c).abs() <= 0.25 {
+            // `c` is a non-negative integer below 2^50: the cast is exact.
+            Some(c as u64)
         } else {
-            push_num(line, buf, t);
+            None
         }
     }
+
+    /// Appends `t`: with the grid's decimals on the grid (`0.35`, not `0.35000000000000003`),
+    /// in shortest round-trip form off it.
+    fn push(&self, line: &mut Vec<u8>, buf: &mut ryu::Buffer, t: f64) {
+        use std::io::Write as _;
+        if !self.holds(t) {
+            push_num(line, buf, t);
+        } else if let (Some(c), Some((_, q))) = (self.digits(t), self.scale) {
+            push_uint(line, c / q);
+            if self.decimals > 0 {
+                line.push(b'.');
+                let frac = c % q;
+                let mut digits = [b'0'; 15];
+                let mut f = frac;
+                for d in digits[..self.decimals].iter_mut().rev() {
+                    *d = b'0' + (f % 10) as u8;
+                    f /= 10;
+                }
+                line.extend_from_slice(&digits[..self.decimals]);
+            }
+        } else {
+            let _ = write!(line, "{t:.*}", self.decimals);
+        }
+    }
+}
+
+/// Appends the decimal digits of `v` (what `{v}` prints).
+#[inline]
+fn push_uint(line: &mut Vec<u8>, v: u64) {
+    if v < 10 {
+        line.push(b'0' + v as u8);
+        return;
+    }
+    let mut digits = [0u8; 20];
+    let mut i = digits.len();
+    let mut v = v;
+    while v > 0 {
+        i -= 1;
+        digits[i] = b'0' + (v % 10) as u8;
+        v /= 10;
+    }
+    line.extend_from_slice(&digits[i..]);
 }
 
 /// Appends `v` to `line` as [`Num`] prints it (shortest round-trip digits, positional between
@@ -594,72 +715,47 @@ impl TimeGrid {
 /// the trace writer's hot path. `ryu` writes an integer as `20.0` where `Num` writes
 /// `20`, so a trailing `.0` is dropped; non-finite values are spelled as `Num` spells them.
 #[inline]
-fn push_num(line: &mut String, buf: &mut ryu::Buffer, v: f64) {
+fn push_num(line: &mut Vec<u8>, buf: &mut ryu::Buffer, v: f64) {
     if v.is_finite() {
-        let s = buf.format_finite(v);
-        line.push_str(s.strip_suffix(".0").unwrap_or(s));
+        let s = buf.format_finite(v).as_bytes();
+        line.extend_from_slice(s.strip_suffix(b".0").unwrap_or(s));
     } else if v.is_nan() {
-        line.push_str("NaN");
+        line.extend_from_slice(b"NaN");
     } else if v > 0.0 {
-        line.push_str("inf");
+        line.extend_from_slice(b"inf");
     } else {
-        line.push_str("-inf");
+        line.extend_from_slice(b"-inf");
     }
 }
 
-impl<W: Write> CsvWriter<W> {
-    /// A writer of a trace of `n` states with the optional columns `extra` and the plant's own
-    /// signals `plant`.
-    pub fn new(w: W, n: usize, extra: &[Signal], plant: &[&str]) -> Self {
-        Self {
-            w: std::io::BufWriter::with_capacity(1 << 16, w),
-            n,
-            extra: extra.to_vec(),
-            line: String::with_capacity(256),
-            header: Some(csv_header(n, extra, plant)),
-            error: None,
-            rows: 0,
-            time: None,
-        }
-    }
-
-    /// Prints the time column on the sample grid `t_k = k dt`: every time with the decimals of
-    /// `dt` (`0.35` for `k = 35`, `dt = 0.01`, where `35.0 * 0.01` is `0.35000000000000003`),
-    /// one fixed-point format for the whole column. A time off the grid, or a `dt` that needs
-    /// more than 30 decimals, is printed in shortest round-trip form as without this.
-    pub fn with_time_step(mut self, dt: f64) -> Self {
-        self.time = TimeGrid::new(dt);
-        self
-    }
-
-    fn write_row(&mut self, s: &Sample<'_>) -> std::io::Result<()> {
-        use std::fmt::Write as _;
-        if let Some(h) = self.header.take() {
-            writeln!(self.w, "{h}")?;
-        }
+impl RowFormat {
+    /// Appends the row of `s`, with its line feed.
+    fn row(&self, line: &mut Vec<u8>, s: &Sample<'_>) {
         let n = self.n;
-        let line = &mut self.line;
         let buf = &mut ryu::Buffer::new();
-        line.clear();
         match &self.time {
             Some(g) => g.push(line, buf, s.t),
             None => push_num(line, buf, s.t),
         }
-        line.push(',');
+        line.push(b',');
         push_num(line, buf, s.r);
-        let _ = write!(line, ",{},{},{},", s.region, s.ref_region, s.stage.as_str());
+        line.push(b',');
+        push_uint(line, s.region as u64);
+        line.push(b',');
+        push_uint(line, s.ref_region as u64);
+        line.push(b',');
+        line.extend_from_slice(s.stage.as_str().as_bytes());
+        line.push(b',');
         push_num(line, buf, s.u);
-        let mut field = |line: &mut String, v: f64| {
-            line.push(',');
+        let mut field = |line: &mut Vec<u8>, v: f64| {
+            line.push(b',');
             push_num(line, buf, v);
         };
         for v in s.x.iter().chain(s.xm).chain(s.e) {
             field(line, *v);
         }
-        let blanks = |line: &mut String, k: usize| {
-            for _ in 0..k {
-                line.push(',');
-            }
+        let blanks = |line: &mut Vec<u8>, k: usize| {
+            line.resize(line.len() + k, b',');
         };
         match s.params {
             Some((f, k)) => {
@@ -685,11 +781,11 @@ impl<W: Write> CsvWriter<W> {
                 Signal::Blend => field(line, s.blend),
                 Signal::Criterion => match s.criterion {
                     Some(c) => field(line, c),
-                    None => line.push(','),
+                    None => line.push(b','),
                 },
                 Signal::Handover => {
-                    line.push(',');
-                    line.push(if s.handover { '1' } else { '0' });
+                    line.push(b',');
+                    line.push(if s.handover { b'1' } else { b'0' });
                 }
                 Signal::Ident => match s.ident {
                     Some(id) => {
@@ -706,8 +802,62 @@ impl<W: Write> CsvWriter<W> {
         for v in s.plant {
             field(line, *v);
         }
-        line.push('\n');
-        self.w.write_all(line.as_bytes())
+        line.push(b'\n');
+    }
+}
+
+impl<W: Write> CsvWriter<W> {
+    /// The size of the blocks written (1 MiB: large writes cost the kernel less per byte).
+    pub const BLOCK: usize = 1 << 20;
+
+    /// A writer of a trace of `n` states with the optional columns `extra` and the plant's own
+    /// signals `plant`.
+    pub fn new(w: W, n: usize, extra: &[Signal], plant: &[&str]) -> Self {
+        Self {
+            w,
+            fmt: RowFormat {
+                n,
+                extra: extra.to_vec(),
+                plant: plant.len(),
+                time: None,
+            },
+            out: Vec::new(),
+            header: Some(csv_header(n, extra, plant)),
+            error: None,
+            rows: 0,
+        }
+    }
+
+    /// Prints the time column on the sample grid `t_k = k dt`: every time with the decimals of
+    /// `dt` (`0.35` for `k = 35`, `dt = 0.01`, where `35.0 * 0.01` is `0.35000000000000003`),
+    /// one fixed-point format for the whole column. A time off the grid, or a `dt` that needs
+    /// more than 30 decimals, is printed in shortest round-trip form as without this.
+    pub fn with_time_step(mut self, dt: f64) -> Self {
+        self.fmt.time = TimeGrid::new(dt);
+        self
+    }
+
+    /// Formats the rows of `samples` into the block, writing every full block.
+    fn write_rows<'a>(&mut self, samples: impl Iterator<Item = Sample<'a>>) {
+        for s in samples {
+            self.record(&s);
+        }
+    }
+
+    /// Writes the first `BLOCK` bytes of the block once it holds that many.
+    fn write_full_block(&mut self) {
+        if self.out.len() < Self::BLOCK {
+            return;
+        }
+        match self.w.write_all(&self.out[..Self::BLOCK]) {
+            Ok(()) => {
+                self.out.drain(..Self::BLOCK);
+            }
+            Err(e) => {
+                self.error = Some(e);
+                self.out = Vec::new();
+            }
+        }
     }
 
     /// Flushes and returns the number of rows written, or the first I/O error met.
@@ -715,15 +865,14 @@ impl<W: Write> CsvWriter<W> {
     /// # Errors
     /// The first write or flush error.
     pub fn finish(mut self) -> std::io::Result<usize> {
-        if self.error.is_none()
-            && let Some(h) = self.header.take()
-            && let Err(e) = writeln!(self.w, "{h}")
-        {
-            self.error = Some(e);
-        }
         if let Some(e) = self.error.take() {
             return Err(e);
         }
+        if let Some(h) = self.header.take() {
+            self.out.extend_from_slice(h.as_bytes());
+            self.out.push(b'\n');
+        }
+        self.w.write_all(&self.out)?;
         self.w.flush()?;
         Ok(self.rows)
     }
@@ -734,9 +883,126 @@ impl<W: Write> Recorder for CsvWriter<W> {
         if self.error.is_some() {
             return;
         }
-        match self.write_row(s) {
-            Ok(()) => self.rows += 1,
-            Err(e) => self.error = Some(e),
+        if self.out.capacity() == 0 {
+            self.out.reserve_exact(Self::BLOCK + 4096);
+        }
+        if let Some(h) = self.header.take() {
+            self.out.extend_from_slice(h.as_bytes());
+            self.out.push(b'\n');
+        }
+        self.fmt.row(&mut self.out, s);
+        self.rows += 1;
+        self.write_full_block();
+    }
+}
+
+/// Samples copied into a block before it is handed to the writing thread of
+/// [`CsvWriter::spawn`].
+const SAMPLES_PER_BLOCK: usize = 4096;
+
+/// Blocks of samples waiting for the writing thread at most (the bound on the memory the
+/// pipe holds: about `(QUEUE + 3) * SAMPLES_PER_BLOCK` samples).
+const QUEUE: usize = 4;
+
+impl<W: Write + Send> CsvWriter<W> {
+    /// Moves the formatting and the writing to a new thread of `scope`: the returned recorder
+    /// copies each sample into a block of [`SAMPLES_PER_BLOCK`] samples (into reused memory,
+    /// no allocation per sample) and hands full blocks over a bounded queue, so the run and the
+    /// formatting overlap on two cores and the memory stays bounded (the run waits when the
+    /// writer is [`QUEUE`] blocks behind). The file is the same byte for byte as with
+    /// [`CsvWriter`] on the run's thread. After a write error the thread stops and the
+    /// recorder drops what it is given; [`CsvThread::finish`] returns the error.
+    ///
+    /// # Errors
+    /// When the thread cannot be started.
+    pub fn spawn<'scope>(
+        self,
+        scope: &'scope std::thread::Scope<'scope, '_>,
+    ) -> std::io::Result<CsvThread<'scope>>
+    where
+        W: 'scope,
+    {
+        // The blocks have the writer's dimensions (the plant's signals only counted).
+        let block = Trace::with_capacity(self.fmt.n, SAMPLES_PER_BLOCK, &vec![""; self.fmt.plant]);
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Trace>(QUEUE);
+        let (free_tx, free) = std::sync::mpsc::channel::<Trace>();
+        let mut w = self;
+        let handle = std::thread::Builder::new()
+            .name("trace.csv".into())
+            .spawn_scoped(scope, move || {
+                while let Ok(mut block) = rx.recv() {
+                    w.write_rows(block.iter());
+                    if w.error.is_some() {
+                        break;
+                    }
+                    block.clear_samples();
+                    // The recorder may be gone already (it is finishing): nothing to return.
+                    let _ = free_tx.send(block);
+                }
+                // Closing the queue tells the recorder to stop sending after an error.
+                drop(rx);
+                w.finish()
+            })?;
+        Ok(CsvThread {
+            tx: Some(tx),
+            free,
+            block,
+            handle,
+        })
+    }
+}
+
+/// The recorder of [`CsvWriter::spawn`]: samples to the thread that writes `trace.csv`.
+#[derive(Debug)]
+pub struct CsvThread<'scope> {
+    /// `None` once the writing thread has stopped (after a write error).
+    tx: Option<std::sync::mpsc::SyncSender<Trace>>,
+    free: std::sync::mpsc::Receiver<Trace>,
+    block: Trace,
+    handle: std::thread::ScopedJoinHandle<'scope, std::io::Result<usize>>,
+}
+
+impl CsvThread<'_> {
+    /// Hands the current block to the writing thread and takes an empty one (one it has
+    /// written, or a new one while fewer than `QUEUE + 3` exist).
+    fn send(&mut self) {
+        let Some(tx) = &self.tx else {
+            self.block.clear_samples();
+            return;
+        };
+        let next = self.free.try_recv().unwrap_or_else(|_| {
+            Trace::with_capacity(self.block.n, SAMPLES_PER_BLOCK, &self.block.plant_names)
+        });
+        let full = std::mem::replace(&mut self.block, next);
+        if tx.send(full).is_err() {
+            self.tx = None;
+        }
+    }
+
+    /// Hands over the last samples, waits for the thread and returns the number of rows
+    /// written, or the first I/O error met.
+    ///
+    /// # Errors
+    /// The first write or flush error; an error if the writing thread panicked.
+    pub fn finish(mut self) -> std::io::Result<usize> {
+        if !self.block.is_empty() {
+            self.send();
+        }
+        drop(self.tx.take());
+        self.handle
+            .join()
+            .unwrap_or_else(|_| Err(std::io::Error::other("the trace.csv writer thread failed")))
+    }
+}
+
+impl Recorder for CsvThread<'_> {
+    fn record(&mut self, s: &Sample<'_>) {
+        if self.tx.is_none() {
+            return;
+        }
+        self.block.push(s);
+        if self.block.len() >= SAMPLES_PER_BLOCK {
+            self.send();
         }
     }
 }
@@ -872,8 +1138,9 @@ mod tests {
         let mut buf = ryu::Buffer::new();
         let mut ties = 0;
         for v in vals {
-            let mut line = String::new();
+            let mut line = Vec::new();
             push_num(&mut line, &mut buf, v);
+            let line = String::from_utf8(line).unwrap();
             let std = Num(v).to_string();
             if line != std {
                 // The one allowed difference: the exact binary value lies halfway between two
@@ -908,9 +1175,9 @@ mod tests {
         assert!(TimeGrid::new(f64::NAN).is_none());
         let mut buf = ryu::Buffer::new();
         let at = |g: TimeGrid, t: f64, buf: &mut ryu::Buffer| {
-            let mut s = String::new();
+            let mut s = Vec::new();
             g.push(&mut s, buf, t);
-            s
+            String::from_utf8(s).unwrap()
         };
         assert_eq!(
             (35.0_f64 * 0.01).to_bits(),
@@ -990,5 +1257,223 @@ mod tests {
         let mut w = CsvWriter::new(Full, 1, &[], &[]);
         w.record(&sample(0.0, &[1.0], None));
         assert!(w.finish().is_err());
+    }
+
+    /// The integer fast path of the time column prints what `format!("{t:.d$}")` prints (std's
+    /// exact fixed-point formatting, an independent implementation): the grid times `k dt` of
+    /// several steps, up to the 4e7 samples of a long run and beyond 2^50 (where the fast path
+    /// gives way), times accumulated by repeated addition, times off the grid by less than its
+    /// tolerance, and the slow path's cases (negative times, `-0.0`, more than 15 decimals).
+    #[test]
+    fn fast_grid_times_are_std_fixed_point() {
+        let mut buf = ryu::Buffer::new();
+        let (mut fast, mut slow) = (0usize, 0usize);
+        for dt in [
+            0.01, 0.001, 0.025, 1e-4, 0.5, 1.0, 0.1, 0.3, 1e-7, 0.002, 2.5e-5, 7.0, 1e-15, 1e-16,
+            1e-20,
+        ] {
+            let g = TimeGrid::new(dt).unwrap();
+            let d = g.decimals;
+            let mut ts: Vec<f64> = (0..20_000u64)
+                .chain(39_999_000..40_001_000)
+                .chain([1 << 40, 1 << 49, (1 << 50) - 1, 1 << 50, 1 << 53])
+                .map(|k| k as f64 * dt)
+                .collect();
+            let mut acc = 0.0;
+            for _ in 0..20_000 {
+                ts.push(acc);
+                acc += dt;
+            }
+            ts.extend([
+                -0.0,
+                -dt,
+                -3.0 * dt,
+                dt * (1.0 + 1e-7),
+                12_345.0 * dt * (1.0 - 5e-11),
+            ]);
+            for t in ts {
+                if !g.holds(t) {
+                    continue;
+                }
+                match g.digits(t) {
+                    Some(_) => fast += 1,
+                    None => slow += 1,
+                }
+                let mut line = Vec::new();
+                g.push(&mut line, &mut buf, t);
+                assert_eq!(
+                    String::from_utf8(line).unwrap(),
+                    format!("{t:.d$}"),
+                    "t = {t:e}, dt = {dt:e}"
+                );
+            }
+        }
+        // Both paths were taken; a run's grid (0.01 s up to 4e7 samples) is all fast.
+        assert!(fast > 100_000 && slow > 1_000, "{fast} fast, {slow} slow");
+        let g = TimeGrid::new(0.01).unwrap();
+        assert!(
+            (0..=40_000_000u32)
+                .step_by(997)
+                .all(|k| g.digits(f64::from(k) * 0.01).is_some())
+        );
+    }
+
+    /// Samples of every kind: absent and present parameters, estimates, test values and
+    /// identifier estimates, a plant signal, NaN and infinite values, two stages; times on the
+    /// 0.01 s grid.
+    fn feed(rec: &mut dyn Recorder, count: usize) {
+        for k in 0..count {
+            let kf = k as f64;
+            let x = [if k == 17 { f64::NAN } else { kf.sin() }, 1.0 / (kf + 1.0)];
+            let xm = [kf * 1e-7, if k == 18 { f64::INFINITY } else { -kf * 3.3 }];
+            let e = [xm[0] - x[0], xm[1] - x[1]];
+            let f = [kf.cos(), 2.0];
+            let a = [0.5, kf];
+            let plant = [kf * 0.125];
+            rec.record(&Sample {
+                t: kf * 0.01,
+                r: if k % 3 == 0 { 1.0 } else { -0.5 },
+                region: 1 + k % 2,
+                ref_region: 1 + (k / 7) % 2,
+                stage: if k % 5 == 0 { Stage::Pid } else { Stage::Mrac },
+                handover: k % 11 == 0,
+                u: kf.sqrt(),
+                u_pid: -kf,
+                u_mrac: kf * 1e20,
+                blend: 0.25,
+                criterion: (k % 4 == 0).then_some(kf * 1e-3),
+                x: &x,
+                xm: &xm,
+                e: &e,
+                params: (k % 3 != 1).then_some((&f[..], kf * 2.0)),
+                xhat: (k % 6 == 0).then_some(&x[..]),
+                ident: (k > 9_000).then_some(Ident {
+                    a: &a,
+                    b: 0.25,
+                    xn_hat: -kf,
+                }),
+                plant: &plant,
+            });
+        }
+    }
+
+    /// Records the size of every write.
+    struct Chunks {
+        bytes: Vec<u8>,
+        writes: Vec<usize>,
+    }
+
+    impl Write for Chunks {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.bytes.extend_from_slice(b);
+            self.writes.push(b.len());
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// The writer writes whole blocks of `BLOCK` bytes and the rest at `finish`; its bytes are
+    /// the header and the rows formatted one at a time; the writing thread of `spawn` writes the
+    /// same bytes for a run of several blocks of samples (30,000 samples, about 5 MB).
+    #[test]
+    fn blocks_and_the_writing_thread_give_the_same_bytes() {
+        const ALL: [Signal; 6] = Signal::ALL;
+        let count = 30_000;
+        let mut w = CsvWriter::new(
+            Chunks {
+                bytes: Vec::new(),
+                writes: Vec::new(),
+            },
+            2,
+            &ALL,
+            &["p"],
+        )
+        .with_time_step(0.01);
+        feed(&mut w, count);
+        assert_eq!(w.rows, count);
+        let Chunks { bytes, writes } = {
+            let mut w = w;
+            let out = std::mem::take(&mut w.out);
+            w.w.write_all(&out).unwrap();
+            w.w
+        };
+        let (last, full) = writes.split_last().unwrap();
+        assert!(full.len() >= 4, "{} blocks", full.len());
+        assert!(full.iter().all(|&n| n == CsvWriter::<Chunks>::BLOCK));
+        assert!(*last < CsvWriter::<Chunks>::BLOCK);
+        // Row by row, without blocks.
+        let fmt = RowFormat {
+            n: 2,
+            extra: ALL.to_vec(),
+            plant: 1,
+            time: TimeGrid::new(0.01),
+        };
+        let mut rows = (csv_header(2, &ALL, &["p"]) + "\n").into_bytes();
+        let mut all = Trace::with_capacity(2, count, &["p"]);
+        feed(&mut all, count);
+        for s in all.iter() {
+            fmt.row(&mut rows, &s);
+        }
+        assert_eq!(bytes, rows);
+        // The same through the writing thread (the plant's column passes through the blocks).
+        let mut threaded = Vec::new();
+        let written = std::thread::scope(|scope| {
+            let mut t = CsvWriter::new(&mut threaded, 2, &ALL, &["p"])
+                .with_time_step(0.01)
+                .spawn(scope)
+                .unwrap();
+            feed(&mut t, count);
+            t.finish().unwrap()
+        });
+        assert_eq!(written, count);
+        assert_eq!(threaded, rows);
+        let text = String::from_utf8(rows).unwrap();
+        assert!(text.contains("\n0.17,") && text.contains(",NaN,") && text.contains(",inf,"));
+    }
+
+    /// A writing thread that meets an error stops; the run is not held up (it goes on past
+    /// the bounded queue) and `finish` returns the error. No sample at all still writes the
+    /// header.
+    #[test]
+    fn the_writing_thread_reports_errors() {
+        /// Fails once `left` bytes are written.
+        struct Small {
+            left: usize,
+        }
+        impl Write for Small {
+            fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+                if self.left < b.len() {
+                    return Err(std::io::Error::other("no space left"));
+                }
+                self.left -= b.len();
+                Ok(b.len())
+            }
+            fn flush(&mut self) -> std::io::Result<()> {
+                Ok(())
+            }
+        }
+        let r = std::thread::scope(|scope| {
+            let mut t = CsvWriter::new(Small { left: 3 << 20 }, 2, &[], &["p"])
+                .spawn(scope)
+                .unwrap();
+            feed(&mut t, 200_000);
+            t.finish()
+        });
+        let e = r.unwrap_err();
+        assert_eq!(e.to_string(), "no space left");
+        let mut empty = Vec::new();
+        let rows = std::thread::scope(|scope| {
+            let t = CsvWriter::new(&mut empty, 1, &[], &[])
+                .spawn(scope)
+                .unwrap();
+            t.finish().unwrap()
+        });
+        assert_eq!(rows, 0);
+        assert_eq!(
+            empty,
+            b"t,r,region,ref_region,stage,u,x1,xm1,e1,F1,K,xhat1\n"
+        );
     }
 }
