@@ -469,6 +469,11 @@ impl Progress {
         }
     }
 
+    /// The number of samples recorded so far (the run's whole length once it has ended).
+    pub fn samples(&self) -> usize {
+        self.done
+    }
+
     /// Clears the line if one was drawn.
     pub fn finish(&self) {
         if self.shown {

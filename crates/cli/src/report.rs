@@ -113,8 +113,15 @@ fn figure(v: Option<f64>, st: FigureStatus) -> String {
     }
 }
 
-/// The short metrics table of `pwlctl run`.
-pub fn run(sc: &Scenario, kind: ControllerKind, r: &RunResult, windows: &[Metrics]) -> String {
+/// The short metrics table of `pwlctl run`, for a run of `samples` samples (all of them, not
+/// only those `r.trace` kept for the plots).
+pub fn run(
+    sc: &Scenario,
+    kind: ControllerKind,
+    r: &RunResult,
+    samples: usize,
+    windows: &[Metrics],
+) -> String {
     let mut s = String::new();
     let n = r.trace.n;
     let _ = writeln!(
@@ -122,8 +129,8 @@ pub fn run(sc: &Scenario, kind: ControllerKind, r: &RunResult, windows: &[Metric
         "{} with {}: {} sample{}, {}",
         sc.name,
         kind.as_str(),
-        r.trace.len(),
-        if r.trace.len() == 1 { "" } else { "s" },
+        samples,
+        if samples == 1 { "" } else { "s" },
         status_text(&r.status)
     );
     let mut head = format!("  {:<12}", "window");

@@ -9,7 +9,7 @@ use pwlctl_sim::metrics::OnlineMetrics;
 use pwlctl_sim::runner;
 use pwlctl_sim::scenario::{ControllerKind, Scenario};
 use pwlctl_sim::solver::{RunResult, RunStatus};
-use pwlctl_sim::trace::{CsvWriter, Decimated, Signal};
+use pwlctl_sim::trace::{CsvThread, CsvWriter, Decimated, Signal};
 
 use pwlctl_studies::output::{Provenance, RunFacts, run_summary};
 
@@ -106,18 +106,28 @@ pub fn run(a: RunArgs) -> Result<()> {
     } else {
         Some(AtomicFile::create(&trace_path)?)
     };
-    let mut csv = file
-        .as_ref()
-        .map(|f| CsvWriter::new(f.file(), sc.n, &extra, names).with_time_step(sc.simulation.dt));
-    let end = runner::run_recorded(
-        &sc,
-        kind,
-        &mut ((&mut dec, &mut online), (&mut csv, &mut progress)),
-    )?;
-    progress.finish();
-    if let Some(done) = csv.map(CsvWriter::finish) {
-        done.with_context(|| format!("cannot write {}", trace_path.display()))?;
-    }
+    // `trace.csv` is formatted and written on a second thread while the run goes on.
+    let end = std::thread::scope(|scope| -> Result<_> {
+        let mut csv = match &file {
+            Some(f) => Some(
+                CsvWriter::new(f.file(), sc.n, &extra, names)
+                    .with_time_step(sc.simulation.dt)
+                    .spawn(scope)
+                    .with_context(|| format!("cannot write {}", trace_path.display()))?,
+            ),
+            None => None,
+        };
+        let end = runner::run_recorded(
+            &sc,
+            kind,
+            &mut ((&mut dec, &mut online), (&mut csv, &mut progress)),
+        )?;
+        progress.finish();
+        if let Some(done) = csv.map(CsvThread::finish) {
+            done.with_context(|| format!("cannot write {}", trace_path.display()))?;
+        }
+        Ok(end)
+    })?;
     if let Some(f) = file {
         f.commit()?;
     }
@@ -154,7 +164,10 @@ pub fn run(a: RunArgs) -> Result<()> {
     if a.json {
         outln!("{text}");
     } else {
-        out!("{}", report::run(&sc, kind, &result, &windows));
+        out!(
+            "{}",
+            report::run(&sc, kind, &result, progress.samples(), &windows)
+        );
         outln!("Wrote {} to {}", wrote(&files), out.display());
     }
     if result.status == RunStatus::Completed && result.chatter.chattering {

@@ -522,7 +522,10 @@ pub fn rerun(
         for (k, v) in columns.iter().zip(&o.row.values) {
             outln!("  {k} = {v}");
         }
-        out!("{}", report::run(sc, o.kind, result, &windows));
+        out!(
+            "{}",
+            report::run(sc, o.kind, result, result.trace.len(), &windows)
+        );
         outln!(
             "Wrote {}{} to {}",
             wrote(&files),
