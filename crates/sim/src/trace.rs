@@ -208,7 +208,12 @@ impl Trace {
     pub fn push(&mut self, s: &Sample<'_>) {
         let n = self.n;
         let put = |v: &mut Vec<f64>, src: &[f64], len: usize| {
-            v.extend((0..len).map(|j| src.get(j).copied().unwrap_or(f64::NAN)));
+            if src.len() == len {
+                // What every solver's sample has: one copy.
+                v.extend_from_slice(src);
+            } else {
+                v.extend((0..len).map(|j| src.get(j).copied().unwrap_or(f64::NAN)));
+            }
         };
         self.t.push(s.t);
         self.r.push(s.r);
@@ -668,7 +673,7 @@ impl TimeGrid {
 
     /// Appends `t`: with the grid's decimals on the grid (`0.35`, not `0.35000000000000003`),
     /// in shortest round-trip form off it.
-    fn push(&self, line: &mut Vec<u8>, buf: &mut ryu::Buffer, t: f64) {
+    fn push(&self, line: &mut Vec<u8>, buf: &mut zmij::Buffer, t: f64) {
         use std::io::Write as _;
         if !self.holds(t) {
             push_num(line, buf, t);
@@ -711,14 +716,26 @@ fn push_uint(line: &mut Vec<u8>, v: u64) {
 
 /// Appends `v` to `line` as [`Num`] prints it (shortest round-trip digits, positional between
 /// 1e-5 and 1e16, scientific outside; an exact tie between two shortest decimals may end in the
-/// other digit, both reading back as `v`), through `ryu` instead of the formatting machinery:
-/// the trace writer's hot path. `ryu` writes an integer as `20.0` where `Num` writes
-/// `20`, so a trailing `.0` is dropped; non-finite values are spelled as `Num` spells them.
+/// other digit, both reading back as `v`), through `zmij` instead of the formatting machinery:
+/// the trace writer's hot path. What it writes is what `ryu` (this writer's formatter before)
+/// wrote, byte for byte: `zmij` writes an integer as `20.0` where `Num` writes `20`, so a
+/// trailing `.0` is dropped, and a positive exponent as `1e+16` where `ryu` and `Num` write
+/// `1e16`, so the `+` is dropped; non-finite values are spelled as `Num` spells them.
 #[inline]
-fn push_num(line: &mut Vec<u8>, buf: &mut ryu::Buffer, v: f64) {
+fn push_num(line: &mut Vec<u8>, buf: &mut zmij::Buffer, v: f64) {
     if v.is_finite() {
         let s = buf.format_finite(v).as_bytes();
-        line.extend_from_slice(s.strip_suffix(b".0").unwrap_or(s));
+        if let Some(int) = s.strip_suffix(b".0") {
+            line.extend_from_slice(int);
+        } else if v.abs() >= 1e16
+            && let Some(e) = s.iter().position(|&b| b == b'+')
+        {
+            // Scientific with a positive exponent (only `e+` has a `+`).
+            line.extend_from_slice(&s[..e]);
+            line.extend_from_slice(&s[e + 1..]);
+        } else {
+            line.extend_from_slice(s);
+        }
     } else if v.is_nan() {
         line.extend_from_slice(b"NaN");
     } else if v > 0.0 {
@@ -732,7 +749,7 @@ impl RowFormat {
     /// Appends the row of `s`, with its line feed.
     fn row(&self, line: &mut Vec<u8>, s: &Sample<'_>) {
         let n = self.n;
-        let buf = &mut ryu::Buffer::new();
+        let buf = &mut zmij::Buffer::new();
         match &self.time {
             Some(g) => g.push(line, buf, s.t),
             None => push_num(line, buf, s.t),
@@ -1135,7 +1152,7 @@ mod tests {
             vals.push(f64::from_bits(x));
             vals.push((x % 2_000_001) as f64 / 1000.0 - 1000.0 + f64::from(k % 7) * 1e-9);
         }
-        let mut buf = ryu::Buffer::new();
+        let mut buf = zmij::Buffer::new();
         let mut ties = 0;
         for v in vals {
             let mut line = Vec::new();
@@ -1173,8 +1190,8 @@ mod tests {
         assert_eq!(grid(1e-7).decimals, 7);
         assert!(TimeGrid::new(0.0).is_none());
         assert!(TimeGrid::new(f64::NAN).is_none());
-        let mut buf = ryu::Buffer::new();
-        let at = |g: TimeGrid, t: f64, buf: &mut ryu::Buffer| {
+        let mut buf = zmij::Buffer::new();
+        let at = |g: TimeGrid, t: f64, buf: &mut zmij::Buffer| {
             let mut s = Vec::new();
             g.push(&mut s, buf, t);
             String::from_utf8(s).unwrap()
@@ -1266,7 +1283,7 @@ mod tests {
     /// tolerance, and the slow path's cases (negative times, `-0.0`, more than 15 decimals).
     #[test]
     fn fast_grid_times_are_std_fixed_point() {
-        let mut buf = ryu::Buffer::new();
+        let mut buf = zmij::Buffer::new();
         let (mut fast, mut slow) = (0usize, 0usize);
         for dt in [
             0.01, 0.001, 0.025, 1e-4, 0.5, 1.0, 0.1, 0.3, 1e-7, 0.002, 2.5e-5, 7.0, 1e-15, 1e-16,
@@ -1475,5 +1492,60 @@ mod tests {
             empty,
             b"t,r,region,ref_region,stage,u,x1,xm1,e1,F1,K,xhat1\n"
         );
+    }
+
+    /// `push_num` (through `zmij`) writes what the writer wrote through `ryu` before, an
+    /// independent implementation of the same shortest round-trip digits: special values,
+    /// pseudo-random bit patterns and decimals, values beside the positional range's edges,
+    /// and exact ties between two shortest decimals (`m + 0.25` and `m + 0.75` in
+    /// `[2^50, 2^51)`, where the spacing of `f64` is 0.25: `...562.2` and `...562.3` are equally
+    /// close), where a different rounding rule would show.
+    #[test]
+    fn numbers_are_written_as_ryu_wrote_them() {
+        let ryu_num = |v: f64| -> String {
+            if !v.is_finite() {
+                return Num(v).to_string();
+            }
+            let mut b = ryu::Buffer::new();
+            let s = b.format_finite(v);
+            s.strip_suffix(".0").unwrap_or(s).to_string()
+        };
+        let mut vals = vec![
+            0.0,
+            -0.0,
+            20.0,
+            1e16,
+            1e17,
+            -1e22,
+            9999999999999998.0,
+            1e-5,
+            9.999999999999999e-6,
+            1e-7,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1658206780088562.25,
+        ];
+        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        for k in 0..100_000u64 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            vals.push(f64::from_bits(x));
+            vals.push((x % 2_000_001) as f64 / 1000.0 - 1000.0);
+            vals.push(k as f64 * 0.01);
+            let m = (1u64 << 50) + (x >> 14);
+            vals.push(m as f64 + 0.25);
+            vals.push(m as f64 + 0.75);
+        }
+        let mut buf = zmij::Buffer::new();
+        for v in vals {
+            let mut line = Vec::new();
+            push_num(&mut line, &mut buf, v);
+            assert_eq!(String::from_utf8(line).unwrap(), ryu_num(v), "{v:e}");
+        }
     }
 }
