@@ -65,6 +65,65 @@ impl Drop for AtomicFile {
     }
 }
 
+/// A file written once from start to end (a long `trace.csv`), that does not fill the page
+/// cache: every [`StreamedFile::WINDOW`] bytes it waits until what it wrote is on disk
+/// (`fdatasync`, which also reports a write error early) and drops those pages from the cache
+/// (`posix_fadvise(DONTNEED)`, on Linux), so the kernel reuses a few megabytes of page cache
+/// for the whole file instead of taking a new page for every 4 KiB written. On a virtual
+/// machine a page the guest has not touched recently costs a fault in the host: this is what
+/// made writing a 2.4 GB trace cost seconds of system time.
+pub struct StreamedFile<'a> {
+    file: &'a std::fs::File,
+    written: u64,
+    synced: u64,
+}
+
+impl<'a> StreamedFile<'a> {
+    /// Bytes written between two syncs (32 MiB).
+    pub const WINDOW: u64 = 32 << 20;
+
+    /// Writes into `file` from its start.
+    pub fn new(file: &'a std::fs::File) -> Self {
+        Self {
+            file,
+            written: 0,
+            synced: 0,
+        }
+    }
+
+    /// Syncs what was written since the last sync and drops it from the page cache.
+    fn sync(&mut self) -> std::io::Result<()> {
+        self.file.sync_data()?;
+        #[cfg(target_os = "linux")]
+        if let Some(len) = std::num::NonZeroU64::new(self.written - self.synced) {
+            // Advice only: a failure changes nothing but the page cache.
+            let _ = rustix::fs::fadvise(
+                self.file,
+                self.synced,
+                Some(len),
+                rustix::fs::Advice::DontNeed,
+            );
+        }
+        self.synced = self.written;
+        Ok(())
+    }
+}
+
+impl Write for StreamedFile<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.written += n as u64;
+        if self.written - self.synced >= Self::WINDOW {
+            self.sync()?;
+        }
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
 /// Writes `bytes` to `path` atomically.
 ///
 /// # Errors

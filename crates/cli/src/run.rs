@@ -13,7 +13,7 @@ use pwlctl_sim::trace::{CsvThread, CsvWriter, Decimated, Signal};
 
 use pwlctl_studies::output::{Provenance, RunFacts, run_summary};
 
-use crate::output::{AtomicFile, OutDir, Progress, write_atomic, wrote};
+use crate::output::{AtomicFile, OutDir, Progress, StreamedFile, write_atomic, wrote};
 use crate::{figures, report};
 
 /// Samples kept in memory for plots when no `--decimate` is given: runs up to this long keep
@@ -110,7 +110,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let end = std::thread::scope(|scope| -> Result<_> {
         let mut csv = match &file {
             Some(f) => Some(
-                CsvWriter::new(f.file(), sc.n, &extra, names)
+                CsvWriter::new(StreamedFile::new(f.file()), sc.n, &extra, names)
                     .with_time_step(sc.simulation.dt)
                     .spawn(scope)
                     .with_context(|| format!("cannot write {}", trace_path.display()))?,
