@@ -1527,7 +1527,8 @@ mod tests {
             f64::NAN,
             f64::INFINITY,
             f64::NEG_INFINITY,
-            1658206780088562.25,
+            // An exact tie (the spacing is 0.25 there): `...562.2` and `...562.3`.
+            1_658_206_780_088_562_f64 + 0.25,
         ];
         let mut x: u64 = 0x2545_F491_4F6C_DD1D;
         for k in 0..100_000u64 {
