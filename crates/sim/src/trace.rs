@@ -403,7 +403,9 @@ impl Recorder for Trace {
     }
 }
 
-/// Every `k`-th sample, and the last one seen, into a [`Trace`] (for plots of long runs).
+/// Every `k`-th sample, every sample with a hand-over, and the last one seen, into a [`Trace`]
+/// (for plots of long runs; the run's summary takes its hand-overs from it, so none may be
+/// dropped).
 #[derive(Debug, Clone)]
 pub struct Decimated {
     /// The kept samples.
@@ -443,7 +445,7 @@ impl Decimated {
 
 impl Recorder for Decimated {
     fn record(&mut self, s: &Sample<'_>) {
-        if self.seen.is_multiple_of(self.every) {
+        if self.seen.is_multiple_of(self.every) || s.handover {
             self.trace.push(s);
             self.pending = false;
         } else {
@@ -1085,6 +1087,22 @@ mod tests {
             ident: None,
             plant: &[],
         }
+    }
+
+    /// A decimated copy keeps every hand-over, also one between the kept samples (the run's
+    /// summary and report take their hand-overs from it).
+    #[test]
+    fn decimated_keeps_every_handover() {
+        let mut d = Decimated::new(1, 10, 100, &[]);
+        for k in 0..100 {
+            let mut s = sample(f64::from(k) * 0.01, &[1.0], None);
+            s.handover = k == 13 || k == 40;
+            d.record(&s);
+        }
+        let dec = d.finish();
+        // Samples 0, 10, ..., 90, the hand-over at 13 (40 is on the grid) and the last, 99.
+        assert_eq!(dec.len(), 12);
+        assert_eq!(dec.handovers(), vec![(0.13, 1), (0.4, 1)]);
     }
 
     /// The columns store what was pushed; the CSV has the default columns, the optional ones
