@@ -202,13 +202,18 @@ fn same(a: f64, b: f64) -> bool {
 /// `at_break = "left"` and a breakpoint on a sample, the new value acts from that sample on.)
 fn step_starts(r: &[f64]) -> Vec<usize> {
     let mut out = vec![0];
-    for k in 2..r.len().saturating_sub(1) {
-        let changed = !same(r[k], r[k - 1]);
-        let before = same(r[k - 1], r[k - 2]);
+    if r.len() < 4 {
+        return out;
+    }
+    // `same(r[j], r[j - 1])` once per `j`, carried along: `before` of `k` is `same` of `k - 1`,
+    // `changed` of `k` is not `same` of `k`, `after` of `k` is `same` of `k + 1`.
+    let (mut before, mut here) = (same(r[1], r[0]), same(r[2], r[1]));
+    for k in 2..r.len() - 1 {
         let after = same(r[k + 1], r[k]);
-        if changed && before && after {
+        if !here && before && after {
             out.push(k - 1);
         }
+        (before, here) = (here, after);
     }
     out
 }
@@ -221,9 +226,20 @@ fn step_response(t: &[f64], x1: &[f64], target: f64) -> StepResponse {
     let none = |s| (None, s);
     let ((rise_time, rise_st), (settling_time, settle_st), (overshoot, over_st));
     if delta.abs() > 1e-12 {
-        let frac: Vec<f64> = x1.iter().map(|v| (v - start) / delta).collect();
-        let t10 = frac.iter().position(|&f| f >= 0.1).map(|k| t[k]);
-        let t90 = frac.iter().position(|&f| f >= 0.9).map(|k| t[k]);
+        // One pass over the fractions of the step: the first samples at 10 % and 90 % and the
+        // largest excess (the same values and the same `max` in the same order as three passes).
+        let (mut k10, mut k90, mut over) = (None, None, 0.0f64);
+        for (k, v) in x1.iter().enumerate() {
+            let f = (v - start) / delta;
+            if k10.is_none() && f >= 0.1 {
+                k10 = Some(k);
+            }
+            if k90.is_none() && f >= 0.9 {
+                k90 = Some(k);
+            }
+            over = over.max((f - 1.0) * 100.0);
+        }
+        let (t10, t90) = (k10.map(|k| t[k]), k90.map(|k| t[k]));
         (rise_time, rise_st) = match t10.zip(t90) {
             Some((a, b)) => (Some(b - a), FigureStatus::Ok),
             None => none(FigureStatus::NotReached),
@@ -234,7 +250,6 @@ fn step_response(t: &[f64], x1: &[f64], target: f64) -> StepResponse {
             Some(k) if k + 1 < t.len() => (Some(t[k + 1] - t0), FigureStatus::Ok),
             Some(_) => none(FigureStatus::NotSettled),
         };
-        let over = frac.iter().fold(0.0f64, |m, f| m.max((f - 1.0) * 100.0));
         (overshoot, over_st) = (Some(over), FigureStatus::Ok);
     } else {
         (rise_time, rise_st) = none(FigureStatus::NoStep);
@@ -431,49 +446,300 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
 /// settling, overshoot, per step) need each segment against its final value: they come from the
 /// kept (possibly decimated) trace given to [`OnlineMetrics::finish_with`], and are `None` with
 /// [`FigureStatus::NotComputed`] without one.
+///
+/// The accumulators of a run of 1 to [`MAX_FIXED`] states are fixed-length arrays (the loops over
+/// the states compiled for that length), those of any other length boxed slices: the same
+/// operations in the same order either way.
 #[derive(Debug, Clone)]
 pub struct OnlineMetrics {
     n: usize,
-    windows: Vec<(Window, Acc)>,
+    windows: Vec<Window>,
+    /// Each window's edges as [`Window::contains`] compares them, computed once.
+    bounds: Vec<Bounds>,
+    accs: Accs,
     prev: Option<(usize, pwlctl_core::Stage)>,
 }
 
+/// The largest number of states whose accumulators [`OnlineMetrics`] keeps in fixed-length
+/// arrays (the state dimensions a run supports, [`crate::scenario::MAX_STATES`]).
+pub const MAX_FIXED: usize = 8;
+
+/// A window's edges with the tolerance applied: `t` belongs to it when `t >= lo` (`t > lo` when
+/// `lo_strict`) and `t <= hi` (`t < hi` when `hi_strict`), the comparisons of
+/// [`Window::contains`] on the same values.
+#[derive(Debug, Clone, Copy)]
+struct Bounds {
+    lo: f64,
+    lo_strict: bool,
+    hi: f64,
+    hi_strict: bool,
+}
+
+impl Bounds {
+    fn of(w: &Window) -> Self {
+        let (lo, lo_strict) = if w.start_inclusive {
+            (w.start - TOL, false)
+        } else {
+            (w.start + TOL, true)
+        };
+        let (hi, hi_strict) = if w.end_inclusive {
+            (w.end + TOL, false)
+        } else {
+            (w.end - TOL, true)
+        };
+        Self {
+            lo,
+            lo_strict,
+            hi,
+            hi_strict,
+        }
+    }
+
+    #[inline(always)]
+    fn contains(&self, t: f64) -> bool {
+        let after = if self.lo_strict {
+            t > self.lo
+        } else {
+            t >= self.lo
+        };
+        let before = if self.hi_strict {
+            t < self.hi
+        } else {
+            t <= self.hi
+        };
+        after && before
+    }
+}
+
+/// Per-state storage of the accumulators: `[f64; N]` or a boxed slice.
+trait Lanes: Clone + std::fmt::Debug + AsRef<[f64]> + AsMut<[f64]> {
+    /// `n` zeros (`n = N` for an array).
+    fn zeros(n: usize) -> Self;
+}
+
+impl<const N: usize> Lanes for [f64; N] {
+    fn zeros(_: usize) -> Self {
+        [0.0; N]
+    }
+}
+
+impl Lanes for Box<[f64]> {
+    fn zeros(n: usize) -> Self {
+        vec![0.0; n].into_boxed_slice()
+    }
+}
+
+/// The accumulators of one window.
 #[derive(Debug, Clone)]
-struct Acc {
+struct Acc<L> {
     count: usize,
     t0: f64,
-    sq: Vec<f64>,
-    iae: Vec<f64>,
-    ise: Vec<f64>,
-    itae: Vec<f64>,
+    sq: L,
+    iae: L,
+    ise: L,
+    itae: L,
     effort: f64,
     max_u: f64,
-    last: Option<(f64, f64, Vec<f64>)>,
+    /// Whether the window holds a sample before this one (`tp`, `up2`, `ep` are its).
+    has_last: bool,
+    tp: f64,
+    up2: f64,
+    /// The first `ep_len` errors of the window's last sample (only the first `n` are used).
+    ep: L,
+    ep_len: usize,
     e1_last: f64,
     region_changes: Vec<f64>,
     stage_changes: Vec<f64>,
 }
 
-impl OnlineMetrics {
-    /// Accumulators for `windows` of a run of `n` states.
-    pub fn new(n: usize, windows: &[Window]) -> Self {
-        let acc = Acc {
+impl<L: Lanes> Acc<L> {
+    fn new(n: usize) -> Self {
+        Self {
             count: 0,
             t0: 0.0,
-            sq: vec![0.0; n],
-            iae: vec![0.0; n],
-            ise: vec![0.0; n],
-            itae: vec![0.0; n],
+            sq: L::zeros(n),
+            iae: L::zeros(n),
+            ise: L::zeros(n),
+            itae: L::zeros(n),
             effort: 0.0,
             max_u: 0.0,
-            last: None,
+            has_last: false,
+            tp: 0.0,
+            up2: 0.0,
+            ep: L::zeros(n),
+            ep_len: 0,
             e1_last: 0.0,
             region_changes: Vec::new(),
             stage_changes: Vec::new(),
-        };
+        }
+    }
+
+    /// Takes a sample of the window: `e` its errors, `changes` whether the plant's region and
+    /// stage differ from the previous sample's.
+    #[inline(always)]
+    fn add(&mut self, t: f64, u: f64, e: &[f64], changes: (bool, bool)) {
+        if self.count == 0 {
+            self.t0 = t;
+        }
+        self.count += 1;
+        let u2 = u * u;
+        self.max_u = self.max_u.max(u.abs());
+        let n = self.sq.as_ref().len();
+        // The first `n` errors (`sq` and the integrals hold `n`); with `L` an array, `n` is a
+        // constant and the common case (every error given, as every run gives them) runs loops
+        // of a length fixed at compile time.
+        let m = e.len().min(n);
+        if m == n && self.ep_len == n {
+            self.lanes(t, u2, &e[..n], n);
+            self.ep.as_mut().copy_from_slice(&e[..n]);
+        } else {
+            self.lanes(t, u2, &e[..m], m.min(self.ep_len));
+            self.ep.as_mut()[..m].copy_from_slice(&e[..m]);
+        }
+        self.tp = t;
+        self.up2 = u2;
+        self.ep_len = m;
+        self.has_last = true;
+        self.e1_last = e.first().copied().unwrap_or(0.0);
+        if changes.0 {
+            self.region_changes.push(t);
+        }
+        if changes.1 {
+            self.stage_changes.push(t);
+        }
+    }
+
+    /// The sums of squares over `e` (the first `m <= n` errors) and the trapezoids from the last
+    /// sample over the first `k` of them (`k <= m`, `k <= ep_len`).
+    #[inline(always)]
+    fn lanes(&mut self, t: f64, u2: f64, e: &[f64], k: usize) {
+        for (sq, e) in self.sq.as_mut().iter_mut().zip(e) {
+            *sq += e * e;
+        }
+        if self.has_last {
+            let h = 0.5 * (t - self.tp);
+            self.effort += h * (self.up2 + u2);
+            // The same products as per element, computed once (the same bits).
+            let (dt_p, dt_e) = (self.tp - self.t0, t - self.t0);
+            let (iae, ise, itae) = (
+                &mut self.iae.as_mut()[..k],
+                &mut self.ise.as_mut()[..k],
+                &mut self.itae.as_mut()[..k],
+            );
+            let (e, ep) = (&e[..k], &self.ep.as_ref()[..k]);
+            for j in 0..k {
+                let (p, e) = (ep[j], e[j]);
+                iae[j] += h * (p.abs() + e.abs());
+                ise[j] += h * (p * p + e * e);
+                itae[j] += h * (dt_p * p.abs() + dt_e * e.abs());
+            }
+        }
+    }
+
+    fn metrics(self, w: &Window, n: usize, step: Option<StepFigures>) -> Metrics {
+        let count = self.count;
+        Metrics {
+            window: w.name.clone(),
+            samples: count,
+            mse: self.sq.as_ref().iter().map(|v| v / count as f64).collect(),
+            iae: self.iae.as_ref().to_vec(),
+            ise: self.ise.as_ref().to_vec(),
+            itae: self.itae.as_ref().to_vec(),
+            rise_time: step.as_ref().and_then(|m| m.rise_time.0),
+            rise_time_status: step
+                .as_ref()
+                .map_or(FigureStatus::NotComputed, |m| m.rise_time.1),
+            settling_time: step.as_ref().and_then(|m| m.settling_time.0),
+            settling_time_status: step
+                .as_ref()
+                .map_or(FigureStatus::NotComputed, |m| m.settling_time.1),
+            overshoot: step.as_ref().and_then(|m| m.overshoot.0),
+            overshoot_status: step
+                .as_ref()
+                .map_or(FigureStatus::NotComputed, |m| m.overshoot.1),
+            steps: step.map(|m| m.steps).unwrap_or_default(),
+            steady_state_error: if n > 0 { self.e1_last.abs() } else { 0.0 },
+            control_effort: self.effort,
+            max_abs_u: self.max_u,
+            region_changes: self.region_changes,
+            stage_changes: self.stage_changes,
+        }
+    }
+}
+
+/// Every window's accumulators, fixed-length for 1 to [`MAX_FIXED`] states.
+#[derive(Debug, Clone)]
+enum Accs {
+    F1(Vec<Acc<[f64; 1]>>),
+    F2(Vec<Acc<[f64; 2]>>),
+    F3(Vec<Acc<[f64; 3]>>),
+    F4(Vec<Acc<[f64; 4]>>),
+    F5(Vec<Acc<[f64; 5]>>),
+    F6(Vec<Acc<[f64; 6]>>),
+    F7(Vec<Acc<[f64; 7]>>),
+    F8(Vec<Acc<[f64; 8]>>),
+    Any(Vec<Acc<Box<[f64]>>>),
+}
+
+/// `$body` with `$v` bound to the vector of accumulators, whatever their length.
+macro_rules! each_accs {
+    ($accs:expr, $v:ident => $body:expr) => {
+        match $accs {
+            Accs::F1($v) => $body,
+            Accs::F2($v) => $body,
+            Accs::F3($v) => $body,
+            Accs::F4($v) => $body,
+            Accs::F5($v) => $body,
+            Accs::F6($v) => $body,
+            Accs::F7($v) => $body,
+            Accs::F8($v) => $body,
+            Accs::Any($v) => $body,
+        }
+    };
+}
+
+impl Accs {
+    fn new(n: usize, windows: usize) -> Self {
+        fn v<L: Lanes>(n: usize, windows: usize) -> Vec<Acc<L>> {
+            (0..windows).map(|_| Acc::new(n)).collect()
+        }
+        match n {
+            1 => Self::F1(v(n, windows)),
+            2 => Self::F2(v(n, windows)),
+            3 => Self::F3(v(n, windows)),
+            4 => Self::F4(v(n, windows)),
+            5 => Self::F5(v(n, windows)),
+            6 => Self::F6(v(n, windows)),
+            7 => Self::F7(v(n, windows)),
+            8 => Self::F8(v(n, windows)),
+            _ => Self::Any(v(n, windows)),
+        }
+    }
+}
+
+/// A sample to every window of `accs` holding it.
+#[inline(always)]
+fn add_all<L: Lanes>(
+    accs: &mut [Acc<L>],
+    bounds: &[Bounds],
+    s: &crate::trace::Sample<'_>,
+    changes: (bool, bool),
+) {
+    for (a, b) in accs.iter_mut().zip(bounds) {
+        if b.contains(s.t) {
+            a.add(s.t, s.u, s.e, changes);
+        }
+    }
+}
+
+impl OnlineMetrics {
+    /// Accumulators for `windows` of a run of `n` states.
+    pub fn new(n: usize, windows: &[Window]) -> Self {
         Self {
             n,
-            windows: windows.iter().map(|w| (w.clone(), acc.clone())).collect(),
+            windows: windows.to_vec(),
+            bounds: windows.iter().map(Bounds::of).collect(),
+            accs: Accs::new(n, windows.len()),
             prev: None,
         }
     }
@@ -499,101 +765,25 @@ impl OnlineMetrics {
     }
 
     fn finish_by(self, figures: impl Fn(&Window) -> Option<StepFigures>) -> Vec<Metrics> {
-        let n = self.n;
-        self.windows
-            .into_iter()
+        let (n, windows) = (self.n, self.windows);
+        each_accs!(self.accs, v => windows
+            .iter()
+            .zip(v)
             .filter(|(_, a)| a.count > 0)
-            .map(|(w, a)| {
-                let step = figures(&w);
-                Metrics {
-                    window: w.name.clone(),
-                    samples: a.count,
-                    mse: a.sq.iter().map(|v| v / a.count as f64).collect(),
-                    iae: a.iae,
-                    ise: a.ise,
-                    itae: a.itae,
-                    rise_time: step.as_ref().and_then(|m| m.rise_time.0),
-                    rise_time_status: step
-                        .as_ref()
-                        .map_or(FigureStatus::NotComputed, |m| m.rise_time.1),
-                    settling_time: step.as_ref().and_then(|m| m.settling_time.0),
-                    settling_time_status: step
-                        .as_ref()
-                        .map_or(FigureStatus::NotComputed, |m| m.settling_time.1),
-                    overshoot: step.as_ref().and_then(|m| m.overshoot.0),
-                    overshoot_status: step
-                        .as_ref()
-                        .map_or(FigureStatus::NotComputed, |m| m.overshoot.1),
-                    steps: step.map(|m| m.steps).unwrap_or_default(),
-                    steady_state_error: if n > 0 { a.e1_last.abs() } else { 0.0 },
-                    control_effort: a.effort,
-                    max_abs_u: a.max_u,
-                    region_changes: a.region_changes,
-                    stage_changes: a.stage_changes,
-                }
-            })
-            .collect()
+            .map(|(w, a)| a.metrics(w, n, figures(w)))
+            .collect())
     }
 }
 
 impl crate::trace::Recorder for OnlineMetrics {
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
-        let changed_region = self.prev.is_some_and(|(r, _)| r != s.region);
-        let changed_stage = self.prev.is_some_and(|(_, st)| st != s.stage);
+        let changes = match self.prev {
+            Some((r, st)) => (r != s.region, st != s.stage),
+            None => (false, false),
+        };
         self.prev = Some((s.region, s.stage));
-        for (w, a) in &mut self.windows {
-            if !w.contains(s.t) {
-                continue;
-            }
-            if a.count == 0 {
-                a.t0 = s.t;
-            }
-            a.count += 1;
-            let u2 = s.u * s.u;
-            a.max_u = a.max_u.max(s.u.abs());
-            // The first `n` errors (`sq` and the integrals hold `n`): zipped, no bounds checks.
-            let e_n = &s.e[..s.e.len().min(self.n)];
-            for (sq, e) in a.sq.iter_mut().zip(e_n) {
-                *sq += e * e;
-            }
-            if let Some((tp, up2, ep)) = &a.last {
-                let h = 0.5 * (s.t - tp);
-                a.effort += h * (up2 + u2);
-                // The same products as per element, computed once (the same bits).
-                let (dt_p, dt_e) = (tp - a.t0, s.t - a.t0);
-                let ints = a
-                    .iae
-                    .iter_mut()
-                    .zip(a.ise.iter_mut())
-                    .zip(a.itae.iter_mut());
-                for (((iae, ise), itae), (e, p)) in ints.zip(e_n.iter().zip(ep.iter())) {
-                    let p = *p;
-                    *iae += h * (p.abs() + e.abs());
-                    *ise += h * (p * p + e * e);
-                    *itae += h * (dt_p * p.abs() + dt_e * e.abs());
-                }
-            }
-            match &mut a.last {
-                Some((tp, up2, ep)) => {
-                    *tp = s.t;
-                    *up2 = u2;
-                    if ep.len() == s.e.len() {
-                        ep.copy_from_slice(s.e);
-                    } else {
-                        ep.clear();
-                        ep.extend_from_slice(s.e);
-                    }
-                }
-                None => a.last = Some((s.t, u2, s.e.to_vec())),
-            }
-            a.e1_last = s.e.first().copied().unwrap_or(0.0);
-            if changed_region {
-                a.region_changes.push(s.t);
-            }
-            if changed_stage {
-                a.stage_changes.push(s.t);
-            }
-        }
+        let bounds = &self.bounds;
+        each_accs!(&mut self.accs, v => add_all(v, bounds, s, changes));
     }
 }
 
