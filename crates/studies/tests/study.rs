@@ -567,3 +567,25 @@ fn the_robustness_preset_keeps_the_old_numbers() {
         }
     }
 }
+
+#[test]
+fn a_variant_resolved_again_without_edits_is_the_same_scenario() {
+    // `Study::scenario_of` takes the variant's scenario as it is when the point edits no key
+    // (the robustness preset, a study of the plant's last row only) instead of resolving its
+    // file again; that is the same run only if resolving again gives an equal scenario.
+    for (file, labels) in [
+        ("bench/peers/peers.toml", &["mrac", "mrac:R=1.0"][..]),
+        (
+            "examples/switching/eq45-case1-identifier.toml",
+            &["pid", "mrac", "switch", "switch:residual"][..],
+        ),
+        ("examples/paper/eq43-case1.toml", &["pid", "mrac:R=0.5"][..]),
+    ] {
+        let base = Scenario::load(&root().join(file)).unwrap();
+        for l in labels {
+            let v = Variant::parse(&base, l).unwrap();
+            let again = v.scenario.with_overrides(&[]).unwrap();
+            assert!(again == v.scenario, "{file}, variant {l}");
+        }
+    }
+}

@@ -48,6 +48,15 @@ impl Recorder for Handovers {
     }
 }
 
+/// What every row of a study has the same: the number of value cells and of metric cells, and
+/// the windows in column order.
+#[derive(Debug)]
+struct Layout {
+    ncols: usize,
+    nmet: usize,
+    windows: Vec<String>,
+}
+
 fn status_of(s: &RunStatus) -> (&'static str, Option<f64>) {
     (s.name(), s.t())
 }
@@ -91,7 +100,14 @@ impl Study {
         let (pv, mut rng) = self.point(i / nv);
         let v = &self.variants[i % nv];
         let mut cells: Vec<String> = pv.edits.iter().map(|(_, v)| value_cell(v)).collect();
-        let mut sc = v.scenario.with_overrides(&pv.edits)?;
+        // Without edits the variant's scenario is taken as it is: resolving its file again
+        // gives the same scenario (tests/study.rs checks it), at the cost of a TOML round trip
+        // and a resolution per run.
+        let mut sc = if pv.edits.is_empty() {
+            v.scenario.clone()
+        } else {
+            v.scenario.with_overrides(&pv.edits)?
+        };
         if let Some(frac) = pv.last_row {
             let pwl = sc.pwl("a perturbation of the plant matrices (`matrix = \"last_row\"`)")?;
             let (plant, vals) = perturb_last_row(pwl, frac, &mut rng);
@@ -162,20 +178,32 @@ impl Study {
     /// # Errors
     /// A [`ScenarioError`] for an index out of range only.
     pub fn run_index(&self, i: usize, keep: bool) -> Result<Outcome, ScenarioError> {
+        self.run_index_in(i, keep, &self.layout())
+    }
+
+    /// The shape of a row, the same for every run: computed once per [`Self::run_many`].
+    fn layout(&self) -> Layout {
+        Layout {
+            ncols: self.columns().len(),
+            nmet: self.metric_columns().len(),
+            windows: self.window_names(),
+        }
+    }
+
+    /// [`Self::run_index`] with the row's shape given.
+    fn run_index_in(&self, i: usize, keep: bool, lay: &Layout) -> Result<Outcome, ScenarioError> {
         self.check_index(i)?;
         let nv = self.variants.len();
-        let ncols = self.columns().len();
-        let nmet = self.metric_columns().len();
         let v = &self.variants[i % nv];
         let mut row = RunRow {
             index: i,
             point: i / nv,
             variant: v.label.clone(),
-            values: vec![String::new(); ncols],
+            values: vec![String::new(); lay.ncols],
             status: "error".into(),
             status_t: None,
             handovers: vec![],
-            metrics: vec![None; nmet],
+            metrics: vec![None; lay.nmet],
             error: String::new(),
         };
         let (sc, kind, cells) = match self.scenario_of(i) {
@@ -263,8 +291,8 @@ impl Study {
             .collect();
         if status == RunStatus::Completed {
             let mut k = 0;
-            for name in self.window_names() {
-                let m = window_metrics.iter().find(|m| m.window == name);
+            for name in &lay.windows {
+                let m = window_metrics.iter().find(|m| m.window == *name);
                 let vals = match m {
                     Some(m) => metric_values(&m.clone().on_grid(dt), self.base.n),
                     None => vec![None; self.metrics_per_window()],
@@ -310,11 +338,12 @@ impl Study {
         let pool = b
             .build()
             .map_err(|e| self.error("--jobs", format!("cannot start the threads: {e}")))?;
+        let lay = self.layout();
         pool.install(|| {
             indices
                 .par_iter()
                 .map(|&i| {
-                    let r = self.run_index(i, false).map(|o| o.row);
+                    let r = self.run_index_in(i, false, &lay).map(|o| o.row);
                     tick();
                     r
                 })
