@@ -200,16 +200,17 @@ fn same(a: f64, b: f64) -> bool {
 /// (`r[k-1] = r[k-2]`) and before a constant one (`r[k+1] = r[k]`), so that a sine or a ramp
 /// makes no steps. (The solvers apply `r(t_k+)` over `[t_k, t_k + dt)`: with the default
 /// `at_break = "left"` and a breakpoint on a sample, the new value acts from that sample on.)
-fn step_starts(r: &[f64]) -> Vec<usize> {
+fn step_starts<C: Cols + ?Sized>(c: &C) -> Vec<usize> {
     let mut out = vec![0];
-    if r.len() < 4 {
+    let len = c.len();
+    if len < 4 {
         return out;
     }
     // `same(r[j], r[j - 1])` once per `j`, carried along: `before` of `k` is `same` of `k - 1`,
     // `changed` of `k` is not `same` of `k`, `after` of `k` is `same` of `k + 1`.
-    let (mut before, mut here) = (same(r[1], r[0]), same(r[2], r[1]));
-    for k in 2..r.len() - 1 {
-        let after = same(r[k + 1], r[k]);
+    let (mut before, mut here) = (same(c.r(1), c.r(0)), same(c.r(2), c.r(1)));
+    for k in 2..len - 1 {
+        let after = same(c.r(k + 1), c.r(k));
         if !here && before && after {
             out.push(k - 1);
         }
@@ -218,10 +219,69 @@ fn step_starts(r: &[f64]) -> Vec<usize> {
     out
 }
 
-/// The response over one segment: times `t`, state `x1`, target `target`.
-fn step_response(t: &[f64], x1: &[f64], target: f64) -> StepResponse {
-    let (t0, start) = (t[0], x1[0]);
-    let end = t[t.len() - 1];
+/// The columns the step-response figures read, sample by sample: `t`, `r`, `x1` and `x_m1`.
+trait Cols {
+    /// Number of samples.
+    fn len(&self) -> usize;
+    /// `t` of sample `k`.
+    fn t(&self, k: usize) -> f64;
+    /// `r` of sample `k`.
+    fn r(&self, k: usize) -> f64;
+    /// `x1` of sample `k`.
+    fn x1(&self, k: usize) -> f64;
+    /// `x_m1` of sample `k`.
+    fn xm1(&self, k: usize) -> f64;
+}
+
+/// The four values of each sample side by side (what [`StepColumns`] keeps).
+impl Cols for [[f64; 4]] {
+    fn len(&self) -> usize {
+        <[[f64; 4]]>::len(self)
+    }
+    fn t(&self, k: usize) -> f64 {
+        self[k][0]
+    }
+    fn r(&self, k: usize) -> f64 {
+        self[k][1]
+    }
+    fn x1(&self, k: usize) -> f64 {
+        self[k][2]
+    }
+    fn xm1(&self, k: usize) -> f64 {
+        self[k][3]
+    }
+}
+
+/// Four separate columns of the same length (what [`metrics`] takes from a trace).
+struct Split<'a> {
+    t: &'a [f64],
+    r: &'a [f64],
+    x1: &'a [f64],
+    xm1: &'a [f64],
+}
+
+impl Cols for Split<'_> {
+    fn len(&self) -> usize {
+        self.t.len()
+    }
+    fn t(&self, k: usize) -> f64 {
+        self.t[k]
+    }
+    fn r(&self, k: usize) -> f64 {
+        self.r[k]
+    }
+    fn x1(&self, k: usize) -> f64 {
+        self.x1[k]
+    }
+    fn xm1(&self, k: usize) -> f64 {
+        self.xm1[k]
+    }
+}
+
+/// The response over one segment, samples `a..b` of `c` (`a < b`), against `target`.
+fn step_response<C: Cols + ?Sized>(c: &C, a: usize, b: usize, target: f64) -> StepResponse {
+    let (t0, start) = (c.t(a), c.x1(a));
+    let end = c.t(b - 1);
     let delta = target - start;
     let none = |s| (None, s);
     let ((rise_time, rise_st), (settling_time, settle_st), (overshoot, over_st));
@@ -229,8 +289,8 @@ fn step_response(t: &[f64], x1: &[f64], target: f64) -> StepResponse {
         // One pass over the fractions of the step: the first samples at 10 % and 90 % and the
         // largest excess (the same values and the same `max` in the same order as three passes).
         let (mut k10, mut k90, mut over) = (None, None, 0.0f64);
-        for (k, v) in x1.iter().enumerate() {
-            let f = (v - start) / delta;
+        for k in a..b {
+            let f = (c.x1(k) - start) / delta;
             if k10.is_none() && f >= 0.1 {
                 k10 = Some(k);
             }
@@ -239,15 +299,15 @@ fn step_response(t: &[f64], x1: &[f64], target: f64) -> StepResponse {
             }
             over = over.max((f - 1.0) * 100.0);
         }
-        let (t10, t90) = (k10.map(|k| t[k]), k90.map(|k| t[k]));
+        let (t10, t90) = (k10.map(|k| c.t(k)), k90.map(|k| c.t(k)));
         (rise_time, rise_st) = match t10.zip(t90) {
             Some((a, b)) => (Some(b - a), FigureStatus::Ok),
             None => none(FigureStatus::NotReached),
         };
         let band = 0.02 * delta.abs();
-        (settling_time, settle_st) = match x1.iter().rposition(|v| (v - target).abs() > band) {
+        (settling_time, settle_st) = match (a..b).rev().find(|&k| (c.x1(k) - target).abs() > band) {
             None => (Some(0.0), FigureStatus::Ok),
-            Some(k) if k + 1 < t.len() => (Some(t[k + 1] - t0), FigureStatus::Ok),
+            Some(k) if k + 1 < b => (Some(c.t(k + 1) - t0), FigureStatus::Ok),
             Some(_) => none(FigureStatus::NotSettled),
         };
         (overshoot, over_st) = (Some(over), FigureStatus::Ok);
@@ -311,16 +371,16 @@ struct StepFigures {
     steps: Vec<StepResponse>,
 }
 
-fn step_figures(t: &[f64], r: &[f64], x1: &[f64], xm1: &[f64], w: &Window) -> StepFigures {
+fn step_figures<C: Cols + ?Sized>(c: &C, w: &Window) -> StepFigures {
     let mut steps = Vec::new();
-    let starts = step_starts(r);
+    let starts = step_starts(c);
     for (i, &a) in starts.iter().enumerate() {
-        let b = starts.get(i + 1).map_or(t.len(), |&b| b);
+        let b = starts.get(i + 1).map_or(c.len(), |&b| b);
         // The step's response starts at the sample after its instant.
-        if b < a + 2 || !w.contains(t[a + 1]) {
+        if b < a + 2 || !w.contains(c.t(a + 1)) {
             continue;
         }
-        steps.push(step_response(&t[a..b], &x1[a..b], xm1[b - 1]));
+        steps.push(step_response(c, a, b, c.xm1(b - 1)));
     }
     StepFigures {
         rise_time: worst(&steps, |s| (s.rise_time, s.rise_time_status)),
@@ -331,44 +391,41 @@ fn step_figures(t: &[f64], r: &[f64], x1: &[f64], xm1: &[f64], w: &Window) -> St
 }
 
 /// What the step-response figures of [`metrics`] need from a run, and nothing more: `t`, `r`,
-/// `x1` and `x_m1` of every sample (32 bytes a sample, against the hundreds of a [`Trace`]). A run
-/// recorded into [`OnlineMetrics`] and this gives, through [`OnlineMetrics::finish_with_steps`],
-/// the same metrics as [`metrics`] of its whole trace, bit for bit (what a study records).
+/// `x1` and `x_m1` of every sample (32 bytes a sample, side by side, against the hundreds of a
+/// [`Trace`]). A run recorded into [`OnlineMetrics`] and this gives, through
+/// [`OnlineMetrics::finish_with_steps`], the same metrics as [`metrics`] of its whole trace, bit
+/// for bit (what a study records).
 #[derive(Debug, Clone, Default)]
 pub struct StepColumns {
-    t: Vec<f64>,
-    r: Vec<f64>,
-    x1: Vec<f64>,
-    xm1: Vec<f64>,
+    rows: Vec<[f64; 4]>,
 }
 
 impl StepColumns {
     /// Empty columns with room for `samples` samples.
     pub fn with_capacity(samples: usize) -> Self {
         Self {
-            t: Vec::with_capacity(samples),
-            r: Vec::with_capacity(samples),
-            x1: Vec::with_capacity(samples),
-            xm1: Vec::with_capacity(samples),
+            rows: Vec::with_capacity(samples),
         }
     }
 
     /// The step-response figures over `w` (as [`metrics`] computes them), `None` when no
     /// sample falls in it.
     fn figures(&self, w: &Window) -> Option<StepFigures> {
-        if !self.t.iter().any(|&t| w.contains(t)) || self.x1.is_empty() {
+        if !self.rows.iter().any(|row| w.contains(row[0])) {
             return None;
         }
-        Some(step_figures(&self.t, &self.r, &self.x1, &self.xm1, w))
+        Some(step_figures(self.rows.as_slice(), w))
     }
 }
 
 impl crate::trace::Recorder for StepColumns {
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
-        self.t.push(s.t);
-        self.r.push(s.r);
-        self.x1.push(s.x.first().copied().unwrap_or(0.0));
-        self.xm1.push(s.xm.first().copied().unwrap_or(0.0));
+        self.rows.push([
+            s.t,
+            s.r,
+            s.x.first().copied().unwrap_or(0.0),
+            s.xm.first().copied().unwrap_or(0.0),
+        ]);
     }
 }
 
@@ -403,7 +460,13 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
         let r: Vec<f64> = all.clone().map(|k| s(k).r).collect();
         let x1: Vec<f64> = all.clone().map(|k| s(k).x[0]).collect();
         let xm1: Vec<f64> = all.map(|k| s(k).xm[0]).collect();
-        step_figures(trace.t(), &r, &x1, &xm1, w)
+        let cols = Split {
+            t: trace.t(),
+            r: &r,
+            x1: &x1,
+            xm1: &xm1,
+        };
+        step_figures(&cols, w)
     });
     let none = (None, FigureStatus::NoStep);
     let (rise_time, rise_time_status) = figs.as_ref().map_or(none, |f| f.rise_time);
