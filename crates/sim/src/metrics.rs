@@ -1059,6 +1059,62 @@ mod tests {
     }
 
     #[test]
+    fn online_metrics_of_every_state_dimension() {
+        // The accumulators are arrays for 1 to 8 states and boxed slices beyond: both layouts
+        // must give what the batch metrics of the same trace give, bit for bit, on two windows
+        // (the second (0.2, 0.7], so that it opens after the first sample and closes before the
+        // last). Errors e_j = sin(k + j) / (j + 1), u = cos(k), regions changing every 4 samples.
+        let w = Window {
+            name: "mid".into(),
+            start: 0.2,
+            end: 0.7,
+            start_inclusive: false,
+            end_inclusive: true,
+        };
+        for n in [1, 2, 3, 8, 9] {
+            let mut tr = Trace::new(n);
+            for k in 0..11u32 {
+                let t = f64::from(k) * 0.1;
+                let xm: Vec<f64> = vec![1.0; n];
+                let e: Vec<f64> = (0..n)
+                    .map(|j| (f64::from(k) + j as f64).sin() / (j as f64 + 1.0))
+                    .collect();
+                let x: Vec<f64> = xm.iter().zip(&e).map(|(m, e)| m - e).collect();
+                let u = f64::from(k).cos();
+                tr.push(&Sample {
+                    t,
+                    r: 1.0,
+                    region: 1 + (k as usize / 4),
+                    ref_region: 1,
+                    stage: Stage::Pid,
+                    handover: false,
+                    u,
+                    u_pid: u,
+                    u_mrac: 0.0,
+                    blend: 0.0,
+                    criterion: None,
+                    x: &x,
+                    xm: &xm,
+                    e: &e,
+                    params: None,
+                    xhat: None,
+                    ident: None,
+                    plant: &[],
+                });
+            }
+            let windows = [Window::all(), w.clone()];
+            let mut on = OnlineMetrics::new(n, &windows);
+            for s in tr.iter() {
+                crate::trace::Recorder::record(&mut on, &s);
+            }
+            let want: Vec<Metrics> = windows.iter().filter_map(|w| metrics(&tr, w)).collect();
+            assert_eq!(want.len(), 2);
+            assert_eq!(want[1].samples, 5, "samples 0.3 to 0.7");
+            assert_eq!(on.finish_with(Some(&tr)), want, "n = {n}");
+        }
+    }
+
+    #[test]
     fn times_on_the_grid() {
         // Region change at the sample k = 35 of dt = 0.01: 35.0 * 0.01 = 0.35000000000000003.
         let mut tr = Trace::new(1);
