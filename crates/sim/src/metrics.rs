@@ -200,41 +200,116 @@ fn same(a: f64, b: f64) -> bool {
 /// (`r[k-1] = r[k-2]`) and before a constant one (`r[k+1] = r[k]`), so that a sine or a ramp
 /// makes no steps. (The solvers apply `r(t_k+)` over `[t_k, t_k + dt)`: with the default
 /// `at_break = "left"` and a breakpoint on a sample, the new value acts from that sample on.)
-fn step_starts(r: &[f64]) -> Vec<usize> {
+fn step_starts<C: Cols + ?Sized>(c: &C) -> Vec<usize> {
     let mut out = vec![0];
-    for k in 2..r.len().saturating_sub(1) {
-        let changed = !same(r[k], r[k - 1]);
-        let before = same(r[k - 1], r[k - 2]);
-        let after = same(r[k + 1], r[k]);
-        if changed && before && after {
+    let len = c.len();
+    if len < 4 {
+        return out;
+    }
+    // `same(r[j], r[j - 1])` once per `j`, carried along: `before` of `k` is `same` of `k - 1`,
+    // `changed` of `k` is not `same` of `k`, `after` of `k` is `same` of `k + 1`.
+    let (mut before, mut here) = (same(c.r(1), c.r(0)), same(c.r(2), c.r(1)));
+    for k in 2..len - 1 {
+        let after = same(c.r(k + 1), c.r(k));
+        if !here && before && after {
             out.push(k - 1);
         }
+        (before, here) = (here, after);
     }
     out
 }
 
-/// The response over one segment: times `t`, state `x1`, target `target`.
-fn step_response(t: &[f64], x1: &[f64], target: f64) -> StepResponse {
-    let (t0, start) = (t[0], x1[0]);
-    let end = t[t.len() - 1];
+/// The columns the step-response figures read, sample by sample: `t`, `r`, `x1` and `x_m1`.
+trait Cols {
+    /// Number of samples.
+    fn len(&self) -> usize;
+    /// `t` of sample `k`.
+    fn t(&self, k: usize) -> f64;
+    /// `r` of sample `k`.
+    fn r(&self, k: usize) -> f64;
+    /// `x1` of sample `k`.
+    fn x1(&self, k: usize) -> f64;
+    /// `x_m1` of sample `k`.
+    fn xm1(&self, k: usize) -> f64;
+}
+
+/// The four values of each sample side by side (what [`StepColumns`] keeps).
+impl Cols for [[f64; 4]] {
+    fn len(&self) -> usize {
+        <[[f64; 4]]>::len(self)
+    }
+    fn t(&self, k: usize) -> f64 {
+        self[k][0]
+    }
+    fn r(&self, k: usize) -> f64 {
+        self[k][1]
+    }
+    fn x1(&self, k: usize) -> f64 {
+        self[k][2]
+    }
+    fn xm1(&self, k: usize) -> f64 {
+        self[k][3]
+    }
+}
+
+/// Four separate columns of the same length (what [`metrics`] takes from a trace).
+struct Split<'a> {
+    t: &'a [f64],
+    r: &'a [f64],
+    x1: &'a [f64],
+    xm1: &'a [f64],
+}
+
+impl Cols for Split<'_> {
+    fn len(&self) -> usize {
+        self.t.len()
+    }
+    fn t(&self, k: usize) -> f64 {
+        self.t[k]
+    }
+    fn r(&self, k: usize) -> f64 {
+        self.r[k]
+    }
+    fn x1(&self, k: usize) -> f64 {
+        self.x1[k]
+    }
+    fn xm1(&self, k: usize) -> f64 {
+        self.xm1[k]
+    }
+}
+
+/// The response over one segment, samples `a..b` of `c` (`a < b`), against `target`.
+fn step_response<C: Cols + ?Sized>(c: &C, a: usize, b: usize, target: f64) -> StepResponse {
+    let (t0, start) = (c.t(a), c.x1(a));
+    let end = c.t(b - 1);
     let delta = target - start;
     let none = |s| (None, s);
     let ((rise_time, rise_st), (settling_time, settle_st), (overshoot, over_st));
     if delta.abs() > 1e-12 {
-        let frac: Vec<f64> = x1.iter().map(|v| (v - start) / delta).collect();
-        let t10 = frac.iter().position(|&f| f >= 0.1).map(|k| t[k]);
-        let t90 = frac.iter().position(|&f| f >= 0.9).map(|k| t[k]);
+        // One pass over the fractions of the step: the first samples at 10 % and 90 % and the
+        // largest excess (the same values and the same `max` in the same order as three passes).
+        let (mut k10, mut k90, mut over) = (None, None, 0.0f64);
+        for k in a..b {
+            let f = (c.x1(k) - start) / delta;
+            if k10.is_none() && f >= 0.1 {
+                k10 = Some(k);
+            }
+            if k90.is_none() && f >= 0.9 {
+                k90 = Some(k);
+            }
+            over = over.max((f - 1.0) * 100.0);
+        }
+        let (t10, t90) = (k10.map(|k| c.t(k)), k90.map(|k| c.t(k)));
         (rise_time, rise_st) = match t10.zip(t90) {
             Some((a, b)) => (Some(b - a), FigureStatus::Ok),
             None => none(FigureStatus::NotReached),
         };
         let band = 0.02 * delta.abs();
-        (settling_time, settle_st) = match x1.iter().rposition(|v| (v - target).abs() > band) {
+        (settling_time, settle_st) = match (a..b).rev().find(|&k| (c.x1(k) - target).abs() > band) {
             None => (Some(0.0), FigureStatus::Ok),
-            Some(k) if k + 1 < t.len() => (Some(t[k + 1] - t0), FigureStatus::Ok),
+            Some(k) if k + 1 < b => (Some(c.t(k + 1) - t0), FigureStatus::Ok),
             Some(_) => none(FigureStatus::NotSettled),
         };
-        let over = frac.iter().fold(0.0f64, |m, f| m.max((f - 1.0) * 100.0));
         (overshoot, over_st) = (Some(over), FigureStatus::Ok);
     } else {
         (rise_time, rise_st) = none(FigureStatus::NoStep);
@@ -296,16 +371,16 @@ struct StepFigures {
     steps: Vec<StepResponse>,
 }
 
-fn step_figures(t: &[f64], r: &[f64], x1: &[f64], xm1: &[f64], w: &Window) -> StepFigures {
+fn step_figures<C: Cols + ?Sized>(c: &C, w: &Window) -> StepFigures {
     let mut steps = Vec::new();
-    let starts = step_starts(r);
+    let starts = step_starts(c);
     for (i, &a) in starts.iter().enumerate() {
-        let b = starts.get(i + 1).map_or(t.len(), |&b| b);
+        let b = starts.get(i + 1).map_or(c.len(), |&b| b);
         // The step's response starts at the sample after its instant.
-        if b < a + 2 || !w.contains(t[a + 1]) {
+        if b < a + 2 || !w.contains(c.t(a + 1)) {
             continue;
         }
-        steps.push(step_response(&t[a..b], &x1[a..b], xm1[b - 1]));
+        steps.push(step_response(c, a, b, c.xm1(b - 1)));
     }
     StepFigures {
         rise_time: worst(&steps, |s| (s.rise_time, s.rise_time_status)),
@@ -316,44 +391,41 @@ fn step_figures(t: &[f64], r: &[f64], x1: &[f64], xm1: &[f64], w: &Window) -> St
 }
 
 /// What the step-response figures of [`metrics`] need from a run, and nothing more: `t`, `r`,
-/// `x1` and `x_m1` of every sample (32 bytes a sample, against the hundreds of a [`Trace`]). A run
-/// recorded into [`OnlineMetrics`] and this gives, through [`OnlineMetrics::finish_with_steps`],
-/// the same metrics as [`metrics`] of its whole trace, bit for bit (what a study records).
+/// `x1` and `x_m1` of every sample (32 bytes a sample, side by side, against the hundreds of a
+/// [`Trace`]). A run recorded into [`OnlineMetrics`] and this gives, through
+/// [`OnlineMetrics::finish_with_steps`], the same metrics as [`metrics`] of its whole trace, bit
+/// for bit (what a study records).
 #[derive(Debug, Clone, Default)]
 pub struct StepColumns {
-    t: Vec<f64>,
-    r: Vec<f64>,
-    x1: Vec<f64>,
-    xm1: Vec<f64>,
+    rows: Vec<[f64; 4]>,
 }
 
 impl StepColumns {
     /// Empty columns with room for `samples` samples.
     pub fn with_capacity(samples: usize) -> Self {
         Self {
-            t: Vec::with_capacity(samples),
-            r: Vec::with_capacity(samples),
-            x1: Vec::with_capacity(samples),
-            xm1: Vec::with_capacity(samples),
+            rows: Vec::with_capacity(samples),
         }
     }
 
     /// The step-response figures over `w` (as [`metrics`] computes them), `None` when no
     /// sample falls in it.
     fn figures(&self, w: &Window) -> Option<StepFigures> {
-        if !self.t.iter().any(|&t| w.contains(t)) || self.x1.is_empty() {
+        if !self.rows.iter().any(|row| w.contains(row[0])) {
             return None;
         }
-        Some(step_figures(&self.t, &self.r, &self.x1, &self.xm1, w))
+        Some(step_figures(self.rows.as_slice(), w))
     }
 }
 
 impl crate::trace::Recorder for StepColumns {
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
-        self.t.push(s.t);
-        self.r.push(s.r);
-        self.x1.push(s.x.first().copied().unwrap_or(0.0));
-        self.xm1.push(s.xm.first().copied().unwrap_or(0.0));
+        self.rows.push([
+            s.t,
+            s.r,
+            s.x.first().copied().unwrap_or(0.0),
+            s.xm.first().copied().unwrap_or(0.0),
+        ]);
     }
 }
 
@@ -388,7 +460,13 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
         let r: Vec<f64> = all.clone().map(|k| s(k).r).collect();
         let x1: Vec<f64> = all.clone().map(|k| s(k).x[0]).collect();
         let xm1: Vec<f64> = all.map(|k| s(k).xm[0]).collect();
-        step_figures(trace.t(), &r, &x1, &xm1, w)
+        let cols = Split {
+            t: trace.t(),
+            r: &r,
+            x1: &x1,
+            xm1: &xm1,
+        };
+        step_figures(&cols, w)
     });
     let none = (None, FigureStatus::NoStep);
     let (rise_time, rise_time_status) = figs.as_ref().map_or(none, |f| f.rise_time);
@@ -431,49 +509,300 @@ pub fn metrics(trace: &Trace, w: &Window) -> Option<Metrics> {
 /// settling, overshoot, per step) need each segment against its final value: they come from the
 /// kept (possibly decimated) trace given to [`OnlineMetrics::finish_with`], and are `None` with
 /// [`FigureStatus::NotComputed`] without one.
+///
+/// The accumulators of a run of 1 to [`MAX_FIXED`] states are fixed-length arrays (the loops over
+/// the states compiled for that length), those of any other length boxed slices: the same
+/// operations in the same order either way.
 #[derive(Debug, Clone)]
 pub struct OnlineMetrics {
     n: usize,
-    windows: Vec<(Window, Acc)>,
+    windows: Vec<Window>,
+    /// Each window's edges as [`Window::contains`] compares them, computed once.
+    bounds: Vec<Bounds>,
+    accs: Accs,
     prev: Option<(usize, pwlctl_core::Stage)>,
 }
 
+/// The largest number of states whose accumulators [`OnlineMetrics`] keeps in fixed-length
+/// arrays (the state dimensions a run supports, [`crate::scenario::MAX_STATES`]).
+pub const MAX_FIXED: usize = 8;
+
+/// A window's edges with the tolerance applied: `t` belongs to it when `t >= lo` (`t > lo` when
+/// `lo_strict`) and `t <= hi` (`t < hi` when `hi_strict`), the comparisons of
+/// [`Window::contains`] on the same values.
+#[derive(Debug, Clone, Copy)]
+struct Bounds {
+    lo: f64,
+    lo_strict: bool,
+    hi: f64,
+    hi_strict: bool,
+}
+
+impl Bounds {
+    fn of(w: &Window) -> Self {
+        let (lo, lo_strict) = if w.start_inclusive {
+            (w.start - TOL, false)
+        } else {
+            (w.start + TOL, true)
+        };
+        let (hi, hi_strict) = if w.end_inclusive {
+            (w.end + TOL, false)
+        } else {
+            (w.end - TOL, true)
+        };
+        Self {
+            lo,
+            lo_strict,
+            hi,
+            hi_strict,
+        }
+    }
+
+    #[inline(always)]
+    fn contains(&self, t: f64) -> bool {
+        let after = if self.lo_strict {
+            t > self.lo
+        } else {
+            t >= self.lo
+        };
+        let before = if self.hi_strict {
+            t < self.hi
+        } else {
+            t <= self.hi
+        };
+        after && before
+    }
+}
+
+/// Per-state storage of the accumulators: `[f64; N]` or a boxed slice.
+trait Lanes: Clone + std::fmt::Debug + AsRef<[f64]> + AsMut<[f64]> {
+    /// `n` zeros (`n = N` for an array).
+    fn zeros(n: usize) -> Self;
+}
+
+impl<const N: usize> Lanes for [f64; N] {
+    fn zeros(_: usize) -> Self {
+        [0.0; N]
+    }
+}
+
+impl Lanes for Box<[f64]> {
+    fn zeros(n: usize) -> Self {
+        vec![0.0; n].into_boxed_slice()
+    }
+}
+
+/// The accumulators of one window.
 #[derive(Debug, Clone)]
-struct Acc {
+struct Acc<L> {
     count: usize,
     t0: f64,
-    sq: Vec<f64>,
-    iae: Vec<f64>,
-    ise: Vec<f64>,
-    itae: Vec<f64>,
+    sq: L,
+    iae: L,
+    ise: L,
+    itae: L,
     effort: f64,
     max_u: f64,
-    last: Option<(f64, f64, Vec<f64>)>,
+    /// Whether the window holds a sample before this one (`tp`, `up2`, `ep` are its).
+    has_last: bool,
+    tp: f64,
+    up2: f64,
+    /// The first `ep_len` errors of the window's last sample (only the first `n` are used).
+    ep: L,
+    ep_len: usize,
     e1_last: f64,
     region_changes: Vec<f64>,
     stage_changes: Vec<f64>,
 }
 
-impl OnlineMetrics {
-    /// Accumulators for `windows` of a run of `n` states.
-    pub fn new(n: usize, windows: &[Window]) -> Self {
-        let acc = Acc {
+impl<L: Lanes> Acc<L> {
+    fn new(n: usize) -> Self {
+        Self {
             count: 0,
             t0: 0.0,
-            sq: vec![0.0; n],
-            iae: vec![0.0; n],
-            ise: vec![0.0; n],
-            itae: vec![0.0; n],
+            sq: L::zeros(n),
+            iae: L::zeros(n),
+            ise: L::zeros(n),
+            itae: L::zeros(n),
             effort: 0.0,
             max_u: 0.0,
-            last: None,
+            has_last: false,
+            tp: 0.0,
+            up2: 0.0,
+            ep: L::zeros(n),
+            ep_len: 0,
             e1_last: 0.0,
             region_changes: Vec::new(),
             stage_changes: Vec::new(),
-        };
+        }
+    }
+
+    /// Takes a sample of the window: `e` its errors, `changes` whether the plant's region and
+    /// stage differ from the previous sample's.
+    #[inline(always)]
+    fn add(&mut self, t: f64, u: f64, e: &[f64], changes: (bool, bool)) {
+        if self.count == 0 {
+            self.t0 = t;
+        }
+        self.count += 1;
+        let u2 = u * u;
+        self.max_u = self.max_u.max(u.abs());
+        let n = self.sq.as_ref().len();
+        // The first `n` errors (`sq` and the integrals hold `n`); with `L` an array, `n` is a
+        // constant and the common case (every error given, as every run gives them) runs loops
+        // of a length fixed at compile time.
+        let m = e.len().min(n);
+        if m == n && self.ep_len == n {
+            self.lanes(t, u2, &e[..n], n);
+            self.ep.as_mut().copy_from_slice(&e[..n]);
+        } else {
+            self.lanes(t, u2, &e[..m], m.min(self.ep_len));
+            self.ep.as_mut()[..m].copy_from_slice(&e[..m]);
+        }
+        self.tp = t;
+        self.up2 = u2;
+        self.ep_len = m;
+        self.has_last = true;
+        self.e1_last = e.first().copied().unwrap_or(0.0);
+        if changes.0 {
+            self.region_changes.push(t);
+        }
+        if changes.1 {
+            self.stage_changes.push(t);
+        }
+    }
+
+    /// The sums of squares over `e` (the first `m <= n` errors) and the trapezoids from the last
+    /// sample over the first `k` of them (`k <= m`, `k <= ep_len`).
+    #[inline(always)]
+    fn lanes(&mut self, t: f64, u2: f64, e: &[f64], k: usize) {
+        for (sq, e) in self.sq.as_mut().iter_mut().zip(e) {
+            *sq += e * e;
+        }
+        if self.has_last {
+            let h = 0.5 * (t - self.tp);
+            self.effort += h * (self.up2 + u2);
+            // The same products as per element, computed once (the same bits).
+            let (dt_p, dt_e) = (self.tp - self.t0, t - self.t0);
+            let (iae, ise, itae) = (
+                &mut self.iae.as_mut()[..k],
+                &mut self.ise.as_mut()[..k],
+                &mut self.itae.as_mut()[..k],
+            );
+            let (e, ep) = (&e[..k], &self.ep.as_ref()[..k]);
+            for j in 0..k {
+                let (p, e) = (ep[j], e[j]);
+                iae[j] += h * (p.abs() + e.abs());
+                ise[j] += h * (p * p + e * e);
+                itae[j] += h * (dt_p * p.abs() + dt_e * e.abs());
+            }
+        }
+    }
+
+    fn metrics(self, w: &Window, n: usize, step: Option<StepFigures>) -> Metrics {
+        let count = self.count;
+        Metrics {
+            window: w.name.clone(),
+            samples: count,
+            mse: self.sq.as_ref().iter().map(|v| v / count as f64).collect(),
+            iae: self.iae.as_ref().to_vec(),
+            ise: self.ise.as_ref().to_vec(),
+            itae: self.itae.as_ref().to_vec(),
+            rise_time: step.as_ref().and_then(|m| m.rise_time.0),
+            rise_time_status: step
+                .as_ref()
+                .map_or(FigureStatus::NotComputed, |m| m.rise_time.1),
+            settling_time: step.as_ref().and_then(|m| m.settling_time.0),
+            settling_time_status: step
+                .as_ref()
+                .map_or(FigureStatus::NotComputed, |m| m.settling_time.1),
+            overshoot: step.as_ref().and_then(|m| m.overshoot.0),
+            overshoot_status: step
+                .as_ref()
+                .map_or(FigureStatus::NotComputed, |m| m.overshoot.1),
+            steps: step.map(|m| m.steps).unwrap_or_default(),
+            steady_state_error: if n > 0 { self.e1_last.abs() } else { 0.0 },
+            control_effort: self.effort,
+            max_abs_u: self.max_u,
+            region_changes: self.region_changes,
+            stage_changes: self.stage_changes,
+        }
+    }
+}
+
+/// Every window's accumulators, fixed-length for 1 to [`MAX_FIXED`] states.
+#[derive(Debug, Clone)]
+enum Accs {
+    F1(Vec<Acc<[f64; 1]>>),
+    F2(Vec<Acc<[f64; 2]>>),
+    F3(Vec<Acc<[f64; 3]>>),
+    F4(Vec<Acc<[f64; 4]>>),
+    F5(Vec<Acc<[f64; 5]>>),
+    F6(Vec<Acc<[f64; 6]>>),
+    F7(Vec<Acc<[f64; 7]>>),
+    F8(Vec<Acc<[f64; 8]>>),
+    Any(Vec<Acc<Box<[f64]>>>),
+}
+
+/// `$body` with `$v` bound to the vector of accumulators, whatever their length.
+macro_rules! each_accs {
+    ($accs:expr, $v:ident => $body:expr) => {
+        match $accs {
+            Accs::F1($v) => $body,
+            Accs::F2($v) => $body,
+            Accs::F3($v) => $body,
+            Accs::F4($v) => $body,
+            Accs::F5($v) => $body,
+            Accs::F6($v) => $body,
+            Accs::F7($v) => $body,
+            Accs::F8($v) => $body,
+            Accs::Any($v) => $body,
+        }
+    };
+}
+
+impl Accs {
+    fn new(n: usize, windows: usize) -> Self {
+        fn v<L: Lanes>(n: usize, windows: usize) -> Vec<Acc<L>> {
+            (0..windows).map(|_| Acc::new(n)).collect()
+        }
+        match n {
+            1 => Self::F1(v(n, windows)),
+            2 => Self::F2(v(n, windows)),
+            3 => Self::F3(v(n, windows)),
+            4 => Self::F4(v(n, windows)),
+            5 => Self::F5(v(n, windows)),
+            6 => Self::F6(v(n, windows)),
+            7 => Self::F7(v(n, windows)),
+            8 => Self::F8(v(n, windows)),
+            _ => Self::Any(v(n, windows)),
+        }
+    }
+}
+
+/// A sample to every window of `accs` holding it.
+#[inline(always)]
+fn add_all<L: Lanes>(
+    accs: &mut [Acc<L>],
+    bounds: &[Bounds],
+    s: &crate::trace::Sample<'_>,
+    changes: (bool, bool),
+) {
+    for (a, b) in accs.iter_mut().zip(bounds) {
+        if b.contains(s.t) {
+            a.add(s.t, s.u, s.e, changes);
+        }
+    }
+}
+
+impl OnlineMetrics {
+    /// Accumulators for `windows` of a run of `n` states.
+    pub fn new(n: usize, windows: &[Window]) -> Self {
         Self {
             n,
-            windows: windows.iter().map(|w| (w.clone(), acc.clone())).collect(),
+            windows: windows.to_vec(),
+            bounds: windows.iter().map(Bounds::of).collect(),
+            accs: Accs::new(n, windows.len()),
             prev: None,
         }
     }
@@ -499,101 +828,25 @@ impl OnlineMetrics {
     }
 
     fn finish_by(self, figures: impl Fn(&Window) -> Option<StepFigures>) -> Vec<Metrics> {
-        let n = self.n;
-        self.windows
-            .into_iter()
+        let (n, windows) = (self.n, self.windows);
+        each_accs!(self.accs, v => windows
+            .iter()
+            .zip(v)
             .filter(|(_, a)| a.count > 0)
-            .map(|(w, a)| {
-                let step = figures(&w);
-                Metrics {
-                    window: w.name.clone(),
-                    samples: a.count,
-                    mse: a.sq.iter().map(|v| v / a.count as f64).collect(),
-                    iae: a.iae,
-                    ise: a.ise,
-                    itae: a.itae,
-                    rise_time: step.as_ref().and_then(|m| m.rise_time.0),
-                    rise_time_status: step
-                        .as_ref()
-                        .map_or(FigureStatus::NotComputed, |m| m.rise_time.1),
-                    settling_time: step.as_ref().and_then(|m| m.settling_time.0),
-                    settling_time_status: step
-                        .as_ref()
-                        .map_or(FigureStatus::NotComputed, |m| m.settling_time.1),
-                    overshoot: step.as_ref().and_then(|m| m.overshoot.0),
-                    overshoot_status: step
-                        .as_ref()
-                        .map_or(FigureStatus::NotComputed, |m| m.overshoot.1),
-                    steps: step.map(|m| m.steps).unwrap_or_default(),
-                    steady_state_error: if n > 0 { a.e1_last.abs() } else { 0.0 },
-                    control_effort: a.effort,
-                    max_abs_u: a.max_u,
-                    region_changes: a.region_changes,
-                    stage_changes: a.stage_changes,
-                }
-            })
-            .collect()
+            .map(|(w, a)| a.metrics(w, n, figures(w)))
+            .collect())
     }
 }
 
 impl crate::trace::Recorder for OnlineMetrics {
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
-        let changed_region = self.prev.is_some_and(|(r, _)| r != s.region);
-        let changed_stage = self.prev.is_some_and(|(_, st)| st != s.stage);
+        let changes = match self.prev {
+            Some((r, st)) => (r != s.region, st != s.stage),
+            None => (false, false),
+        };
         self.prev = Some((s.region, s.stage));
-        for (w, a) in &mut self.windows {
-            if !w.contains(s.t) {
-                continue;
-            }
-            if a.count == 0 {
-                a.t0 = s.t;
-            }
-            a.count += 1;
-            let u2 = s.u * s.u;
-            a.max_u = a.max_u.max(s.u.abs());
-            // The first `n` errors (`sq` and the integrals hold `n`): zipped, no bounds checks.
-            let e_n = &s.e[..s.e.len().min(self.n)];
-            for (sq, e) in a.sq.iter_mut().zip(e_n) {
-                *sq += e * e;
-            }
-            if let Some((tp, up2, ep)) = &a.last {
-                let h = 0.5 * (s.t - tp);
-                a.effort += h * (up2 + u2);
-                // The same products as per element, computed once (the same bits).
-                let (dt_p, dt_e) = (tp - a.t0, s.t - a.t0);
-                let ints = a
-                    .iae
-                    .iter_mut()
-                    .zip(a.ise.iter_mut())
-                    .zip(a.itae.iter_mut());
-                for (((iae, ise), itae), (e, p)) in ints.zip(e_n.iter().zip(ep.iter())) {
-                    let p = *p;
-                    *iae += h * (p.abs() + e.abs());
-                    *ise += h * (p * p + e * e);
-                    *itae += h * (dt_p * p.abs() + dt_e * e.abs());
-                }
-            }
-            match &mut a.last {
-                Some((tp, up2, ep)) => {
-                    *tp = s.t;
-                    *up2 = u2;
-                    if ep.len() == s.e.len() {
-                        ep.copy_from_slice(s.e);
-                    } else {
-                        ep.clear();
-                        ep.extend_from_slice(s.e);
-                    }
-                }
-                None => a.last = Some((s.t, u2, s.e.to_vec())),
-            }
-            a.e1_last = s.e.first().copied().unwrap_or(0.0);
-            if changed_region {
-                a.region_changes.push(s.t);
-            }
-            if changed_stage {
-                a.stage_changes.push(s.t);
-            }
-        }
+        let bounds = &self.bounds;
+        each_accs!(&mut self.accs, v => add_all(v, bounds, s, changes));
     }
 }
 
@@ -803,6 +1056,62 @@ mod tests {
         }
         let got = on.finish_with(None);
         assert_eq!(got[0].rise_time_status, FigureStatus::NotComputed);
+    }
+
+    #[test]
+    fn online_metrics_of_every_state_dimension() {
+        // The accumulators are arrays for 1 to 8 states and boxed slices beyond: both layouts
+        // must give what the batch metrics of the same trace give, bit for bit, on two windows
+        // (the second (0.2, 0.7], so that it opens after the first sample and closes before the
+        // last). Errors e_j = sin(k + j) / (j + 1), u = cos(k), regions changing every 4 samples.
+        let w = Window {
+            name: "mid".into(),
+            start: 0.2,
+            end: 0.7,
+            start_inclusive: false,
+            end_inclusive: true,
+        };
+        for n in [1, 2, 3, 8, 9] {
+            let mut tr = Trace::new(n);
+            for k in 0..11u32 {
+                let t = f64::from(k) * 0.1;
+                let xm: Vec<f64> = vec![1.0; n];
+                let e: Vec<f64> = (0..n)
+                    .map(|j| (f64::from(k) + j as f64).sin() / (j as f64 + 1.0))
+                    .collect();
+                let x: Vec<f64> = xm.iter().zip(&e).map(|(m, e)| m - e).collect();
+                let u = f64::from(k).cos();
+                tr.push(&Sample {
+                    t,
+                    r: 1.0,
+                    region: 1 + (k as usize / 4),
+                    ref_region: 1,
+                    stage: Stage::Pid,
+                    handover: false,
+                    u,
+                    u_pid: u,
+                    u_mrac: 0.0,
+                    blend: 0.0,
+                    criterion: None,
+                    x: &x,
+                    xm: &xm,
+                    e: &e,
+                    params: None,
+                    xhat: None,
+                    ident: None,
+                    plant: &[],
+                });
+            }
+            let windows = [Window::all(), w.clone()];
+            let mut on = OnlineMetrics::new(n, &windows);
+            for s in tr.iter() {
+                crate::trace::Recorder::record(&mut on, &s);
+            }
+            let want: Vec<Metrics> = windows.iter().filter_map(|w| metrics(&tr, w)).collect();
+            assert_eq!(want.len(), 2);
+            assert_eq!(want[1].samples, 5, "samples 0.3 to 0.7");
+            assert_eq!(on.finish_with(Some(&tr)), want, "n = {n}");
+        }
     }
 
     #[test]
