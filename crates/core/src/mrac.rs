@@ -178,6 +178,7 @@ impl<T: Real, const N: usize, const L: usize> MracCont<T, N, L> {
 }
 
 impl<T: Real, const N: usize, const L: usize> Continuous<T> for MracCont<T, N, L> {
+    #[inline]
     fn axpy(&mut self, a: T, d: &Self) {
         for (f, df) in self.f.iter_mut().zip(d.f.iter()) {
             *f += df * a;
@@ -186,6 +187,7 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for MracCont<T, N, L
             *k += a * *dk;
         }
     }
+    #[inline]
     fn is_finite(&self) -> bool {
         crate::all_finite(self.f.iter().flat_map(|f| f.iter())) & crate::all_finite(&self.k)
     }
@@ -362,7 +364,9 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
     /// when it would push `F x + K r` further past that side (`push = s (R_1 |x|^2 + R_2 r^2)`
     /// positive at [`Limited::Upper`], negative at [`Limited::Lower`]). Leakage, dead zone
     /// and projection act as in [`Self::derivative`]; [`Limited::No`] is exactly it.
-    #[inline]
+    // Always inlined: a joint RK4 step calls it four times, and out of line its result (every
+    // parameter set) goes through memory (issue 9).
+    #[inline(always)]
     pub fn derivative_gated(
         &self,
         st: &MracCont<T, N, L>,
@@ -439,10 +443,12 @@ impl<T: Real, const N: usize, const L: usize> Clone for MracState<T, N, L> {
 }
 
 impl<T: Real, const N: usize, const L: usize> Continuous<T> for MracState<T, N, L> {
+    #[inline]
     fn axpy(&mut self, a: T, d: &Self) {
         self.xm.axpy(a, &d.xm, T::one());
         self.params.axpy(a, &d.params);
     }
+    #[inline]
     fn is_finite(&self) -> bool {
         crate::all_finite(self.xm.iter()) & self.params.is_finite()
     }
@@ -548,7 +554,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         Ok(())
     }
 
-    #[inline]
+    #[inline(always)]
     fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>) -> Self::Eval {
         let u_law = self.law.output(&cont.params, disc.regions.region, r, x);
         let limits = &self.law.spec.limits;
@@ -570,7 +576,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         eval.u
     }
 
-    #[inline]
+    #[inline(always)]
     fn derivative(
         &self,
         cont: &Self::Cont,
