@@ -557,11 +557,7 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             break;
         }
         let f = |x: &SVector<f64, N>, c: &B::Cont, ip: usize| {
-            let ev = block.eval(c, &disc, r, x);
-            (
-                spec.plant.derivative(ip, x, block.u(&ev)),
-                block.derivative(c, &disc, r, x, &ev),
-            )
+            joint_derivative(block, &spec.plant, &disc, r, x, c, ip)
         };
         match adaptive {
             None => {
@@ -576,12 +572,15 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                 } else {
                     f(&x, &cont, ip)
                 };
+                // The stages call the derivative directly (always inlined), not through the
+                // closure the adaptive solver takes: the same operations in the same order.
+                let plant = &spec.plant;
                 let (x2, c2) = axpy_joint(&x, &cont, h / 2.0, &k1x, &k1c);
-                let (k2x, k2c) = f(&x2, &c2, ip);
+                let (k2x, k2c) = joint_derivative(block, plant, &disc, r, &x2, &c2, ip);
                 let (x3, c3) = axpy_joint(&x, &cont, h / 2.0, &k2x, &k2c);
-                let (k3x, k3c) = f(&x3, &c3, ip);
+                let (k3x, k3c) = joint_derivative(block, plant, &disc, r, &x3, &c3, ip);
                 let (x4, c4) = axpy_joint(&x, &cont, h, &k3x, &k3c);
-                let (k4x, k4c) = f(&x4, &c4, ip);
+                let (k4x, k4c) = joint_derivative(block, plant, &disc, r, &x4, &c4, ip);
                 x += (k1x + k2x * 2.0 + k3x * 2.0 + k4x) * (h / 6.0);
                 cont.axpy(h / 6.0, &k1c);
                 cont.axpy(h / 3.0, &k2c);
@@ -796,6 +795,27 @@ impl HeldSignal {
     }
 }
 
+/// The derivative of the joint system (plant in region `ip`, controller with `disc` frozen) at
+/// `(x, c)` with the reference `r`: one evaluation, its `u` into the plant, the controller's
+/// derivative.
+#[inline(always)]
+fn joint_derivative<B: Block<f64, N>, const N: usize, const L: usize>(
+    block: &B,
+    plant: &FixedPlant<N, L>,
+    disc: &B::Disc,
+    r: f64,
+    x: &SVector<f64, N>,
+    c: &B::Cont,
+    ip: usize,
+) -> (SVector<f64, N>, B::Cont) {
+    let ev = block.eval(c, disc, r, x);
+    (
+        plant.derivative(ip, x, block.u(&ev)),
+        block.derivative(c, disc, r, x, &ev),
+    )
+}
+
+#[inline(always)]
 fn axpy_joint<C: Continuous<f64>, const N: usize>(
     x: &SVector<f64, N>,
     c: &C,
