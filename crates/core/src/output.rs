@@ -102,6 +102,7 @@ pub struct IdentEstimate<T: Real, const N: usize> {
 impl<T: Real, const N: usize> Output<T, N> {
     /// An output with every field zero, `region = ref_region = 0`, stage PID and no optional
     /// diagnostics.
+    #[inline]
     pub fn zero() -> Self {
         Self {
             u: T::zero(),
