@@ -12,8 +12,8 @@
 //! ```
 //!
 //! The instructions of one simulation are the difference of the two counts over 10 (divide by
-//! 4,001 for one sample: one RK4 step with its sample). It prints the MSE of the last run, which
-//! must not change with the code (`5` significant digits: 1.0560e-3 and 4.5448e-3).
+//! 4,001 for one sample: one RK4 step with its sample). It prints the MSEs of the last run
+//! (`[0.0010560378592199974, 0.004544843250393604]`), which a change that keeps the bits keeps.
 #![allow(clippy::panic)]
 
 use std::hint::black_box;
