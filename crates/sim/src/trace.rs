@@ -1271,7 +1271,10 @@ mod tests {
     fn decimation_keeps_the_last_sample() {
         let mut d = Decimated::new(1, 3, 10, &[]);
         for k in 0..8 {
-            d.record(&sample(k as f64, &[k as f64], None));
+            let mut s = sample(k as f64, &[k as f64], None);
+            // No hand-over: a sample with one is always kept (the test below).
+            s.handover = false;
+            d.record(&s);
         }
         let tr = d.finish();
         assert_eq!(tr.t(), &[0.0, 3.0, 6.0, 7.0]);
