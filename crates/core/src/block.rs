@@ -45,7 +45,7 @@ use nalgebra::SVector;
 
 use crate::pid::{Pid, PidGains, PidSpec};
 use crate::switch::Switch;
-use crate::{ConfigError, Output, Real, StepError, c};
+use crate::{ConfigError, Output, Real, StepError};
 
 /// A continuous state that an integrator can combine linearly: `self += a * d`.
 pub trait Continuous<T>: Clone {
@@ -120,6 +120,33 @@ pub trait Block<T: Real, const N: usize> {
     /// Puts the continuous state back inside its constraints (projection bounds) after a step.
     fn constrain(&self, _cont: &mut Self::Cont) {}
 
+    /// The advance of [`Sampled::step`]: writes into `next` the continuous state `cont` (the
+    /// state after [`Block::sample`], finite) advanced over `dt` by `method` with `r`, `x` and
+    /// `eval` held and the discrete state `disc` frozen, then [`Block::constrain`]ed, and
+    /// returns whether `next` is finite ([`Continuous::is_finite`]); on `false` `next` is
+    /// scratch. The default integrates the whole state ([`integrate`] with
+    /// [`Block::derivative`]); a block may override it with a computation of the same bits
+    /// that skips the parts of its state whose derivative is zero for `disc`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn advance_sampled(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        eval: &Self::Eval,
+        dt: T,
+        method: Method,
+        next: &mut Self::Cont,
+    ) -> bool {
+        integrate(cont, next, dt, method, |c| {
+            self.derivative(c, disc, r, x, eval)
+        });
+        self.constrain(next);
+        next.is_finite()
+    }
+
     /// The event function of the discrete state between samples: `<= 0` while the regions the
     /// last [`Block::sample`] decided still hold at `(cont, x)`, `> 0` once the plant state or
     /// the reference model has left its region (the largest margin of the two). A solver that
@@ -184,6 +211,21 @@ impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
     fn constrain(&self, cont: &mut Self::Cont) {
         (*self).constrain(cont)
     }
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn advance_sampled(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        eval: &Self::Eval,
+        dt: T,
+        method: Method,
+        next: &mut Self::Cont,
+    ) -> bool {
+        (*self).advance_sampled(cont, disc, r, x, eval, dt, method, next)
+    }
     fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {
         (*self).event_margin(cont, disc, x)
     }
@@ -204,6 +246,47 @@ pub fn check_inputs<T: Real, const N: usize>(r: T, x: &SVector<T, N>) -> Result<
     match x.iter().position(|v| !v.is_finite()) {
         Some(index) => Err(StepError::NonFiniteState { index }),
         None => Ok(()),
+    }
+}
+
+/// One step of `method` over `dt` of `c' = f(c)` from `c`, written into `next`: forward
+/// Euler `c + dt f(c)`, or the classical fourth-order Runge-Kutta step with its stages
+/// `c + dt/2 k1`, `c + dt/2 k2`, `c + dt k3` and the result
+/// `c + dt/6 k1 + 2 dt/6 k2 + 2 dt/6 k3 + dt/6 k4`, each sum formed by [`Continuous::axpy`]
+/// in this order (what [`Sampled::step`] does with a block's whole state by default).
+#[inline]
+pub fn integrate<T: Real, C: Continuous<T>>(
+    c: &C,
+    next: &mut C,
+    dt: T,
+    method: Method,
+    f: impl Fn(&C) -> C,
+) {
+    match method {
+        Method::Euler => {
+            let k1 = f(c);
+            next.clone_from(c);
+            next.axpy(dt, &k1);
+        }
+        Method::Rk4 => {
+            let half = dt * crate::c::<T>(0.5);
+            let k1 = f(c);
+            next.clone_from(c);
+            next.axpy(half, &k1);
+            let k2 = f(next);
+            next.clone_from(c);
+            next.axpy(half, &k2);
+            let k3 = f(next);
+            next.clone_from(c);
+            next.axpy(dt, &k3);
+            let k4 = f(next);
+            let sixth = dt / crate::c::<T>(6.0);
+            next.clone_from(c);
+            next.axpy(sixth, &k1);
+            next.axpy(sixth * crate::c::<T>(2.0), &k2);
+            next.axpy(sixth * crate::c::<T>(2.0), &k3);
+            next.axpy(sixth, &k4);
+        }
     }
 }
 
@@ -370,39 +453,13 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
             return Err(StepError::NonFiniteOutput);
         }
         observe(&cont, &disc, &out);
-        let f = |c: &B::Cont| self.block.derivative(c, &disc, r, x, &ev);
-        // The advanced state is computed into a scratch `next`; `cont` (the state after the
-        // discrete logic, finite) stays untouched, so a refused advance keeps it without a copy.
-        let mut next = cont.clone();
-        match self.method {
-            Method::Euler => {
-                let k1 = f(&cont);
-                next.axpy(dt, &k1);
-            }
-            Method::Rk4 => {
-                let half = dt * c::<T>(0.5);
-                let k1 = f(&cont);
-                next.axpy(half, &k1);
-                let k2 = f(&next);
-                next.clone_from(&cont);
-                next.axpy(half, &k2);
-                let k3 = f(&next);
-                next.clone_from(&cont);
-                next.axpy(dt, &k3);
-                let k4 = f(&next);
-                let sixth = dt / c::<T>(6.0);
-                next.clone_from(&cont);
-                next.axpy(sixth, &k1);
-                next.axpy(sixth * c::<T>(2.0), &k2);
-                next.axpy(sixth * c::<T>(2.0), &k3);
-                next.axpy(sixth, &k4);
-            }
-        }
-        self.block.constrain(&mut next);
-        // One finiteness check, on the result: commit it, or keep the state after the logic.
-        if next.is_finite() {
-            self.cont = next;
-        } else {
+        // The advance is written straight into `self.cont` (nothing can refuse the sample
+        // any more); `cont`, the state after the discrete logic (finite), is what a refused
+        // advance keeps.
+        let advanced =
+            self.block
+                .advance_sampled(&cont, &disc, r, x, &ev, dt, self.method, &mut self.cont);
+        if !advanced {
             self.cont = cont;
             out.fault = Some(StepError::NonFiniteUpdate);
         }

@@ -308,16 +308,18 @@ pub struct PidParts<T: Real> {
 }
 
 impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
+    /// The integrator that region `region` uses.
     #[inline]
-    fn z_index(&self, region: usize) -> usize {
+    pub(crate) fn z_index(&self, region: usize) -> usize {
         match self.integrator {
             IntegratorPolicy::PerRegion => region,
             IntegratorPolicy::Shared | IntegratorPolicy::ResetOnEntry => 0,
         }
     }
 
+    /// Whether the law has a derivative term (a finite filter coefficient).
     #[inline]
-    fn has_derivative(&self) -> bool {
+    pub(crate) fn has_derivative(&self) -> bool {
         self.derivative_filter.is_finite()
     }
 
@@ -354,6 +356,23 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
         parts: &PidParts<T>,
     ) -> PidCont<T, N, L> {
         let mut d = PidCont::zero();
+        let (dz, dw) = self.derivative_active(&st.w, region, e, parts);
+        d.z[self.z_index(region)] = dz;
+        d.w = dw;
+        d
+    }
+
+    /// The parts of [`Self::derivative`] that can be non-zero: the derivative of the
+    /// integrator `z[self.z_index(region)]` and that of the filter state `w` (zero without a
+    /// derivative term); every other integrator's derivative is zero.
+    #[inline]
+    pub(crate) fn derivative_active(
+        &self,
+        w: &SVector<T, N>,
+        region: usize,
+        e: &SVector<T, N>,
+        parts: &PidParts<T>,
+    ) -> (SVector<T, N>, SVector<T, N>) {
         let ki = &self.gains[region].ki;
         let mut dz = *e;
         if parts.saturated {
@@ -375,11 +394,12 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
                 }
             }
         }
-        d.z[self.z_index(region)] = dz;
-        if self.has_derivative() {
-            d.w = (e - st.w) * self.derivative_filter;
-        }
-        d
+        let dw = if self.has_derivative() {
+            (e - w) * self.derivative_filter
+        } else {
+            SVector::zeros()
+        };
+        (dz, dw)
     }
 
     /// Bumpless transfer onto `new` (the same spec with other gains): moves the integrator of

@@ -13,11 +13,12 @@ use nalgebra::{RowSVector, SVector};
 use super::criteria::Criterion;
 use super::handover::{Latch, MracInit, SwitchDisc};
 use super::identifier::IdentCont;
-use crate::block::{Block, Continuous};
+use crate::block::{Block, Continuous, Method, integrate};
 use crate::limits::{CommandLimits, LimitParams, Limited};
 use crate::mrac::{MracCont, MracLaw, MracSpec};
 use crate::output::IdentEstimate;
 use crate::pid::{PidCont, PidGains, PidParts, PidSpec};
+use crate::projection::project;
 use crate::refmodel::ReferenceModel;
 use crate::shared::{pid_output, sample_regions};
 use crate::{ConfigError, Output, Param, Real, Stage, StepError, c, inf};
@@ -268,6 +269,95 @@ pub struct SwitchEval<T: Real, const N: usize> {
     pub u: T,
     /// Whether (and at which side) the limits changed the blended command.
     pub limited: Limited,
+}
+
+/// The parts of a [`SwitchCont`] that a sampled step moves with the discrete state frozen in
+/// plant region `i`: the reference model, the integrator of region `i`, the derivative filter
+/// (with a derivative term) and the MRAC parameter set of region `i` (while the laws run).
+/// Every other entry's derivative is zero over the step (the identifier is advanced apart, its
+/// derivative reading only itself).
+#[derive(Clone, Copy)]
+struct Moving<T: Real, const N: usize> {
+    xm: SVector<T, N>,
+    z: SVector<T, N>,
+    w: SVector<T, N>,
+    f: RowSVector<T, N>,
+    k: T,
+    /// Whether `w` moves (a derivative term).
+    has_w: bool,
+    /// Whether `f`, `k` move (the laws run).
+    adapt: bool,
+}
+
+impl<T: Real, const N: usize> Continuous<T> for Moving<T, N> {
+    /// The same sums as [`SwitchCont`]'s `axpy` for the entries that move.
+    #[inline]
+    fn axpy(&mut self, a: T, d: &Self) {
+        self.xm.axpy(a, &d.xm, T::one());
+        self.z.axpy(a, &d.z, T::one());
+        if d.has_w {
+            self.w.axpy(a, &d.w, T::one());
+        }
+        if d.adapt {
+            self.f += d.f * a;
+            self.k += a * d.k;
+        }
+    }
+    fn is_finite(&self) -> bool {
+        crate::all_finite(self.xm.iter())
+            && crate::all_finite(self.z.iter())
+            && (!self.has_w || crate::all_finite(self.w.iter()))
+            && (!self.adapt || (crate::all_finite(self.f.iter()) && self.k.is_finite()))
+    }
+}
+
+/// [`MracLaw::derivative_gated`] for the parameter set `(f, k)` of plant region `region` (the
+/// set `law.set(region)`, the only one it moves): the same operations in the same order, without
+/// building and copying the whole [`MracCont`].
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn set_derivative<T: Real, const N: usize, const L: usize>(
+    law: &MracLaw<T, N, L>,
+    f: &RowSVector<T, N>,
+    k: T,
+    region: usize,
+    e: &SVector<T, N>,
+    x: &SVector<T, N>,
+    r: T,
+    gate: Limited,
+) -> (RowSVector<T, N>, T) {
+    let spec = law.spec();
+    if spec.dead_zone > T::zero() && e.norm() <= spec.dead_zone {
+        return (RowSVector::zeros(), T::zero());
+    }
+    let mut s = law.signal(region, e);
+    let sigma = spec.sigma;
+    let gf = spec.gamma_f[region];
+    let gk = spec.gamma_k[region];
+    if gate != Limited::No {
+        let push = s * (gf * x.norm_squared() + gk * r * r);
+        if (gate == Limited::Upper && push > T::zero())
+            || (gate == Limited::Lower && push < T::zero())
+        {
+            s = T::zero();
+        }
+    }
+    let mut df = RowSVector::zeros();
+    for j in 0..N {
+        let raw = gf * (s * x[j] - sigma * f[j]);
+        df[j] = project(f[j], raw, spec.f_min[j], spec.f_max[j]);
+    }
+    let raw = gk * (s * r - sigma * k);
+    (df, project(k, raw, spec.k_min, spec.k_max))
+}
+
+/// `v + 0` for every entry: what adding a zero derivative `a * 0 = +0` (with `a >= 0`) any
+/// number of times gives (`v` itself, except `-0` which becomes `+0`).
+#[inline]
+fn plus_zero<T: Real, const R: usize, const C: usize>(m: &mut nalgebra::SMatrix<T, R, C>) {
+    for v in m.iter_mut() {
+        *v += T::zero();
+    }
 }
 
 impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H> {
@@ -553,6 +643,99 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
     fn constrain(&self, cont: &mut Self::Cont) {
         self.mrac.constrain(&mut cont.mrac);
         cont.ident.constrain(&self.spec.criterion);
+    }
+
+    /// The sampled advance on the entries that move ([`Moving`], and the identifier when it
+    /// runs), with the same operations in the same order as the default whole-state
+    /// [`crate::block::integrate`]: each entry of the result is `c + a1 d1 + ...` over its own
+    /// derivatives, and an entry whose derivative is zero at every stage (another region's
+    /// integrator or parameter set, `w` without a derivative term) comes out as `c + 0`, which
+    /// is what the whole-state sums of `+0` give. The finiteness test covers the entries that
+    /// moved: the others are `c + 0` of a finite `c`, then clamped to their bounds.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn advance_sampled(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        eval: &Self::Eval,
+        dt: T,
+        method: Method,
+        next: &mut Self::Cont,
+    ) -> bool {
+        let i = disc.regions.region;
+        let j = disc.regions.ref_region;
+        let zi = self.pid.z_index(i);
+        let s = self.mrac.set(i);
+        let has_w = self.pid.has_derivative();
+        let adapt = disc.stage[i] == Stage::Mrac || self.spec.adapt_in_pid;
+        let gate = self.spec.limits.gate(eval.limited);
+        let start = Moving {
+            xm: cont.xm,
+            z: cont.pid.z[zi],
+            w: cont.pid.w,
+            f: cont.mrac.f[s],
+            k: cont.mrac.k[s],
+            has_w,
+            adapt,
+        };
+        let f = |m: &Moving<T, N>| {
+            let e = m.xm - x;
+            let (dz, dw) = self.pid.derivative_active(&m.w, i, &e, &eval.parts);
+            let (df, dk) = if adapt {
+                set_derivative(&self.mrac, &m.f, m.k, i, &e, x, r, gate)
+            } else {
+                (RowSVector::zeros(), T::zero())
+            };
+            Moving {
+                xm: self.rm.derivative(j, &m.xm, r),
+                z: dz,
+                w: dw,
+                f: df,
+                k: dk,
+                has_w,
+                adapt,
+            }
+        };
+        let mut moved = start;
+        integrate(&start, &mut moved, dt, method, f);
+        // The entries that did not move: `c + 0`.
+        *next = *cont;
+        for z in next.pid.z.iter_mut() {
+            plus_zero(z);
+        }
+        for f in next.mrac.f.iter_mut() {
+            plus_zero(f);
+        }
+        for k in next.mrac.k.iter_mut() {
+            *k += T::zero();
+        }
+        next.xm = moved.xm;
+        next.pid.z[zi] = moved.z;
+        if has_w {
+            next.pid.w = moved.w;
+        } else {
+            plus_zero(&mut next.pid.w);
+        }
+        if adapt {
+            next.mrac.f[s] = moved.f;
+            next.mrac.k[s] = moved.k;
+        }
+        // As in `derivative`: the identifier moves with its criterion.
+        if let Criterion::Identifier { .. } = self.spec.criterion {
+            let crit = &self.spec.criterion;
+            integrate(&cont.ident, &mut next.ident, dt, method, |id| {
+                id.derivative(crit, i, x, eval.u)
+            });
+        }
+        self.constrain(next);
+        crate::all_finite(next.xm.iter())
+            && crate::all_finite(next.pid.z[zi].iter())
+            && (!has_w || crate::all_finite(next.pid.w.iter()))
+            && (!adapt || (crate::all_finite(next.mrac.f[s].iter()) && next.mrac.k[s].is_finite()))
+            && next.ident.is_finite()
     }
 
     fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {

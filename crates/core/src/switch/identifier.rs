@@ -119,13 +119,17 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, 
             *x += a * *dx;
         }
     }
+    /// Whether every entry of a running identifier is finite; an inactive one (the state
+    /// without the identifier criterion, all zero) is not part of the controller's state:
+    /// `axpy` never moves it and nothing reads it, so it is not tested.
     fn is_finite(&self) -> bool {
-        self.xn_hat.is_finite()
-            & crate::all_finite(self.a.iter().flat_map(|a| a.iter()))
-            & crate::all_finite(&self.b)
-            & crate::all_finite(self.paa.iter().flat_map(|p| p.iter()))
-            & crate::all_finite(self.pab.iter().flat_map(|p| p.iter()))
-            & crate::all_finite(&self.pbb)
+        !self.active
+            || (self.xn_hat.is_finite()
+                & crate::all_finite(self.a.iter().flat_map(|a| a.iter()))
+                & crate::all_finite(&self.b)
+                & crate::all_finite(self.paa.iter().flat_map(|p| p.iter()))
+                & crate::all_finite(self.pab.iter().flat_map(|p| p.iter()))
+                & crate::all_finite(&self.pbb))
     }
 }
 

@@ -1,0 +1,307 @@
+//! The switch controller's own sampled advance (`Block::advance_sampled`, which integrates only
+//! the entries that move) against the whole-state default of `Block` (`block::integrate` with
+//! `Block::derivative` on the whole `SwitchCont`, the code every `Sampled::step` ran before):
+//! bit for bit, the state and the output after every sample, for every setting that changes
+//! which entries move (criteria, identifier with gradient and RLS, integrator policy,
+//! derivative filter, output and command limits, adaptation in the PID stage, shared sets, dead
+//! zone, leakage, projection, signed zeros in the initial parameters), RK4 and Euler, `f64`
+//! and `f32`, in closed loop with the plant `eq43` and on random inputs with periods that make
+//! the advance overflow.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use common::{XorShift, c, col, fingerprint, mrac_spec, pid_spec, ref_model, row};
+use nalgebra::{SVector, Vector2};
+use pwlctl_core::block::Block;
+use pwlctl_core::limits::CommandLimits;
+use pwlctl_core::prelude::*;
+use pwlctl_core::switch::{Criterion, Latch, MracInit, Rls, SwitchCont, SwitchDisc, SwitchEval};
+
+/// A switch controller whose `advance_sampled` is the trait's default: every other method is
+/// the switch's own.
+#[derive(Clone)]
+struct Whole<T: Real>(Switch<T, 2, 2, 1>);
+
+impl<T: Real> Block<T, 2> for Whole<T> {
+    type Cont = SwitchCont<T, 2, 2>;
+    type Disc = SwitchDisc<T, 2, 2>;
+    type Eval = SwitchEval<T, 2>;
+    fn initial(&self) -> (Self::Cont, Self::Disc) {
+        self.0.initial()
+    }
+    fn sample(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        dt: T,
+        r: T,
+        x: &SVector<T, 2>,
+    ) -> Result<(), StepError> {
+        self.0.sample(cont, disc, dt, r, x)
+    }
+    fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, 2>) -> Self::Eval {
+        self.0.eval(cont, disc, r, x)
+    }
+    fn u(&self, eval: &Self::Eval) -> T {
+        self.0.u(eval)
+    }
+    fn derivative(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, 2>,
+        eval: &Self::Eval,
+    ) -> Self::Cont {
+        self.0.derivative(cont, disc, r, x, eval)
+    }
+    fn output(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, 2>,
+        eval: &Self::Eval,
+    ) -> Output<T, 2> {
+        self.0.output(cont, disc, r, x, eval)
+    }
+    fn constrain(&self, cont: &mut Self::Cont) {
+        self.0.constrain(cont);
+    }
+}
+
+/// The settings compared: each changes which entries of the state move in a step.
+fn variants<T: Real>() -> Vec<(&'static str, Switch<T, 2, 2, 1>)> {
+    let rm = ref_model::<T>;
+    let build = |pid: PidSpec<T, 2, 2>, mrac: MracSpec<T, 2, 2>, spec: SwitchSpec<T>| {
+        Switch::try_new(rm(), pid, mrac, spec).unwrap()
+    };
+    let pid_d = PidSpec {
+        gains: [
+            PidGains::pid(row(20.0, 1.0), row(10.0, 1.0), row(0.5, 0.1)),
+            PidGains::pid(row(15.0, 3.0), row(2.0, 2.0), row(0.2, 0.3)),
+        ],
+        derivative_filter: c(50.0),
+        u_min: c(-2.0),
+        u_max: c(2.0),
+        anti_windup: AntiWindup::BackCalculation {
+            tracking_time: c(0.3),
+        },
+        integrator: IntegratorPolicy::PerRegion,
+    };
+    let pid_clamped = PidSpec {
+        u_min: c(-1.5),
+        u_max: c(1.5),
+        integrator: IntegratorPolicy::ResetOnEntry,
+        ..pid_spec()
+    };
+    // Signed zeros in the initial parameters: the entries a step does not move must still come
+    // out as the whole-state sums `-0 + 0 = +0` give them.
+    let mut mrac_zeros = mrac_spec::<T>();
+    mrac_zeros.f0 = [row(-0.0, 0.0), row(0.0, -0.0)];
+    mrac_zeros.k0 = [c(-0.0), c(-0.0)];
+    let mut mrac_robust = mrac_spec::<T>().with_bounds(c(-3.0), c(3.0));
+    mrac_robust.sigma = c(0.1);
+    mrac_robust.dead_zone = c(0.02);
+    mrac_robust.gamma_f = [c(5.0), c(2.0)];
+    mrac_robust.gamma_k = [c(3.0), c(0.5)];
+    let mut mrac_shared = mrac_spec::<T>();
+    mrac_shared.sharing = ParamSharing::Shared;
+    let limits = CommandLimits::range(c(-1.0), c(1.2)).with_rate_limit(c(20.0));
+    let rls = Criterion::Identifier {
+        eps_id: c(0.05),
+        lambda: c(20.0),
+        gamma: c(200.0),
+        b_min: c(0.5),
+        a0: T::zero(),
+        b0: c(4.0),
+        rls: Some(Rls {
+            forgetting: c(0.5),
+            p0: c(10.0),
+            p_max: c(100.0),
+        }),
+    };
+    vec![
+        ("paper", build(pid_spec(), mrac_spec(), SwitchSpec::paper())),
+        (
+            "paper, signed zeros",
+            build(pid_spec(), mrac_zeros, SwitchSpec::paper()),
+        ),
+        (
+            "residual, no adaptation in PID, zero init",
+            build(
+                pid_clamped,
+                mrac_spec(),
+                SwitchSpec {
+                    adapt_in_pid: false,
+                    mrac_init: MracInit::Zero,
+                    latch: Latch::RestartOnEntry,
+                    // Without adaptation in the PID stage `F = 0` never passes the residual
+                    // test: the time-out hands over.
+                    t_max: c(0.5),
+                    ..SwitchSpec::residual()
+                },
+            ),
+        ),
+        (
+            "identifier (gradient)",
+            build(
+                pid_spec(),
+                mrac_spec(),
+                SwitchSpec {
+                    t_max: c(8.0),
+                    ..SwitchSpec::identifier()
+                },
+            ),
+        ),
+        (
+            "identifier (RLS), derivative term, limits",
+            build(
+                pid_d,
+                mrac_robust,
+                SwitchSpec {
+                    criterion: rls,
+                    limits,
+                    t_max: c(3.0),
+                    ..SwitchSpec::identifier()
+                },
+            ),
+        ),
+        (
+            "paper, shared set, robust laws, limits without protection",
+            build(
+                pid_d,
+                mrac_robust,
+                SwitchSpec {
+                    limits: limits.with_protection(false),
+                    t_blend: c(0.2),
+                    ..SwitchSpec::paper()
+                },
+            ),
+        ),
+        (
+            "paper, shared set, command limits",
+            build(
+                pid_spec(),
+                mrac_shared,
+                SwitchSpec {
+                    limits,
+                    t_max: c(1.0),
+                    ..SwitchSpec::paper()
+                },
+            ),
+        ),
+    ]
+}
+
+/// `Debug` of an output and of the controller's state: every float printed exactly.
+fn trace<T: Real, B>(ctl: &Sampled<T, 2, B>, out: &Result<Output<T, 2>, StepError>) -> String
+where
+    B: Block<T, 2, Cont = SwitchCont<T, 2, 2>, Disc = SwitchDisc<T, 2, 2>>,
+{
+    format!("{out:?} || {}", fingerprint(ctl))
+}
+
+/// The two forms on the same inputs, compared after every sample.
+fn compare<T: Real>(name: &str, method: Method, inputs: &[(T, SVector<T, 2>, T)]) {
+    for (variant, switch) in variants::<T>() {
+        let mut own = Sampled::new(switch, method);
+        let mut whole = Sampled::new(Whole(switch), method);
+        for (k, (r, x, dt)) in inputs.iter().enumerate() {
+            let a = own.step(*r, x, *dt);
+            let b = whole.step(*r, x, *dt);
+            assert_eq!(
+                trace(&own, &a),
+                trace(&whole, &b),
+                "{name}, {variant}, {method:?}: sample {k}"
+            );
+        }
+    }
+}
+
+/// Closed loop with the plant `eq43` (RK4, 10 ms, 4,001 samples of Case 1 and a faster
+/// reference): handovers, region changes, saturation.
+#[test]
+fn closed_loop_bit_identical() {
+    for method in [Method::Rk4, Method::Euler] {
+        for (variant, switch) in variants::<f64>() {
+            let mut own = Sampled::new(switch, method);
+            let mut whole = Sampled::new(Whole(switch), method);
+            let mut x = Vector2::new(0.0, 0.0);
+            let mut handovers = 0;
+            for k in 0..4001 {
+                let r = if (k / 250) % 2 == 0 {
+                    common::case1_r(k)
+                } else {
+                    0.3 * common::case1_r(k)
+                };
+                let a = own.step(r, &x, 0.01);
+                let b = whole.step(r, &x, 0.01);
+                assert_eq!(
+                    trace(&own, &a),
+                    trace(&whole, &b),
+                    "{variant}, {method:?}: sample {k}"
+                );
+                let Ok(out) = a else {
+                    panic!("{variant}, {method:?}: sample {k} refused: {a:?}")
+                };
+                handovers += usize::from(out.handover);
+                x = common::Eq43::rk4(&x, out.u, 0.01);
+            }
+            // The comparison covers both stages: some region handed over.
+            assert!(handovers > 0, "{variant}, {method:?}: no handover");
+        }
+    }
+}
+
+/// Seeded random inputs as in the step benchmark, with now and then a period so long that the
+/// advance overflows (refused: `NonFiniteUpdate`) and now and then a non-finite input.
+fn random_inputs<T: Real>(seed: u64, len: usize) -> Vec<(T, SVector<T, 2>, T)> {
+    let mut rng = XorShift(seed);
+    (0..len)
+        .map(|_| {
+            let r = if rng.next_u64() & 1 == 0 { 1.0 } else { -1.0 };
+            let x1 = rng.uniform(-0.3, 0.5);
+            let x2 = rng.uniform(-3.0, 3.0);
+            let dt = match rng.next_u64() % 64 {
+                0 => 1e30,
+                1 => 1e200,
+                2 => 1e-7,
+                _ => 0.01,
+            };
+            let x2 = if rng.next_u64().is_multiple_of(128) {
+                f64::NAN
+            } else {
+                x2
+            };
+            (c::<T>(r), col::<T>(x1, x2), c::<T>(dt))
+        })
+        .collect()
+}
+
+#[test]
+fn random_inputs_bit_identical_f64() {
+    let inputs = random_inputs::<f64>(0x5eed_2017_0043, 3000);
+    // The overflowing periods are refused in both forms, not skipped by the inputs.
+    let mut ctl = Sampled::new(variants::<f64>()[0].1, Method::Rk4);
+    let faults = inputs
+        .iter()
+        .filter(|(r, x, dt)| {
+            ctl.step(*r, x, *dt)
+                .is_ok_and(|o| o.fault == Some(StepError::NonFiniteUpdate))
+        })
+        .count();
+    assert!(faults > 0, "no refused advance in the inputs");
+    for method in [Method::Rk4, Method::Euler] {
+        compare("f64", method, &inputs);
+    }
+}
+
+#[test]
+fn random_inputs_bit_identical_f32() {
+    let inputs = random_inputs::<f32>(0x0bad_5eed_0017, 3000);
+    for method in [Method::Rk4, Method::Euler] {
+        compare("f32", method, &inputs);
+    }
+}
