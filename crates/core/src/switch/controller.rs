@@ -442,6 +442,38 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
         Ok(Self { pid, ..*self })
     }
 
+    /// The derivative of the moving entries ([`Moving`]) in plant region `i`, reference-model
+    /// region `j`: the entries [`Block::derivative`] computes for them.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn moving_derivative(
+        &self,
+        m: &Moving<T, N>,
+        i: usize,
+        j: usize,
+        r: T,
+        x: &SVector<T, N>,
+        eval: &SwitchEval<T, N>,
+        gate: Limited,
+    ) -> Moving<T, N> {
+        let e = m.xm - x;
+        let (dz, dw) = self.pid.derivative_active(&m.w, i, &e, &eval.parts);
+        let (df, dk) = if m.adapt {
+            set_derivative(&self.mrac, &m.f, m.k, i, &e, x, r, gate)
+        } else {
+            (RowSVector::zeros(), T::zero())
+        };
+        Moving {
+            xm: self.rm.derivative(j, &m.xm, r),
+            z: dz,
+            w: dw,
+            f: df,
+            k: dk,
+            has_w: m.has_w,
+            adapt: m.adapt,
+        }
+    }
+
     /// The certainty-equivalence gains of region `i` from the identifier's estimate: the
     /// least-squares solution of (8) with the known shift rows, `F_i = (a_m,n - a_hat) / b_hat`,
     /// `K_i = b_m,n / b_hat` (`a_m,n`, `b_m,n`: the last rows of `A_mi`, `b_mi`).
@@ -681,24 +713,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             has_w,
             adapt,
         };
-        let f = |m: &Moving<T, N>| {
-            let e = m.xm - x;
-            let (dz, dw) = self.pid.derivative_active(&m.w, i, &e, &eval.parts);
-            let (df, dk) = if adapt {
-                set_derivative(&self.mrac, &m.f, m.k, i, &e, x, r, gate)
-            } else {
-                (RowSVector::zeros(), T::zero())
-            };
-            Moving {
-                xm: self.rm.derivative(j, &m.xm, r),
-                z: dz,
-                w: dw,
-                f: df,
-                k: dk,
-                has_w,
-                adapt,
-            }
-        };
+        let f = |m: &Moving<T, N>| self.moving_derivative(m, i, j, r, x, eval, gate);
         let mut moved = start;
         integrate(&start, &mut moved, dt, method, f);
         // The entries that did not move: `c + 0`.
