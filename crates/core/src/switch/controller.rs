@@ -290,8 +290,9 @@ struct Moving<T: Real, const N: usize> {
 }
 
 impl<T: Real, const N: usize> Continuous<T> for Moving<T, N> {
-    /// The same sums as [`SwitchCont`]'s `axpy` for the entries that move.
-    #[inline]
+    /// The same sums as [`SwitchCont`]'s `axpy` for the entries that move. Out of line: eight
+    /// inlined copies (Euler and RK4) cost about 1 KB of firmware flash for a few instructions.
+    #[inline(never)]
     fn axpy(&mut self, a: T, d: &Self) {
         self.xm.axpy(a, &d.xm, T::one());
         self.z.axpy(a, &d.z, T::one());
@@ -349,6 +350,26 @@ fn set_derivative<T: Real, const N: usize, const L: usize>(
     }
     let raw = gk * (s * r - sigma * k);
     (df, project(k, raw, spec.k_min, spec.k_max))
+}
+
+/// The identifier's part of the sampled advance (its derivative reads only itself), out of
+/// line: the step without the identifier criterion does not carry its code inline (about 1 KB
+/// of firmware flash).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn integrate_ident<T: Real, const N: usize, const L: usize>(
+    ident: &IdentCont<T, N, L>,
+    next: &mut IdentCont<T, N, L>,
+    criterion: &Criterion<T>,
+    i: usize,
+    x: &SVector<T, N>,
+    u: T,
+    dt: T,
+    method: Method,
+) {
+    integrate(ident, next, dt, method, |id| {
+        id.derivative(criterion, i, x, u)
+    });
 }
 
 /// `v + 0` for every entry: what adding a zero derivative `a * 0 = +0` (with `a >= 0`) any
@@ -741,9 +762,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         // As in `derivative`: the identifier moves with its criterion.
         if let Criterion::Identifier { .. } = self.spec.criterion {
             let crit = &self.spec.criterion;
-            integrate(&cont.ident, &mut next.ident, dt, method, |id| {
-                id.derivative(crit, i, x, eval.u)
-            });
+            integrate_ident(&cont.ident, &mut next.ident, crit, i, x, eval.u, dt, method);
         }
         self.constrain(next);
         crate::all_finite(next.xm.iter())

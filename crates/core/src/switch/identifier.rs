@@ -93,7 +93,9 @@ pub struct IdentCont<T: Real, const N: usize, const L: usize> {
 }
 
 impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, L> {
-    #[inline]
+    // Out of line: the sampled switch step calls it eight times (Euler and RK4) when the
+    // identifier runs, and inlined copies of its loops cost firmware flash.
+    #[inline(never)]
     fn axpy(&mut self, a: T, d: &Self) {
         // The derivative says which parts move: an unused identifier costs nothing in a step.
         if !d.active {
