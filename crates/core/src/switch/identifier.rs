@@ -93,7 +93,9 @@ pub struct IdentCont<T: Real, const N: usize, const L: usize> {
 }
 
 impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, L> {
-    #[inline]
+    // Out of line: the sampled switch step calls it eight times (Euler and RK4) when the
+    // identifier runs, and inlined copies of its loops cost firmware flash.
+    #[inline(never)]
     fn axpy(&mut self, a: T, d: &Self) {
         // The derivative says which parts move: an unused identifier costs nothing in a step.
         if !d.active {
@@ -119,13 +121,17 @@ impl<T: Real, const N: usize, const L: usize> Continuous<T> for IdentCont<T, N, 
             *x += a * *dx;
         }
     }
+    /// Whether every entry of a running identifier is finite; an inactive one (the state
+    /// without the identifier criterion, all zero) is not part of the controller's state:
+    /// `axpy` never moves it and nothing reads it, so it is not tested.
     fn is_finite(&self) -> bool {
-        self.xn_hat.is_finite()
-            & crate::all_finite(self.a.iter().flat_map(|a| a.iter()))
-            & crate::all_finite(&self.b)
-            & crate::all_finite(self.paa.iter().flat_map(|p| p.iter()))
-            & crate::all_finite(self.pab.iter().flat_map(|p| p.iter()))
-            & crate::all_finite(&self.pbb)
+        !self.active
+            || (self.xn_hat.is_finite()
+                & crate::all_finite(self.a.iter().flat_map(|a| a.iter()))
+                & crate::all_finite(&self.b)
+                & crate::all_finite(self.paa.iter().flat_map(|p| p.iter()))
+                & crate::all_finite(self.pab.iter().flat_map(|p| p.iter()))
+                & crate::all_finite(&self.pbb))
     }
 }
 
