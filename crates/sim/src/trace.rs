@@ -1271,7 +1271,8 @@ mod tests {
     fn decimation_keeps_the_last_sample() {
         let mut d = Decimated::new(1, 3, 10, &[]);
         for k in 0..8 {
-            let mut s = sample(k as f64, &[k as f64], None);
+            let x = [k as f64];
+            let mut s = sample(k as f64, &x, None);
             // No hand-over: a sample with one is always kept (the test below).
             s.handover = false;
             d.record(&s);
