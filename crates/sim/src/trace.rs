@@ -925,10 +925,10 @@ const QUEUE: usize = 4;
 
 impl<W: Write + Send> CsvWriter<W> {
     /// Moves the formatting and the writing to a new thread of `scope`: the returned recorder
-    /// copies each sample into a block of [`SAMPLES_PER_BLOCK`] samples (into reused memory,
+    /// copies each sample into a block of `SAMPLES_PER_BLOCK` samples (into reused memory,
     /// no allocation per sample) and hands full blocks over a bounded queue, so the run and the
     /// formatting overlap on two cores and the memory stays bounded (the run waits when the
-    /// writer is [`QUEUE`] blocks behind). The file is the same byte for byte as with
+    /// writer is `QUEUE` blocks behind). The file is the same byte for byte as with
     /// [`CsvWriter`] on the run's thread. After a write error the thread stops and the
     /// recorder drops what it is given; [`CsvThread::finish`] returns the error.
     ///

@@ -698,7 +698,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         cont.ident.constrain(&self.spec.criterion);
     }
 
-    /// The sampled advance on the entries that move ([`Moving`], and the identifier when it
+    /// The sampled advance on the entries that move (`Moving`, and the identifier when it
     /// runs), with the same operations in the same order as the default whole-state
     /// [`crate::block::integrate`]: each entry of the result is `c + a1 d1 + ...` over its own
     /// derivatives, and an entry whose derivative is zero at every stage (another region's
