@@ -377,11 +377,32 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
         gate: Limited,
     ) -> MracCont<T, N, L> {
         let mut d = MracCont::zero();
+        let k = self.set(region);
+        let (df, dk) = self.derivative_set(&st.f[k], st.k[k], region, e, x, r, gate);
+        d.f[k] = df;
+        d.k[k] = dk;
+        d
+    }
+
+    /// The derivative of the one parameter set [`Self::derivative_gated`] moves, `(f, k)` being
+    /// the set `self.set(region)`: what a caller that integrates only that set needs (the
+    /// switch's sampled advance), without building the whole [`MracCont`].
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub fn derivative_set(
+        &self,
+        f: &RowSVector<T, N>,
+        k: T,
+        region: usize,
+        e: &SVector<T, N>,
+        x: &SVector<T, N>,
+        r: T,
+        gate: Limited,
+    ) -> (RowSVector<T, N>, T) {
         // The dead zone first: without one (the usual case) no norm is computed.
         if self.spec.dead_zone > T::zero() && e.norm() <= self.spec.dead_zone {
-            return d;
+            return (RowSVector::zeros(), T::zero());
         }
-        let k = self.set(region);
         let mut s = self.signal(region, e);
         let sigma = self.spec.sigma;
         let gf = self.spec.gamma_f[region];
@@ -394,13 +415,13 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
                 s = T::zero();
             }
         }
+        let mut df = RowSVector::zeros();
         for j in 0..N {
-            let raw = gf * (s * x[j] - sigma * st.f[k][j]);
-            d.f[k][j] = project(st.f[k][j], raw, self.spec.f_min[j], self.spec.f_max[j]);
+            let raw = gf * (s * x[j] - sigma * f[j]);
+            df[j] = project(f[j], raw, self.spec.f_min[j], self.spec.f_max[j]);
         }
-        let raw = gk * (s * r - sigma * st.k[k]);
-        d.k[k] = project(st.k[k], raw, self.spec.k_min, self.spec.k_max);
-        d
+        let raw = gk * (s * r - sigma * k);
+        (df, project(k, raw, self.spec.k_min, self.spec.k_max))
     }
 
     /// Clamps every parameter into its projection box.

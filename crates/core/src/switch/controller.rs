@@ -18,7 +18,6 @@ use crate::limits::{CommandLimits, LimitParams, Limited};
 use crate::mrac::{MracCont, MracLaw, MracSpec};
 use crate::output::IdentEstimate;
 use crate::pid::{PidCont, PidGains, PidParts, PidSpec};
-use crate::projection::project;
 use crate::refmodel::ReferenceModel;
 use crate::shared::{pid_output, sample_regions};
 use crate::{ConfigError, Output, Param, Real, Stage, StepError, c, inf};
@@ -312,46 +311,6 @@ impl<T: Real, const N: usize> Continuous<T> for Moving<T, N> {
     }
 }
 
-/// [`MracLaw::derivative_gated`] for the parameter set `(f, k)` of plant region `region` (the
-/// set `law.set(region)`, the only one it moves): the same operations in the same order, without
-/// building and copying the whole [`MracCont`].
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn set_derivative<T: Real, const N: usize, const L: usize>(
-    law: &MracLaw<T, N, L>,
-    f: &RowSVector<T, N>,
-    k: T,
-    region: usize,
-    e: &SVector<T, N>,
-    x: &SVector<T, N>,
-    r: T,
-    gate: Limited,
-) -> (RowSVector<T, N>, T) {
-    let spec = law.spec();
-    if spec.dead_zone > T::zero() && e.norm() <= spec.dead_zone {
-        return (RowSVector::zeros(), T::zero());
-    }
-    let mut s = law.signal(region, e);
-    let sigma = spec.sigma;
-    let gf = spec.gamma_f[region];
-    let gk = spec.gamma_k[region];
-    if gate != Limited::No {
-        let push = s * (gf * x.norm_squared() + gk * r * r);
-        if (gate == Limited::Upper && push > T::zero())
-            || (gate == Limited::Lower && push < T::zero())
-        {
-            s = T::zero();
-        }
-    }
-    let mut df = RowSVector::zeros();
-    for j in 0..N {
-        let raw = gf * (s * x[j] - sigma * f[j]);
-        df[j] = project(f[j], raw, spec.f_min[j], spec.f_max[j]);
-    }
-    let raw = gk * (s * r - sigma * k);
-    (df, project(k, raw, spec.k_min, spec.k_max))
-}
-
 /// The identifier's part of the sampled advance (its derivative reads only itself), out of
 /// line: the step without the identifier criterion does not carry its code inline (about 1 KB
 /// of firmware flash).
@@ -480,7 +439,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
         let e = m.xm - x;
         let (dz, dw) = self.pid.derivative_active(&m.w, i, &e, &eval.parts);
         let (df, dk) = if m.adapt {
-            set_derivative(&self.mrac, &m.f, m.k, i, &e, x, r, gate)
+            self.mrac.derivative_set(&m.f, m.k, i, &e, x, r, gate)
         } else {
             (RowSVector::zeros(), T::zero())
         };
