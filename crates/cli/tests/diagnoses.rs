@@ -277,6 +277,47 @@ fn identifier_on_a_plant_not_in_companion_form_is_warned() {
 }
 
 #[test]
+fn switch_limits_wider_than_the_pids_are_warned() {
+    let d = tmp("windup");
+    // three-region.toml: PID limits [-20, 20] with back-calculation; the switch limits at 5
+    // above (the PID's 20 is wider: warned) and at -30 below (the PID's -20 is tighter: not).
+    let f = three_region(
+        &d,
+        "windup",
+        &[(
+            "criterion = \"residual\"\neps_rel = 0.05",
+            "criterion = \"residual\"\neps_rel = 0.05\nu_max = 5.0\nu_min = -30.0",
+        )],
+    );
+    let o = pwlctl(&["validate", f.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let e = text(&o.stderr);
+    assert!(
+        e.contains("controller.switch.u_max = 5 limits the command")
+            && e.contains("controller.pid.u_max = 20"),
+        "{e}"
+    );
+    assert!(
+        !e.contains("u_min"),
+        "the PID's lower limit is the tighter: {e}"
+    );
+    // The same limits on the PID: nothing to warn about.
+    let f = three_region(
+        &d,
+        "windup-ok",
+        &[
+            (
+                "criterion = \"residual\"\neps_rel = 0.05",
+                "criterion = \"residual\"\neps_rel = 0.05\nu_max = 5.0",
+            ),
+            ("u_max = 20.0", "u_max = 5.0"),
+        ],
+    );
+    let e = text(&pwlctl(&["validate", f.to_str().unwrap()]).stderr);
+    assert!(!e.contains("winds up"), "{e}");
+}
+
+#[test]
 fn a_window_outside_the_run_is_warned_and_listed() {
     let d = tmp("window");
     let f = three_region(

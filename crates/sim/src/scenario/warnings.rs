@@ -239,6 +239,7 @@ impl Scenario {
         }
         self.partition_warnings(&mut out);
         self.identifier_warnings(&mut out);
+        self.windup_warnings(&mut out);
         let t_end = self.simulation.t_end();
         for k in self.empty_windows() {
             let w = &self.windows[k + 1];
@@ -338,6 +339,39 @@ impl Scenario {
                     ""
                 }
             ));
+        }
+    }
+
+    /// The switch limits its command, but the PID stage's integrator knows only the PID's own
+    /// limits (`docs/scenario-format.md`, `[controller.switch]`): with wider ones it winds up
+    /// while the switch holds the command at its limit.
+    fn windup_warnings(&self, out: &mut Vec<String>) {
+        let Some(pid) = &self.controller.pid else {
+            return;
+        };
+        let switch = self.controller.kind == ControllerKind::Switch || self.controller.switch_given;
+        if !switch
+            || !pid
+                .region
+                .iter()
+                .any(|r| r.ki.iter().any(|k| k.abs() > 0.0))
+        {
+            return;
+        }
+        let sw = &self.controller.switch.limits;
+        for (side, s, p, wider) in [
+            ("u_max", sw.u_max, pid.u_max, pid.u_max > sw.u_max),
+            ("u_min", sw.u_min, pid.u_min, pid.u_min < sw.u_min),
+        ] {
+            if wider {
+                out.push(format!(
+                    "controller.switch.{side} = {} limits the command, but the PID stage's                      integrator is limited only by controller.pid.{side} = {}: it winds up while                      the switch holds the command at {}; set controller.pid.{side} to {} or                      tighter for the PID's anti-windup to act",
+                    num(s),
+                    num(p),
+                    num(s),
+                    num(s)
+                ));
+            }
         }
     }
 
