@@ -9,7 +9,7 @@ use pyo3::types::{PyDict, PyList};
 
 use pwlctl_sim::metrics::{Window, metrics};
 use pwlctl_sim::runner;
-use pwlctl_sim::scenario::{ControllerKind, Scenario};
+use pwlctl_sim::scenario::{ControllerKind, Edit, Scenario};
 use pwlctl_sim::solver::RunResult;
 use pwlctl_sim::trace::{Signal, Trace};
 
@@ -392,22 +392,69 @@ impl PyScenario {
         self.inner.regions.clone()
     }
 
-    /// Pickling (for `multiprocessing`, Dask tasks): the file's text, its folder and name.
+    /// Pickling (for `multiprocessing`, Dask tasks): the file's text with every override
+    /// applied, its folder and name, and the overrides (which the copy's provenance names).
     #[allow(clippy::type_complexity)]
     fn __reduce__<'py>(
         &self,
         py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyAny>, (String, Option<PathBuf>, String, bool))> {
-        let from_toml = py.get_type::<Self>().getattr("from_toml")?;
+    ) -> PyResult<(Bound<'py, PyAny>, (String, Option<PathBuf>, String, String))> {
+        let unpickle = py.get_type::<Self>().getattr("_from_pickle")?;
+        let edits: Vec<toml::Value> = self
+            .inner
+            .edits()
+            .iter()
+            .map(|e| {
+                let mut t = toml::Table::new();
+                t.insert("path".into(), toml::Value::String(e.path()));
+                t.insert("value".into(), e.value());
+                toml::Value::Table(t)
+            })
+            .collect();
+        let mut doc = toml::Table::new();
+        doc.insert("edits".into(), toml::Value::Array(edits));
+        let edits = toml::to_string(&doc)
+            .map_err(|e| key_error(py, &self.inner.file, "-", &e.to_string()))?;
         Ok((
-            from_toml,
+            unpickle,
             (
                 self.to_toml(py)?,
                 self.inner.dir.clone(),
                 self.inner.file.clone(),
-                false,
+                edits,
             ),
         ))
+    }
+
+    /// The other half of `__reduce__`: the scenario of `text` (its overrides applied) recording
+    /// the overrides `edits` (TOML: `edits = [{path = ..., value = ...}, ...]`).
+    #[staticmethod]
+    fn _from_pickle(
+        py: Python<'_>,
+        text: &str,
+        base: Option<PathBuf>,
+        file: &str,
+        edits: &str,
+    ) -> PyResult<Self> {
+        let sc =
+            Scenario::from_text(text, file, base.as_deref()).map_err(|e| scenario_error(py, &e))?;
+        let bad = |r: &str| key_error(py, file, "-", &format!("a pickled scenario's edits: {r}"));
+        let doc: toml::Table = toml::from_str(edits).map_err(|e| bad(e.message()))?;
+        let list = doc
+            .get("edits")
+            .and_then(toml::Value::as_array)
+            .ok_or_else(|| bad("no `edits` array"))?;
+        let mut out = Vec::with_capacity(list.len());
+        for e in list {
+            let path = e.get("path").and_then(toml::Value::as_str);
+            match (path, e.get("value")) {
+                (Some(p), Some(v)) => out.push(Edit::Set(p.to_string(), v.clone())),
+                _ => return Err(bad("an entry without `path` and `value`")),
+            }
+        }
+        Ok(Self {
+            inner: sc.recording_edits(out),
+        })
     }
 
     pub(crate) fn __repr__(&self) -> String {

@@ -43,6 +43,7 @@ def check_scenario_provenance(prov, rel):
     assert math.isclose(prov["dt"], sim["dt"], rel_tol=GRID_REL, abs_tol=0.0)
     assert math.isclose(prov["t_end"], sim["t_end"], rel_tol=GRID_REL, abs_tol=0.0)
     assert prov["precision"] == "f64"
+    assert "overrides" not in prov, "a scenario as its file gives it lists no overrides"
 
 
 def test_analyze_has_the_provenance_of_its_scenario_and_call():
@@ -112,3 +113,22 @@ def test_simulate_records_the_call():
     # Joined, it reads as the call.
     text = f"{cmd[0]}({', '.join(cmd[1:])})"
     assert text.startswith("pwlctl.Scenario.simulate(Scenario(") and "substeps=2" in text
+
+
+def test_overrides_are_in_the_provenance_and_survive_pickling():
+    import pickle
+
+    rel = "examples/sine-eq45.toml"
+    sc = pwlctl.Scenario.from_file(rel).with_overrides({"simulation.t_end": 1.0}).with_overrides(
+        {"controller.pid.region[0].kp": [20.0, 1.0]})
+    want = [{"path": "simulation.t_end", "value": 1.0},
+            {"path": "controller.pid.region[0].kp", "value": [20.0, 1.0]}]
+    prov = sc.run("pid").summary()["provenance"]
+    assert prov["overrides"] == want
+    # The hash is the file's, before the overrides.
+    assert prov["scenario"] == {"path": rel, "sha256": sha256(rel)}
+    assert math.isclose(prov["t_end"], 1.0, rel_tol=GRID_REL, abs_tol=0.0)
+    again = pickle.loads(pickle.dumps(sc))
+    assert again.run("pid").summary()["provenance"]["overrides"] == want
+    rob = pwlctl.robustness(sc, ["pid", "mrac"], plants=1, spread=0.1, seed=7)
+    assert rob["provenance"]["overrides"] == want

@@ -46,6 +46,25 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
         .collect()
 }
 
+/// One edit of a scenario file in a [`Provenance`]: the dotted key path and the value set there.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Override {
+    /// The key path (`simulation.dt`, `controller.pid.region[0].kp`).
+    pub path: String,
+    /// The value set at `path`.
+    pub value: Value,
+}
+
+impl Override {
+    /// The edit `e`, its TOML value as JSON.
+    pub fn of(e: &pwlctl_sim::scenario::Edit) -> Self {
+        Self {
+            path: e.path(),
+            value: serde_json::to_value(e.value()).unwrap_or(Value::Null),
+        }
+    }
+}
+
 /// The solver of a scenario with its settings, as in the scenario file.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SolverInfo {
@@ -102,6 +121,11 @@ pub struct Provenance {
     pub git_commit: Option<&'static str>,
     /// The scenario file (`null` for outputs of no single scenario: `reproduce`).
     pub scenario: Option<FileHash>,
+    /// The edits applied to the scenario file before the run, in order (Python's
+    /// `with_overrides`, the PIL tool's sampled variant, a robustness study's trim): the
+    /// `scenario`'s hash is the file's before them. Left out when there are none.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub overrides: Vec<Override>,
     /// The study file of a sweep (`null` otherwise).
     pub study: Option<FileHash>,
     /// Scenarios built into the program (`reproduce`'s presets), hashed as built in.
@@ -128,6 +152,7 @@ impl Provenance {
         let dt = sc.simulation.dt;
         Self {
             scenario: Some(FileHash::of(&sc.file)),
+            overrides: sc.edits().iter().map(Override::of).collect(),
             solver: Some(SolverInfo::of(&sc.simulation.solver)),
             dt: Some(dt),
             t_end: Some(pwlctl_sim::format::grid_time(
@@ -144,6 +169,7 @@ impl Provenance {
             pwlctl_version: env!("CARGO_PKG_VERSION"),
             git_commit: option_env!("PWLCTL_GIT_COMMIT"),
             scenario: None,
+            overrides: Vec::new(),
             study: None,
             builtin: Vec::new(),
             solver: None,

@@ -44,6 +44,39 @@ fn provenance_of_a_scenario_file() {
 }
 
 #[test]
+fn provenance_lists_the_overrides_applied_to_the_file() {
+    let path = example("examples/paper/eq43-case1.toml");
+    let sc = Scenario::load(Path::new(&path)).unwrap();
+    let unedited = serde_json::to_value(Provenance::of(&sc, None)).unwrap();
+    assert!(
+        unedited.get("overrides").is_none(),
+        "no overrides, no key: {unedited}"
+    );
+    let sc = sc
+        .with_overrides(&[("simulation.dt".into(), toml::Value::Float(0.005))])
+        .unwrap()
+        .with_overrides(&[(
+            "controller.pid.region[0].kp".into(),
+            toml::Value::Array(vec![toml::Value::Float(20.0), toml::Value::Float(1.0)]),
+        )])
+        .unwrap();
+    let p = serde_json::to_value(Provenance::of(&sc, None)).unwrap();
+    // Both edits, in the order they were applied; the hash stays the file's (before them).
+    assert_eq!(
+        p["overrides"],
+        serde_json::json!([
+            {"path": "simulation.dt", "value": 0.005},
+            {"path": "controller.pid.region[0].kp", "value": [20.0, 1.0]},
+        ])
+    );
+    assert_eq!(
+        p["scenario"]["sha256"],
+        sha256_hex(&std::fs::read(&path).unwrap())
+    );
+    assert_abs_diff_eq!(p["dt"].as_f64().unwrap(), 0.005);
+}
+
+#[test]
 fn a_comparison_row_has_every_metric_of_every_window_on_the_grid() {
     let sc = Scenario::load(Path::new(&example("examples/paper/eq45-case1.toml"))).unwrap();
     let v = Variant::parse(&sc, "mrac").unwrap();

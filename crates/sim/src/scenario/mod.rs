@@ -63,6 +63,26 @@ pub enum Edit {
     Estimator(EstimatorKind),
 }
 
+impl Edit {
+    /// The key path this edit sets (`controller.switch.criterion` for a criterion change).
+    pub fn path(&self) -> String {
+        match self {
+            Self::Set(path, _) => path.clone(),
+            Self::Criterion(_) => format!("controller.switch.{}", SwitchKey::Criterion.name()),
+            Self::Estimator(_) => format!("controller.switch.{}", SwitchKey::Estimator.name()),
+        }
+    }
+
+    /// The value this edit sets, as TOML.
+    pub fn value(&self) -> toml::Value {
+        match self {
+            Self::Set(_, v) => v.clone(),
+            Self::Criterion(c) => toml::Value::String(c.as_str().into()),
+            Self::Estimator(e) => toml::Value::String(e.as_str().into()),
+        }
+    }
+}
+
 /// A validated, resolved scenario: typed settings, every default applied.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
@@ -103,6 +123,8 @@ pub struct Scenario {
     pub chatter: crate::chatter::ChatterSettings,
     /// The file as written, kept only to apply overrides to it.
     source: file::ScenarioFile,
+    /// The edits applied to the file since it was read, in order ([`Self::edits`]).
+    edits: Vec<Edit>,
 }
 
 /// `[names]`: names and units of the states and the input, checked against the state
@@ -324,7 +346,28 @@ impl Scenario {
                 Edit::Estimator(est) => overrides::set_estimator(&mut doc, *est),
             }
         }
-        self.reresolve(doc)
+        let mut out = self.reresolve(doc)?;
+        out.edits = self.edits.clone();
+        out.edits.extend_from_slice(edits);
+        Ok(out)
+    }
+
+    /// The edits applied to the scenario's file since it was read ([`Self::edited`],
+    /// [`Self::with_overrides`]), in order: empty for a scenario as its file gives it. An
+    /// output's provenance lists them beside the file's hash, which is the hash of the file
+    /// before them.
+    pub fn edits(&self) -> &[Edit] {
+        &self.edits
+    }
+
+    /// This scenario recording `edits` as applied to its file, for a scenario rebuilt from the
+    /// text [`Self::to_toml`] wrote for one with those edits (its file with them already
+    /// applied): a copy sent to another process (Python's pickling) keeps naming them in its
+    /// provenance. Nothing is applied.
+    #[must_use]
+    pub fn recording_edits(mut self, edits: Vec<Edit>) -> Self {
+        self.edits = edits;
+        self
     }
 
     /// The same scenario with `overrides` applied to its file, each `(dotted key path, TOML

@@ -80,6 +80,7 @@ pub(super) fn resolve(
         hysteresis,
         chatter,
         source: raw,
+        edits: Vec::new(),
     })
 }
 
