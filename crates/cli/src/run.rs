@@ -194,20 +194,18 @@ pub fn run(a: RunArgs) -> Result<()> {
 /// simulation (`pwlctl-pil`, `docs/firmware.md`).
 fn pil(sc: &Scenario, kind: ControllerKind, dir: OutDir, json: bool) -> Result<()> {
     dir.check(&["trace.csv", "instructions.csv", "pil.json"])?;
-    let run = pwlctl_pil::run_pil(sc, kind, &pwlctl_pil::PilOptions::default())
-        .map_err(|e| anyhow::anyhow!("{}: {e}", sc.file))?;
-    run.write(dir.stage())
+    let run =
+        pwlctl_pil::run_pil(sc, kind, &pwlctl_pil::PilOptions::default()).map_err(|e| match e {
+            // A scenario error names its file itself.
+            pwlctl_pil::PilError::Scenario(e) => anyhow::anyhow!("{e}"),
+            e => anyhow::anyhow!("{}: {e}", sc.file),
+        })?;
+    // pil.json is the PIL crate's record of the run with the provenance every JSON output
+    // carries.
+    let prov = Provenance::of(sc, Provenance::command_line());
+    run.write_with_provenance(dir.stage(), &prov)
         .map_err(|e| anyhow::anyhow!("cannot write into {}: {e}", dir.dir().display()))?;
-    // pil.json is the PIL crate's record of the run; the CLI adds the provenance every JSON
-    // output carries.
-    let staged = dir.stage().join("pil.json");
-    let doc: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(&staged)
-            .with_context(|| format!("cannot read {}", staged.display()))?,
-    )?;
-    let doc = Provenance::of(sc, Provenance::command_line()).attach(doc);
-    let text = serde_json::to_string_pretty(&doc)? + "\n";
-    write_atomic(&staged, text.as_bytes())?;
+    let text = serde_json::to_string_pretty(&run.json_with_provenance(&prov)?)? + "\n";
     let out = dir.dir().to_path_buf();
     let files = dir.commit()?;
     if json {
