@@ -163,6 +163,13 @@ pub trait Block<T: Real, const N: usize> {
     fn needs_samples(&self, _disc: &Self::Disc) -> bool {
         true
     }
+
+    /// Whether [`Block::sample`] may change the continuous state (a reset, a handover). A
+    /// solver that checked the continuous state after the step before need not check it again
+    /// after a sample that cannot change it. The default is the safe `true`.
+    fn sample_changes_cont(&self) -> bool {
+        true
+    }
 }
 
 impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
@@ -231,6 +238,9 @@ impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
     }
     fn needs_samples(&self, disc: &Self::Disc) -> bool {
         (*self).needs_samples(disc)
+    }
+    fn sample_changes_cont(&self) -> bool {
+        (*self).sample_changes_cont()
     }
 }
 

@@ -654,4 +654,11 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
     fn needs_samples(&self, _disc: &Self::Disc) -> bool {
         self.law.spec.limits.has_rate_limit()
     }
+
+    /// An MRAC's sample decides its regions and the limiter's window; `x_m`, `F` and `K` are
+    /// left as they are.
+    #[inline]
+    fn sample_changes_cont(&self) -> bool {
+        false
+    }
 }

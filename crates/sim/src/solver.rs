@@ -409,8 +409,11 @@ pub struct RunSpec<'a, const N: usize, const L: usize, const H: usize> {
     pub solver: Solver,
 }
 
+/// Every entry finite and below [`BLOWUP`] in magnitude: `|v| < BLOWUP` alone, which is false
+/// for a NaN and for an infinity.
+#[inline]
 pub(crate) fn finite<const N: usize>(x: &SVector<f64, N>) -> bool {
-    x.iter().all(|v| v.is_finite() && v.abs() < BLOWUP)
+    x.iter().all(|v| v.abs() < BLOWUP)
 }
 
 /// The sample the recorders see, borrowed from the output of the core's controller.
@@ -543,8 +546,11 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             break;
         }
         // Every other continuous state is watched too (issue 14: F, K NaN in a run that
-        // "completed"): the run ends at the last sample where all of it was finite.
-        if let Some(what) = non_finite_part(&out, cont.is_finite()) {
+        // "completed"): the run ends at the last sample where all of it was finite. After the
+        // first sample the whole state was found finite at the end of the step (below), so it
+        // is checked again only when the sample may have changed it.
+        let cont_finite = (k > 0 && !block.sample_changes_cont()) || cont.is_finite();
+        if let Some(what) = non_finite_part(&out, cont_finite) {
             status = RunStatus::NonFinite {
                 t: k.saturating_sub(1) as f64 * spec.dt,
                 what,
