@@ -562,9 +562,6 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         if k == spec.steps {
             break;
         }
-        let f = |x: &SVector<f64, N>, c: &B::Cont, ip: usize| {
-            joint_derivative(block, &spec.plant, &disc, r, x, c, ip)
-        };
         match adaptive {
             None => {
                 let h = spec.dt;
@@ -576,7 +573,7 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                         block.derivative(&cont, &disc, r, &x, &ev),
                     )
                 } else {
-                    f(&x, &cont, ip)
+                    joint_derivative(block, &spec.plant, &disc, r, &x, &cont, ip)
                 };
                 // The stages call the derivative directly (always inlined), not through the
                 // closure the adaptive solver takes: the same operations in the same order.
@@ -594,6 +591,9 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                 cont.axpy(h / 6.0, &k4c);
             }
             Some((rtol, atol, max_steps, max_crossings)) => {
+                let f = |x: &SVector<f64, N>, c: &B::Cont, ip: usize| {
+                    joint_derivative(block, &spec.plant, &disc, r, x, c, ip)
+                };
                 let t_end = t + spec.dt;
                 let mut tc = t;
                 let mut guard = 0usize;
