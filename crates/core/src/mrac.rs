@@ -550,6 +550,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         )
     }
 
+    #[inline]
     fn sample(
         &self,
         cont: &mut Self::Cont,
