@@ -550,6 +550,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         )
     }
 
+    #[inline]
     fn sample(
         &self,
         cont: &mut Self::Cont,
@@ -653,5 +654,12 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
     /// period: events suffice without a rate limit; with one, every sample moves the window.
     fn needs_samples(&self, _disc: &Self::Disc) -> bool {
         self.law.spec.limits.has_rate_limit()
+    }
+
+    /// An MRAC's sample decides its regions and the limiter's window; `x_m`, `F` and `K` are
+    /// left as they are.
+    #[inline]
+    fn sample_changes_cont(&self) -> bool {
+        false
     }
 }
