@@ -120,31 +120,73 @@ pub trait Block<T: Real, const N: usize> {
     /// Puts the continuous state back inside its constraints (projection bounds) after a step.
     fn constrain(&self, _cont: &mut Self::Cont) {}
 
-    /// The advance of [`Sampled::step`]: writes into `next` the continuous state `cont` (the
-    /// state after [`Block::sample`], finite) advanced over `dt` by `method` with `r`, `x` and
-    /// `eval` held and the discrete state `disc` frozen, then [`Block::constrain`]ed, and
-    /// returns whether `next` is finite ([`Continuous::is_finite`]); on `false` `next` is
-    /// scratch. The default integrates the whole state ([`integrate`] with
-    /// [`Block::derivative`]); a block may override it with a computation of the same bits
-    /// that skips the parts of its state whose derivative is zero for `disc`.
+    /// The discrete logic of [`Sampled::step`] and the evaluation it applies, all or nothing:
+    /// [`Block::sample`] at `(dt, r, x)`, then [`Block::eval`] on the state it leaves, refused
+    /// with [`StepError::NonFiniteOutput`] when the control [`Block::u`] (the `u` of
+    /// [`Block::output`]) or the continuous state is not finite. On `Ok` the state is the one
+    /// after the discrete logic and the evaluation is returned; on `Err` the state is
+    /// unchanged. The default runs [`Block::sample`] on copies of the state and writes them
+    /// back once nothing can refuse the sample; a block may override it with a computation of
+    /// the same bits that needs fewer copies (the switch keeps a copy only of what its
+    /// discrete logic can change).
+    ///
+    ///
+    /// [`Sampled`] keeps its continuous state finite (every state it commits passed this test
+    /// or the advance's), and an override may rely on it: given a finite `cont`, it need test
+    /// only what its discrete logic wrote.
+    ///
+    /// # Errors
+    /// The errors of [`Block::sample`] and [`StepError::NonFiniteOutput`].
+    #[inline]
+    fn sample_checked(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        dt: T,
+        r: T,
+        x: &SVector<T, N>,
+    ) -> Result<Self::Eval, StepError> {
+        let mut c = cont.clone();
+        let mut d = disc.clone();
+        self.sample(&mut c, &mut d, dt, r, x)?;
+        let ev = self.eval(&c, &d, r, x);
+        if !self.u(&ev).is_finite() || !c.is_finite() {
+            return Err(StepError::NonFiniteOutput);
+        }
+        *cont = c;
+        *disc = d;
+        Ok(ev)
+    }
+
+    /// The advance of [`Sampled::step`], in place: the continuous state `cont` (the state
+    /// after [`Block::sample`], finite) advanced over `dt` by `method` with `r`, `x` and `eval`
+    /// held and the discrete state `disc` frozen, then [`Block::constrain`]ed, kept only when
+    /// it is finite ([`Continuous::is_finite`]). Returns whether it was kept; on `false`
+    /// `cont` is unchanged. The default integrates the whole state ([`integrate`] with
+    /// [`Block::derivative`]) into a copy; a block may override it with a computation of the
+    /// same bits that skips the parts of its state whose derivative is zero for `disc`.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn advance_sampled(
         &self,
-        cont: &Self::Cont,
+        cont: &mut Self::Cont,
         disc: &Self::Disc,
         r: T,
         x: &SVector<T, N>,
         eval: &Self::Eval,
         dt: T,
         method: Method,
-        next: &mut Self::Cont,
     ) -> bool {
-        integrate(cont, next, dt, method, |c| {
+        let mut next = cont.clone();
+        integrate(&*cont, &mut next, dt, method, |c| {
             self.derivative(c, disc, r, x, eval)
         });
-        self.constrain(next);
-        next.is_finite()
+        self.constrain(&mut next);
+        let finite = next.is_finite();
+        if finite {
+            *cont = next;
+        }
+        finite
     }
 
     /// The event function of the discrete state between samples: `<= 0` while the regions the
@@ -211,20 +253,30 @@ impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
     fn constrain(&self, cont: &mut Self::Cont) {
         (*self).constrain(cont)
     }
+    #[inline]
+    fn sample_checked(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        dt: T,
+        r: T,
+        x: &SVector<T, N>,
+    ) -> Result<Self::Eval, StepError> {
+        (*self).sample_checked(cont, disc, dt, r, x)
+    }
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn advance_sampled(
         &self,
-        cont: &Self::Cont,
+        cont: &mut Self::Cont,
         disc: &Self::Disc,
         r: T,
         x: &SVector<T, N>,
         eval: &Self::Eval,
         dt: T,
         method: Method,
-        next: &mut Self::Cont,
     ) -> bool {
-        (*self).advance_sampled(cont, disc, r, x, eval, dt, method, next)
+        (*self).advance_sampled(cont, disc, r, x, eval, dt, method)
     }
     fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {
         (*self).event_margin(cont, disc, x)
@@ -442,28 +494,20 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
                 return Err(StepError::InputOutOfRange { index: Some(i) });
             }
         }
-        // The discrete logic works on copies: a sample refused after it leaves nothing behind.
-        let mut cont = self.cont.clone();
-        let mut disc = self.disc.clone();
-        self.block
-            .sample(&mut cont, &mut disc, self.prev_dt, r, x)?;
-        let ev = self.block.eval(&cont, &disc, r, x);
-        let mut out = self.block.output(&cont, &disc, r, x, &ev);
-        if !out.u.is_finite() || !cont.is_finite() {
-            return Err(StepError::NonFiniteOutput);
-        }
-        observe(&cont, &disc, &out);
-        // The advance is written straight into `self.cont` (nothing can refuse the sample
-        // any more); `cont`, the state after the discrete logic (finite), is what a refused
-        // advance keeps.
-        let advanced =
-            self.block
-                .advance_sampled(&cont, &disc, r, x, &ev, dt, self.method, &mut self.cont);
-        if !advanced {
-            self.cont = cont;
+        // All or nothing: a sample refused here leaves the state as it was.
+        let ev = self
+            .block
+            .sample_checked(&mut self.cont, &mut self.disc, self.prev_dt, r, x)?;
+        let mut out = self.block.output(&self.cont, &self.disc, r, x, &ev);
+        observe(&self.cont, &self.disc, &out);
+        // Nothing can refuse the sample any more; a refused advance keeps the state after the
+        // discrete logic.
+        if !self
+            .block
+            .advance_sampled(&mut self.cont, &self.disc, r, x, &ev, dt, self.method)
+        {
             out.fault = Some(StepError::NonFiniteUpdate);
         }
-        self.disc = disc;
         self.prev_dt = dt;
         self.samples = self.samples.saturating_add(1);
         self.last_x = *x;
@@ -538,13 +582,22 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Sampled<T, N, Swit
     /// swapped.
     ///
     /// # Errors
-    /// As the PID controller's `retune`. Nothing changes on error.
+    /// As the PID controller's `retune`, and [`ConfigError::BumplessImpossible`] when the moved
+    /// integrator would not be finite (the step keeps the continuous state finite: see
+    /// [`Block::sample_checked`]). Nothing changes on error.
     pub fn retune(&mut self, gains: [PidGains<T, N>; L]) -> Result<(), ConfigError> {
         self.block = if self.samples == 0 {
             self.block.with_pid_gains(gains)?
         } else {
-            self.block
-                .bumpless_transfer(gains, &mut self.cont, &self.disc, &self.last_x)?
+            let mut cont = self.cont;
+            let block = self
+                .block
+                .bumpless_transfer(gains, &mut cont, &self.disc, &self.last_x)?;
+            if !cont.is_finite() {
+                return Err(ConfigError::BumplessImpossible);
+            }
+            self.cont = cont;
+            block
         };
         Ok(())
     }

@@ -250,7 +250,8 @@ pub enum ConfigError {
         /// Region index.
         region: usize,
     },
-    /// A bumpless transfer onto gains whose integral gain is zero is impossible.
+    /// A bumpless transfer onto gains whose integral gain is zero, or that would move the
+    /// integrator to a non-finite value, is impossible.
     BumplessImpossible,
     /// A value outside the range its setting allows (`b0 <= b_min`, `p_max < p0`).
     OutOfRange {
@@ -381,7 +382,10 @@ impl fmt::Display for ConfigError {
                 region + 1
             ),
             Self::BumplessImpossible => {
-                write!(f, "bumpless transfer needs a non-zero integral gain")
+                write!(
+                    f,
+                    "bumpless transfer needs a non-zero integral gain and a finite integrator"
+                )
             }
             Self::NoStates => write!(
                 f,
@@ -543,7 +547,7 @@ mod tests {
                 ConfigError::BumplessImpossible,
                 Param::Ki,
                 None,
-                "bumpless transfer needs a non-zero integral gain",
+                "bumpless transfer needs a non-zero integral gain and a finite integrator",
             ),
             (
                 ConfigError::NonFinite {

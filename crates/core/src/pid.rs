@@ -428,6 +428,12 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
         Ok(())
     }
 
+    /// Whether [`Self::on_region_entry`] writes the state (the integrator reset on entry).
+    #[inline]
+    pub(crate) fn resets_on_entry(&self) -> bool {
+        self.integrator == IntegratorPolicy::ResetOnEntry
+    }
+
     /// Applies the integrator policy when the plant enters `region`.
     #[inline]
     pub fn on_region_entry(&self, st: &mut PidCont<T, N, L>, _region: usize) {

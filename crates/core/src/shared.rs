@@ -78,20 +78,75 @@ pub(crate) fn sample_regions<T: Real, const N: usize, const L: usize, const H: u
     r: T,
     x: &SVector<T, N>,
 ) -> Result<bool, StepError> {
+    let regions = classify_regions(rm, disc, xm, r, x)?;
+    Ok(apply_regions(spec, xm, pid, disc, regions, x))
+}
+
+/// The regions decided at a sample (the first half of [`sample_regions`], which writes
+/// nothing): the plant's and the reference model's, and whether the plant enters a new region
+/// (always at the first sample).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Regions {
+    /// The regions decided.
+    pub(crate) state: RegionState,
+    /// Whether this is the first sample.
+    pub(crate) first: bool,
+    /// Whether the plant enters a new region (or this is the first sample).
+    pub(crate) entered: bool,
+}
+
+impl Regions {
+    /// Whether [`apply_regions`] writes the PID state for these regions with `spec`.
+    #[inline]
+    pub(crate) fn writes_pid<T: Real, const N: usize, const L: usize>(
+        &self,
+        spec: &PidSpec<T, N, L>,
+    ) -> bool {
+        self.first || (self.entered && spec.resets_on_entry())
+    }
+}
+
+/// Classifies `(x, xm)` against the regions of the last sample in `disc` (hysteresis), after
+/// refusing a non-finite `r` or `x`. Writes nothing.
+#[inline]
+pub(crate) fn classify_regions<T: Real, const N: usize, const L: usize, const H: usize>(
+    rm: &ReferenceModel<T, N, L, H>,
+    disc: &RegionState,
+    xm: &SVector<T, N>,
+    r: T,
+    x: &SVector<T, N>,
+) -> Result<Regions, StepError> {
     check_inputs(r, x)?;
     let prev = disc.started.then_some((disc.region, disc.ref_region));
     let (i, j) = rm.classify_from(x, xm, prev)?;
-    let entered = !disc.started || i != disc.region;
-    if !disc.started {
+    Ok(Regions {
+        state: RegionState {
+            region: i,
+            ref_region: j,
+            started: true,
+        },
+        first: !disc.started,
+        entered: !disc.started || i != disc.region,
+    })
+}
+
+/// The second half of [`sample_regions`]: the first-sample and region-entry rules of the PID
+/// law, and the regions stored. Returns whether the plant entered a new region.
+#[inline]
+pub(crate) fn apply_regions<T: Real, const N: usize, const L: usize>(
+    spec: &PidSpec<T, N, L>,
+    xm: &SVector<T, N>,
+    pid: &mut PidCont<T, N, L>,
+    disc: &mut RegionState,
+    regions: Regions,
+    x: &SVector<T, N>,
+) -> bool {
+    if regions.first {
         // Start the derivative filter at the current error: no derivative kick at t = 0.
         pid.w = xm - x;
-    } else if entered {
-        spec.on_region_entry(pid, i);
+    } else if regions.entered {
+        spec.on_region_entry(pid, regions.state.region);
     }
-    *disc = RegionState {
-        region: i,
-        ref_region: j,
-        started: true,
-    };
-    Ok(entered)
+    *disc = regions.state;
+    regions.entered
 }

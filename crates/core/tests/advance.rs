@@ -305,3 +305,24 @@ fn random_inputs_bit_identical_f32() {
         compare("f32", method, &inputs);
     }
 }
+
+/// A retune whose bumpless transfer would move the integrator to a non-finite value is refused
+/// and changes nothing: `Sampled` keeps its continuous state finite, which the switch's
+/// all-or-nothing discrete logic relies on (it tests only what it writes).
+#[test]
+fn retune_to_a_non_finite_integrator_is_refused() {
+    let mut ctl = Sampled::new(variants::<f64>()[0].1, Method::Rk4);
+    let x = Vector2::new(0.1, 0.2);
+    ctl.step(1.0, &x, 0.01).unwrap();
+    let before = fingerprint(&ctl);
+    // k_i = (1e-160, 0): |k_i|^2 = 1e-320 (subnormal, still positive), so the transfer moves
+    // z_1 by 1e-160 (u_old - u_new) / 1e-320, which overflows to infinity for any difference
+    // of the outputs above ~2e-148 (here it is of order 1: the first entry of k_p changes by 40 or 45).
+    let gains = [PidGains::pi(row(60.0, 2.0), row(1e-160, 0.0)); 2];
+    assert_eq!(ctl.retune(gains), Err(ConfigError::BumplessImpossible));
+    assert_eq!(fingerprint(&ctl), before);
+    assert!(ctl.step(1.0, &x, 0.01).is_ok());
+    // Finite new gains are still taken.
+    let gains = [PidGains::pi(row(60.0, 2.0), row(5.0, 1.0)); 2];
+    assert_eq!(ctl.retune(gains), Ok(()));
+}

@@ -19,7 +19,7 @@ use crate::mrac::{MracCont, MracLaw, MracSpec};
 use crate::output::IdentEstimate;
 use crate::pid::{PidCont, PidGains, PidParts, PidSpec};
 use crate::refmodel::ReferenceModel;
-use crate::shared::{pid_output, sample_regions};
+use crate::shared::{apply_regions, classify_regions, pid_output};
 use crate::{ConfigError, Output, Param, Real, Stage, StepError, c, inf};
 
 /// Settings of the switch controller; validated by [`Switch::try_new`].
@@ -454,6 +454,83 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
         }
     }
 
+    /// [`Block::sample`], calling `save` with the continuous state before anything writes it
+    /// (after the errors, which come first).
+    #[inline]
+    fn sample_with(
+        &self,
+        cont: &mut SwitchCont<T, N, L>,
+        disc: &mut SwitchDisc<T, N, L>,
+        dt: T,
+        r: T,
+        x: &SVector<T, N>,
+        save: &mut impl FnMut(&SwitchCont<T, N, L>),
+    ) -> Result<(), StepError> {
+        let first = !disc.regions.started;
+        if !first && !crate::positive_finite(dt) {
+            return Err(StepError::BadTimeStep);
+        }
+        let regions = classify_regions(&self.rm, &disc.regions, &cont.xm, r, x)?;
+        if regions.writes_pid(&self.pid) {
+            save(cont);
+        }
+        let entered = apply_regions(
+            &self.pid,
+            &cont.xm,
+            &mut cont.pid,
+            &mut disc.regions,
+            regions,
+            x,
+        );
+        if !first {
+            disc.advance(dt, &self.spec, self.region_cap);
+        }
+        let i = disc.regions.region;
+        if entered {
+            disc.enter(i, self.spec.latch);
+        }
+        disc.x_hat = None;
+        disc.criterion = None;
+        disc.handover = false;
+        if disc.stage[i] == Stage::Pid {
+            let e = cont.xm - x;
+            let u_pid = self.pid.parts(&cont.pid, i, &e).sat;
+            let s = self.mrac.set(i);
+            let (ok, xh, val) = self.spec.criterion.evaluate(
+                &cont.mrac.f[s],
+                cont.mrac.k[s],
+                cont.ident.xn_hat,
+                cont.ident.b[i],
+                r,
+                x,
+                u_pid,
+            );
+            disc.x_hat = xh;
+            disc.criterion = val;
+            if disc.decide(i, ok, &self.spec) {
+                save(cont);
+                match self.spec.mrac_init {
+                    MracInit::Continue => {}
+                    MracInit::Zero => {
+                        cont.mrac.f[s] = RowSVector::zeros();
+                        cont.mrac.k[s] = T::zero();
+                    }
+                    MracInit::CertaintyEquivalence => {
+                        let (f, k) = self.certainty_equivalence(&cont.ident, i);
+                        cont.mrac.f[s] = f;
+                        cont.mrac.k[s] = k;
+                    }
+                }
+                self.mrac.constrain(&mut cont.mrac);
+            }
+        }
+        disc.update_blend(i, self.spec.t_blend);
+        if self.spec.limits.open_period(&mut disc.limiter, dt) {
+            disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
+        }
+        Ok(())
+    }
+
     /// The certainty-equivalence gains of region `i` from the identifier's estimate: the
     /// least-squares solution of (8) with the known shift rows, `F_i = (a_m,n - a_hat) / b_hat`,
     /// `K_i = b_m,n / b_hat` (`a_m,n`, `b_m,n`: the last rows of `A_mi`, `b_mi`).
@@ -494,65 +571,40 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         r: T,
         x: &SVector<T, N>,
     ) -> Result<(), StepError> {
-        let first = !disc.regions.started;
-        if !first && !crate::positive_finite(dt) {
-            return Err(StepError::BadTimeStep);
-        }
-        let entered = sample_regions(
-            &self.rm,
-            &self.pid,
-            &cont.xm,
-            &mut cont.pid,
-            &mut disc.regions,
-            r,
-            x,
-        )?;
-        if !first {
-            disc.advance(dt, &self.spec, self.region_cap);
-        }
-        let i = disc.regions.region;
-        if entered {
-            disc.enter(i, self.spec.latch);
-        }
-        disc.x_hat = None;
-        disc.criterion = None;
-        disc.handover = false;
-        if disc.stage[i] == Stage::Pid {
-            let e = cont.xm - x;
-            let u_pid = self.pid.parts(&cont.pid, i, &e).sat;
-            let s = self.mrac.set(i);
-            let (ok, xh, val) = self.spec.criterion.evaluate(
-                &cont.mrac.f[s],
-                cont.mrac.k[s],
-                cont.ident.xn_hat,
-                cont.ident.b[i],
-                r,
-                x,
-                u_pid,
-            );
-            disc.x_hat = xh;
-            disc.criterion = val;
-            if disc.decide(i, ok, &self.spec) {
-                match self.spec.mrac_init {
-                    MracInit::Continue => {}
-                    MracInit::Zero => {
-                        cont.mrac.f[s] = RowSVector::zeros();
-                        cont.mrac.k[s] = T::zero();
-                    }
-                    MracInit::CertaintyEquivalence => {
-                        let (f, k) = self.certainty_equivalence(&cont.ident, i);
-                        cont.mrac.f[s] = f;
-                        cont.mrac.k[s] = k;
-                    }
-                }
-                self.mrac.constrain(&mut cont.mrac);
+        self.sample_with(cont, disc, dt, r, x, &mut |_| {})
+    }
+
+    /// The discrete logic on the state in place, keeping a copy of the continuous state (the
+    /// first time only) before the rare writes to it: the derivative filter's start, the
+    /// integrator's reset on entry, the parameters at a hand-over. When no copy was taken
+    /// nothing wrote `cont`, which is then as finite as it was: finite, as `Sampled` keeps it
+    /// (the trait's default would test it again), so only a written state is tested.
+    #[inline]
+    fn sample_checked(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        dt: T,
+        r: T,
+        x: &SVector<T, N>,
+    ) -> Result<Self::Eval, StepError> {
+        let saved_disc = *disc;
+        let mut saved: Option<SwitchCont<T, N, L>> = None;
+        // Its errors come before anything is written.
+        self.sample_with(cont, disc, dt, r, x, &mut |c| {
+            if saved.is_none() {
+                saved = Some(*c);
             }
+        })?;
+        let ev = self.eval(cont, disc, r, x);
+        if !ev.u.is_finite() || (saved.is_some() && !cont.is_finite()) {
+            *disc = saved_disc;
+            if let Some(c) = saved {
+                *cont = c;
+            }
+            return Err(StepError::NonFiniteOutput);
         }
-        disc.update_blend(i, self.spec.t_blend);
-        if self.spec.limits.open_period(&mut disc.limiter, dt) {
-            disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
-        }
-        Ok(())
+        Ok(ev)
     }
 
     #[inline]
@@ -662,20 +714,20 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
     /// [`crate::block::integrate`]: each entry of the result is `c + a1 d1 + ...` over its own
     /// derivatives, and an entry whose derivative is zero at every stage (another region's
     /// integrator or parameter set, `w` without a derivative term) comes out as `c + 0`, which
-    /// is what the whole-state sums of `+0` give. The finiteness test covers the entries that
-    /// moved: the others are `c + 0` of a finite `c`, then clamped to their bounds.
+    /// is what the whole-state sums of `+0` give. The moving entries are advanced (and the
+    /// parameters and the identifier constrained) in locals and written into `cont` only when
+    /// they are finite: the others are `c + 0` of a finite `c`, then clamped to their bounds.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn advance_sampled(
         &self,
-        cont: &Self::Cont,
+        cont: &mut Self::Cont,
         disc: &Self::Disc,
         r: T,
         x: &SVector<T, N>,
         eval: &Self::Eval,
         dt: T,
         method: Method,
-        next: &mut Self::Cont,
     ) -> bool {
         let i = disc.regions.region;
         let j = disc.regions.ref_region;
@@ -696,39 +748,51 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         let f = |m: &Moving<T, N>| self.moving_derivative(m, i, j, r, x, eval, gate);
         let mut moved = start;
         integrate(&start, &mut moved, dt, method, f);
-        // The entries that did not move: `c + 0`.
-        *next = *cont;
-        for z in next.pid.z.iter_mut() {
-            plus_zero(z);
-        }
-        for f in next.mrac.f.iter_mut() {
+        // The parameters as `constrain` leaves them: the sets that did not move are `c + 0`.
+        let mut mrac = cont.mrac;
+        for f in mrac.f.iter_mut() {
             plus_zero(f);
         }
-        for k in next.mrac.k.iter_mut() {
+        for k in mrac.k.iter_mut() {
             *k += T::zero();
         }
-        next.xm = moved.xm;
-        next.pid.z[zi] = moved.z;
-        if has_w {
-            next.pid.w = moved.w;
-        } else {
-            plus_zero(&mut next.pid.w);
-        }
         if adapt {
-            next.mrac.f[s] = moved.f;
-            next.mrac.k[s] = moved.k;
+            mrac.f[s] = moved.f;
+            mrac.k[s] = moved.k;
         }
-        // As in `derivative`: the identifier moves with its criterion.
+        self.mrac.constrain(&mut mrac);
+        let finite = crate::all_finite(moved.xm.iter())
+            && crate::all_finite(moved.z.iter())
+            && (!has_w || crate::all_finite(moved.w.iter()))
+            && (!adapt || (crate::all_finite(mrac.f[s].iter()) && mrac.k[s].is_finite()));
+        if !finite {
+            return false;
+        }
+        // As in `derivative`: the identifier moves with its criterion (and is otherwise left
+        // alone: inactive, its `constrain` does nothing).
         if let Criterion::Identifier { .. } = self.spec.criterion {
             let crit = &self.spec.criterion;
-            integrate_ident(&cont.ident, &mut next.ident, crit, i, x, eval.u, dt, method);
+            let mut ident = cont.ident;
+            integrate_ident(&cont.ident, &mut ident, crit, i, x, eval.u, dt, method);
+            ident.constrain(crit);
+            if !ident.is_finite() {
+                return false;
+            }
+            cont.ident = ident;
         }
-        self.constrain(next);
-        crate::all_finite(next.xm.iter())
-            && crate::all_finite(next.pid.z[zi].iter())
-            && (!has_w || crate::all_finite(next.pid.w.iter()))
-            && (!adapt || (crate::all_finite(next.mrac.f[s].iter()) && next.mrac.k[s].is_finite()))
-            && next.ident.is_finite()
+        // Committed: the entries that did not move are `c + 0`.
+        cont.xm = moved.xm;
+        for z in cont.pid.z.iter_mut() {
+            plus_zero(z);
+        }
+        cont.pid.z[zi] = moved.z;
+        if has_w {
+            cont.pid.w = moved.w;
+        } else {
+            plus_zero(&mut cont.pid.w);
+        }
+        cont.mrac = mrac;
+        true
     }
 
     fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {
