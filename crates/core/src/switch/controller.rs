@@ -293,6 +293,20 @@ impl<T: Real, const N: usize> Continuous<T> for Moving<T, N> {
     /// inlined copies (Euler and RK4) cost about 1 KB of firmware flash for a few instructions.
     #[inline(never)]
     fn axpy(&mut self, a: T, d: &Self) {
+        self.add_scaled(a, d);
+    }
+    fn is_finite(&self) -> bool {
+        crate::all_finite(self.xm.iter())
+            && crate::all_finite(self.z.iter())
+            && (!self.has_w || crate::all_finite(self.w.iter()))
+            && (!self.adapt || (crate::all_finite(self.f.iter()) && self.k.is_finite()))
+    }
+}
+
+impl<T: Real, const N: usize> Moving<T, N> {
+    /// What [`Continuous::axpy`] does, inlined.
+    #[inline(always)]
+    fn add_scaled(&mut self, a: T, d: &Self) {
         self.xm.axpy(a, &d.xm, T::one());
         self.z.axpy(a, &d.z, T::one());
         if d.has_w {
@@ -303,12 +317,64 @@ impl<T: Real, const N: usize> Continuous<T> for Moving<T, N> {
             self.k += a * d.k;
         }
     }
-    fn is_finite(&self) -> bool {
-        crate::all_finite(self.xm.iter())
-            && crate::all_finite(self.z.iter())
-            && (!self.has_w || crate::all_finite(self.w.iter()))
-            && (!self.adapt || (crate::all_finite(self.f.iter()) && self.k.is_finite()))
+}
+
+impl<T: Real, const N: usize> Moving<T, N> {
+    /// `self + a d` on the moving entries: what [`Continuous::axpy`] makes of a copy of `self`.
+    #[cfg(not(target_os = "none"))]
+    #[inline(always)]
+    fn plus(&self, a: T, d: &Self) -> Self {
+        let mut m = *self;
+        m.add_scaled(a, d);
+        m
     }
+}
+
+/// [`integrate`] of the moving entries: the same sums in the same order. On a hosted target
+/// they are inlined, without the copies of the state between the stages (about 150
+/// instructions per switch step less on x86-64); on a bare-metal one (`target_os = "none"`,
+/// the firmware) this is [`integrate`] with the out-of-line `axpy`, which costs the same
+/// there (Cortex-M4F, PIL) and about 900 B less flash.
+#[cfg(not(target_os = "none"))]
+#[inline]
+fn integrate_moving<T: Real, const N: usize>(
+    start: &Moving<T, N>,
+    moved: &mut Moving<T, N>,
+    dt: T,
+    method: Method,
+    f: impl Fn(&Moving<T, N>) -> Moving<T, N>,
+) {
+    *moved = match method {
+        Method::Euler => start.plus(dt, &f(start)),
+        Method::Rk4 => {
+            let half = dt * c::<T>(0.5);
+            let k1 = f(start);
+            let k2 = f(&start.plus(half, &k1));
+            let k3 = f(&start.plus(half, &k2));
+            let k4 = f(&start.plus(dt, &k3));
+            let sixth = dt / c::<T>(6.0);
+            let third = sixth * c::<T>(2.0);
+            let mut m = *start;
+            m.add_scaled(sixth, &k1);
+            m.add_scaled(third, &k2);
+            m.add_scaled(third, &k3);
+            m.add_scaled(sixth, &k4);
+            m
+        }
+    };
+}
+
+/// [`integrate`] of the moving entries (see the hosted version above).
+#[cfg(target_os = "none")]
+#[inline]
+fn integrate_moving<T: Real, const N: usize>(
+    start: &Moving<T, N>,
+    moved: &mut Moving<T, N>,
+    dt: T,
+    method: Method,
+    f: impl Fn(&Moving<T, N>) -> Moving<T, N>,
+) {
+    integrate(start, moved, dt, method, f);
 }
 
 /// The identifier's part of the sampled advance (its derivative reads only itself), out of
@@ -747,7 +813,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         };
         let f = |m: &Moving<T, N>| self.moving_derivative(m, i, j, r, x, eval, gate);
         let mut moved = start;
-        integrate(&start, &mut moved, dt, method, f);
+        integrate_moving(&start, &mut moved, dt, method, f);
         // The parameters as `constrain` leaves them: the sets that did not move are `c + 0`.
         let mut mrac = cont.mrac;
         for f in mrac.f.iter_mut() {
