@@ -337,21 +337,21 @@ impl<T: Real, const N: usize> Moving<T, N> {
 /// there (Cortex-M4F, PIL) and about 900 B less flash.
 #[cfg(not(target_os = "none"))]
 #[inline]
-fn integrate_moving<T: Real, const N: usize>(
+fn integrate_moving<T: Real, const N: usize, const L: usize, const H: usize>(
     start: &Moving<T, N>,
     moved: &mut Moving<T, N>,
     dt: T,
     method: Method,
-    f: impl Fn(&Moving<T, N>) -> Moving<T, N>,
+    f: &MovingField<'_, T, N, L, H>,
 ) {
     *moved = match method {
-        Method::Euler => start.plus(dt, &f(start)),
+        Method::Euler => start.plus(dt, &f.at(start)),
         Method::Rk4 => {
             let half = dt * c::<T>(0.5);
-            let k1 = f(start);
-            let k2 = f(&start.plus(half, &k1));
-            let k3 = f(&start.plus(half, &k2));
-            let k4 = f(&start.plus(dt, &k3));
+            let k1 = f.at(start);
+            let k2 = f.at(&start.plus(half, &k1));
+            let k3 = f.at(&start.plus(half, &k2));
+            let k4 = f.at(&start.plus(dt, &k3));
             let sixth = dt / c::<T>(6.0);
             let third = sixth * c::<T>(2.0);
             let mut m = *start;
@@ -367,14 +367,35 @@ fn integrate_moving<T: Real, const N: usize>(
 /// [`integrate`] of the moving entries (see the hosted version above).
 #[cfg(target_os = "none")]
 #[inline]
-fn integrate_moving<T: Real, const N: usize>(
+fn integrate_moving<T: Real, const N: usize, const L: usize, const H: usize>(
     start: &Moving<T, N>,
     moved: &mut Moving<T, N>,
     dt: T,
     method: Method,
-    f: impl Fn(&Moving<T, N>) -> Moving<T, N>,
+    f: &MovingField<'_, T, N, L, H>,
 ) {
-    integrate(start, moved, dt, method, f);
+    integrate(start, moved, dt, method, |m| f.at(m));
+}
+
+/// The derivative of the moving entries with the sample's frozen arguments: what the sampled
+/// advance integrates (a struct, not a closure, so that the hosted RK4 inlines it).
+struct MovingField<'a, T: Real, const N: usize, const L: usize, const H: usize> {
+    switch: &'a Switch<T, N, L, H>,
+    i: usize,
+    j: usize,
+    r: T,
+    x: &'a SVector<T, N>,
+    eval: &'a SwitchEval<T, N>,
+    gate: Limited,
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> MovingField<'_, T, N, L, H> {
+    /// [`Switch::moving_derivative`] at `m`.
+    #[inline(always)]
+    fn at(&self, m: &Moving<T, N>) -> Moving<T, N> {
+        self.switch
+            .moving_derivative(m, self.i, self.j, self.r, self.x, self.eval, self.gate)
+    }
 }
 
 /// The identifier's part of the sampled advance (its derivative reads only itself), out of
@@ -491,7 +512,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
     /// The derivative of the moving entries ([`Moving`]) in plant region `i`, reference-model
     /// region `j`: the entries [`Block::derivative`] computes for them.
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     fn moving_derivative(
         &self,
         m: &Moving<T, N>,
@@ -811,9 +832,17 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             has_w,
             adapt,
         };
-        let f = |m: &Moving<T, N>| self.moving_derivative(m, i, j, r, x, eval, gate);
+        let field = MovingField {
+            switch: self,
+            i,
+            j,
+            r,
+            x,
+            eval,
+            gate,
+        };
         let mut moved = start;
-        integrate_moving(&start, &mut moved, dt, method, f);
+        integrate_moving(&start, &mut moved, dt, method, &field);
         // The parameters as `constrain` leaves them: the sets that did not move are `c + 0`.
         let mut mrac = cont.mrac;
         for f in mrac.f.iter_mut() {
