@@ -125,10 +125,10 @@ pub trait Block<T: Real, const N: usize> {
     /// with [`StepError::NonFiniteOutput`] when the control [`Block::u`] (the `u` of
     /// [`Block::output`]) or the continuous state is not finite. On `Ok` the state is the one
     /// after the discrete logic and the evaluation is returned; on `Err` the state is
-    /// unchanged. The default runs [`Block::sample`] on copies of the state and writes them
-    /// back once nothing can refuse the sample; a block may override it with a computation of
-    /// the same bits that needs fewer copies (the switch keeps a copy only of what its
-    /// discrete logic can change).
+    /// unchanged. The default runs [`Block::sample`] on the state after copying it, and puts
+    /// the copy back when the sample is refused; a block may override it with a computation
+    /// of the same bits that needs fewer copies (the switch copies its continuous state only
+    /// before its discrete logic writes it).
     ///
     ///
     /// [`Sampled`] keeps its continuous state finite (every state it commits passed this test
@@ -146,16 +146,22 @@ pub trait Block<T: Real, const N: usize> {
         r: T,
         x: &SVector<T, N>,
     ) -> Result<Self::Eval, StepError> {
-        let mut c = cont.clone();
-        let mut d = disc.clone();
-        self.sample(&mut c, &mut d, dt, r, x)?;
-        let ev = self.eval(&c, &d, r, x);
-        if !self.u(&ev).is_finite() || !c.is_finite() {
-            return Err(StepError::NonFiniteOutput);
+        let saved = (cont.clone(), disc.clone());
+        let checked = match self.sample(cont, disc, dt, r, x) {
+            Ok(()) => {
+                let ev = self.eval(cont, disc, r, x);
+                if self.u(&ev).is_finite() && cont.is_finite() {
+                    Ok(ev)
+                } else {
+                    Err(StepError::NonFiniteOutput)
+                }
+            }
+            Err(e) => Err(e),
+        };
+        if checked.is_err() {
+            (*cont, *disc) = saved;
         }
-        *cont = c;
-        *disc = d;
-        Ok(ev)
+        checked
     }
 
     /// The advance of [`Sampled::step`], in place: the continuous state `cont` (the state
