@@ -694,7 +694,11 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         Ok(ev)
     }
 
-    #[inline]
+    // Inlined into the sampled step on hosted targets (about 50 instructions less on x86-64);
+    // on bare metal inlining it too gives -65 instructions on the Cortex-M4F for 152 B more
+    // flash, left out to keep the size example's margin.
+    #[cfg_attr(not(target_os = "none"), inline(always))]
+    #[cfg_attr(target_os = "none", inline)]
     fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>) -> Self::Eval {
         let i = disc.regions.region;
         let e = cont.xm - x;
