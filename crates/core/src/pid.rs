@@ -365,7 +365,7 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
     /// The parts of [`Self::derivative`] that can be non-zero: the derivative of the
     /// integrator `z[self.z_index(region)]` and that of the filter state `w` (zero without a
     /// derivative term); every other integrator's derivative is zero.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn derivative_active(
         &self,
         w: &SVector<T, N>,
