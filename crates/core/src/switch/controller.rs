@@ -19,7 +19,7 @@ use crate::mrac::{MracCont, MracLaw, MracSpec};
 use crate::output::IdentEstimate;
 use crate::pid::{PidCont, PidGains, PidParts, PidSpec};
 use crate::refmodel::ReferenceModel;
-use crate::shared::{apply_regions, classify_regions, pid_output};
+use crate::shared::{apply_regions, classify_regions};
 use crate::{ConfigError, Output, Param, Real, Stage, StepError, c, inf};
 
 /// Settings of the switch controller; validated by [`Switch::try_new`].
@@ -738,30 +738,60 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         x: &SVector<T, N>,
         eval: &Self::Eval,
     ) -> Output<T, N> {
-        let i = disc.regions.region;
-        let mut out = pid_output(&eval.parts, &disc.regions, eval.e, cont.xm);
-        out.stage = disc.stage[i];
-        out.u = eval.u;
-        out.saturated |= eval.limited.is_limited();
-        out.u_mrac = if out.stage == Stage::Mrac {
-            eval.u_mrac
-        } else {
-            self.mrac.output(&cont.mrac, i, r, x)
-        };
-        out.blend = disc.blend;
-        out.x_hat = disc.x_hat;
-        out.criterion = disc.criterion;
-        out.handover = disc.handover;
-        let s = self.mrac.set(i);
-        out.params = Some((cont.mrac.f[s], cont.mrac.k[s]));
-        if let Criterion::Identifier { .. } = self.spec.criterion {
-            out.ident = Some(IdentEstimate {
-                a: cont.ident.a[i],
-                b: cont.ident.b[i],
-                xn_hat: cont.ident.xn_hat,
-            });
-        }
+        let mut out = Output::zero();
+        self.output_into(cont, disc, r, x, eval, &mut out);
         out
+    }
+
+    /// Every field written in place.
+    #[inline]
+    fn output_into(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        eval: &Self::Eval,
+        out: &mut Output<T, N>,
+    ) {
+        let i = disc.regions.region;
+        let stage = disc.stage[i];
+        let s = self.mrac.set(i);
+        let parts = &eval.parts;
+        *out = Output {
+            u: eval.u,
+            u_p: parts.p,
+            u_i: parts.i,
+            u_d: parts.d,
+            u_pid_unsat: parts.unsat,
+            u_pid_sat: parts.sat,
+            saturated: parts.saturated | eval.limited.is_limited(),
+            u_mrac: if stage == Stage::Mrac {
+                eval.u_mrac
+            } else {
+                self.mrac.output(&cont.mrac, i, r, x)
+            },
+            region: i,
+            ref_region: disc.regions.ref_region,
+            stage,
+            handover: disc.handover,
+            e: eval.e,
+            x_hat: disc.x_hat,
+            criterion: disc.criterion,
+            blend: disc.blend,
+            xm: cont.xm,
+            params: Some((cont.mrac.f[s], cont.mrac.k[s])),
+            ident: if let Criterion::Identifier { .. } = self.spec.criterion {
+                Some(IdentEstimate {
+                    a: cont.ident.a[i],
+                    b: cont.ident.b[i],
+                    xn_hat: cont.ident.xn_hat,
+                })
+            } else {
+                None
+            },
+            fault: None,
+        };
     }
 
     fn derivative(
