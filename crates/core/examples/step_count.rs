@@ -10,7 +10,9 @@
 //! done
 //! ```
 //!
-//! The instructions of one step are the difference of the two counts over 10,000.
+//! The instructions of one step are the difference of the two counts over 10,000. A third
+//! argument `euler` steps by forward Euler instead of RK4 (the difference of the two is what
+//! three more derivative evaluations and the RK4 sums cost).
 // Like the benchmark, this set-up code unwraps configurations known to be valid.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -29,7 +31,7 @@ const INPUTS: usize = 4096;
 /// Seed of the input sequence (as in the step benchmark).
 const SEED: u64 = 0x5eed_2017_0043;
 
-fn run<B: Block<f64, 2>>(block: B, steps: usize) -> f64 {
+fn run<B: Block<f64, 2>>(block: B, steps: usize, method: Method) -> f64 {
     let mut rng = XorShift(SEED);
     let inputs: Vec<(f64, SVector<f64, 2>)> = (0..INPUTS)
         .map(|_| {
@@ -39,7 +41,7 @@ fn run<B: Block<f64, 2>>(block: B, steps: usize) -> f64 {
             (r, SVector::<f64, 2>::new(x1, x2))
         })
         .collect();
-    let mut ctl = Sampled::new(block, Method::Rk4);
+    let mut ctl = Sampled::new(block, method);
     let mut sum = 0.0;
     for k in 0..steps {
         let (r, x) = &inputs[k % INPUTS];
@@ -57,11 +59,21 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let which = args.get(1).map_or("switch", String::as_str);
     let steps: usize = args.get(2).map_or(10_000, |s| s.parse().unwrap());
+    let method = match args.get(3).map(String::as_str) {
+        None | Some("rk4") => Method::Rk4,
+        Some("euler") => Method::Euler,
+        Some(other) => panic!("unknown method {other} (rk4, euler)"),
+    };
     let sum = match which {
-        "pid" => run(Pid::try_new(ref_model::<f64>(), pid_spec()).unwrap(), steps),
+        "pid" => run(
+            Pid::try_new(ref_model::<f64>(), pid_spec()).unwrap(),
+            steps,
+            method,
+        ),
         "mrac" => run(
             Mrac::try_new(ref_model::<f64>(), mrac_spec()).unwrap(),
             steps,
+            method,
         ),
         "switch" => run(
             Switch::try_new(
@@ -72,8 +84,9 @@ fn main() {
             )
             .unwrap(),
             steps,
+            method,
         ),
         other => panic!("unknown controller {other} (pid, mrac, switch)"),
     };
-    println!("{which} {steps} steps, sum of u {sum:e}");
+    println!("{which} {steps} steps ({method:?}), sum of u {sum:e}");
 }
