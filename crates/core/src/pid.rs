@@ -365,7 +365,7 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
     /// The parts of [`Self::derivative`] that can be non-zero: the derivative of the
     /// integrator `z[self.z_index(region)]` and that of the filter state `w` (zero without a
     /// derivative term); every other integrator's derivative is zero.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn derivative_active(
         &self,
         w: &SVector<T, N>,
@@ -426,6 +426,12 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
         let zi = new.z_index(region);
         st.z[zi] += ki.transpose() * ((old_u - new_u) / n2);
         Ok(())
+    }
+
+    /// Whether [`Self::on_region_entry`] writes the state (the integrator reset on entry).
+    #[inline]
+    pub(crate) fn resets_on_entry(&self) -> bool {
+        self.integrator == IntegratorPolicy::ResetOnEntry
     }
 
     /// Applies the integrator policy when the plant enters `region`.

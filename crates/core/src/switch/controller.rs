@@ -19,7 +19,7 @@ use crate::mrac::{MracCont, MracLaw, MracSpec};
 use crate::output::IdentEstimate;
 use crate::pid::{PidCont, PidGains, PidParts, PidSpec};
 use crate::refmodel::ReferenceModel;
-use crate::shared::{pid_output, sample_regions};
+use crate::shared::{apply_regions, classify_regions};
 use crate::{ConfigError, Output, Param, Real, Stage, StepError, c, inf};
 
 /// Settings of the switch controller; validated by [`Switch::try_new`].
@@ -293,6 +293,20 @@ impl<T: Real, const N: usize> Continuous<T> for Moving<T, N> {
     /// inlined copies (Euler and RK4) cost about 1 KB of firmware flash for a few instructions.
     #[inline(never)]
     fn axpy(&mut self, a: T, d: &Self) {
+        self.add_scaled(a, d);
+    }
+    fn is_finite(&self) -> bool {
+        crate::all_finite(self.xm.iter())
+            && crate::all_finite(self.z.iter())
+            && (!self.has_w || crate::all_finite(self.w.iter()))
+            && (!self.adapt || (crate::all_finite(self.f.iter()) && self.k.is_finite()))
+    }
+}
+
+impl<T: Real, const N: usize> Moving<T, N> {
+    /// What [`Continuous::axpy`] does, inlined.
+    #[inline(always)]
+    fn add_scaled(&mut self, a: T, d: &Self) {
         self.xm.axpy(a, &d.xm, T::one());
         self.z.axpy(a, &d.z, T::one());
         if d.has_w {
@@ -303,11 +317,84 @@ impl<T: Real, const N: usize> Continuous<T> for Moving<T, N> {
             self.k += a * d.k;
         }
     }
-    fn is_finite(&self) -> bool {
-        crate::all_finite(self.xm.iter())
-            && crate::all_finite(self.z.iter())
-            && (!self.has_w || crate::all_finite(self.w.iter()))
-            && (!self.adapt || (crate::all_finite(self.f.iter()) && self.k.is_finite()))
+}
+
+impl<T: Real, const N: usize> Moving<T, N> {
+    /// `self + a d` on the moving entries: what [`Continuous::axpy`] makes of a copy of `self`.
+    #[cfg(not(target_os = "none"))]
+    #[inline(always)]
+    fn plus(&self, a: T, d: &Self) -> Self {
+        let mut m = *self;
+        m.add_scaled(a, d);
+        m
+    }
+}
+
+/// [`integrate`] of the moving entries: the same sums in the same order. On a hosted target
+/// they are inlined, without the copies of the state between the stages (about 150
+/// instructions per switch step less on x86-64); on a bare-metal one (`target_os = "none"`,
+/// the firmware) this is [`integrate`] with the out-of-line `axpy`, which costs the same
+/// there (Cortex-M4F, PIL) and about 900 B less flash.
+#[cfg(not(target_os = "none"))]
+#[inline]
+fn integrate_moving<T: Real, const N: usize, const L: usize, const H: usize>(
+    start: &Moving<T, N>,
+    moved: &mut Moving<T, N>,
+    dt: T,
+    method: Method,
+    f: &MovingField<'_, T, N, L, H>,
+) {
+    *moved = match method {
+        Method::Euler => start.plus(dt, &f.at(start)),
+        Method::Rk4 => {
+            let half = dt * c::<T>(0.5);
+            let k1 = f.at(start);
+            let k2 = f.at(&start.plus(half, &k1));
+            let k3 = f.at(&start.plus(half, &k2));
+            let k4 = f.at(&start.plus(dt, &k3));
+            let sixth = dt / c::<T>(6.0);
+            let third = sixth * c::<T>(2.0);
+            let mut m = *start;
+            m.add_scaled(sixth, &k1);
+            m.add_scaled(third, &k2);
+            m.add_scaled(third, &k3);
+            m.add_scaled(sixth, &k4);
+            m
+        }
+    };
+}
+
+/// [`integrate`] of the moving entries (see the hosted version above).
+#[cfg(target_os = "none")]
+#[inline]
+fn integrate_moving<T: Real, const N: usize, const L: usize, const H: usize>(
+    start: &Moving<T, N>,
+    moved: &mut Moving<T, N>,
+    dt: T,
+    method: Method,
+    f: &MovingField<'_, T, N, L, H>,
+) {
+    integrate(start, moved, dt, method, |m| f.at(m));
+}
+
+/// The derivative of the moving entries with the sample's frozen arguments: what the sampled
+/// advance integrates (a struct, not a closure, so that the hosted RK4 inlines it).
+struct MovingField<'a, T: Real, const N: usize, const L: usize, const H: usize> {
+    switch: &'a Switch<T, N, L, H>,
+    i: usize,
+    j: usize,
+    r: T,
+    x: &'a SVector<T, N>,
+    eval: &'a SwitchEval<T, N>,
+    gate: Limited,
+}
+
+impl<T: Real, const N: usize, const L: usize, const H: usize> MovingField<'_, T, N, L, H> {
+    /// [`Switch::moving_derivative`] at `m`.
+    #[inline(always)]
+    fn at(&self, m: &Moving<T, N>) -> Moving<T, N> {
+        self.switch
+            .moving_derivative(m, self.i, self.j, self.r, self.x, self.eval, self.gate)
     }
 }
 
@@ -425,7 +512,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
     /// The derivative of the moving entries ([`Moving`]) in plant region `i`, reference-model
     /// region `j`: the entries [`Block::derivative`] computes for them.
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     fn moving_derivative(
         &self,
         m: &Moving<T, N>,
@@ -452,6 +539,83 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
             has_w: m.has_w,
             adapt: m.adapt,
         }
+    }
+
+    /// [`Block::sample`], calling `save` with the continuous state before anything writes it
+    /// (after the errors, which come first).
+    #[inline]
+    fn sample_with(
+        &self,
+        cont: &mut SwitchCont<T, N, L>,
+        disc: &mut SwitchDisc<T, N, L>,
+        dt: T,
+        r: T,
+        x: &SVector<T, N>,
+        save: &mut impl FnMut(&SwitchCont<T, N, L>),
+    ) -> Result<(), StepError> {
+        let first = !disc.regions.started;
+        if !first && !crate::positive_finite(dt) {
+            return Err(StepError::BadTimeStep);
+        }
+        let regions = classify_regions(&self.rm, &disc.regions, &cont.xm, r, x)?;
+        if regions.writes_pid(&self.pid) {
+            save(cont);
+        }
+        let entered = apply_regions(
+            &self.pid,
+            &cont.xm,
+            &mut cont.pid,
+            &mut disc.regions,
+            regions,
+            x,
+        );
+        if !first {
+            disc.advance(dt, &self.spec, self.region_cap);
+        }
+        let i = disc.regions.region;
+        if entered {
+            disc.enter(i, self.spec.latch);
+        }
+        disc.x_hat = None;
+        disc.criterion = None;
+        disc.handover = false;
+        if disc.stage[i] == Stage::Pid {
+            let e = cont.xm - x;
+            let u_pid = self.pid.parts(&cont.pid, i, &e).sat;
+            let s = self.mrac.set(i);
+            let (ok, xh, val) = self.spec.criterion.evaluate(
+                &cont.mrac.f[s],
+                cont.mrac.k[s],
+                cont.ident.xn_hat,
+                cont.ident.b[i],
+                r,
+                x,
+                u_pid,
+            );
+            disc.x_hat = xh;
+            disc.criterion = val;
+            if disc.decide(i, ok, &self.spec) {
+                save(cont);
+                match self.spec.mrac_init {
+                    MracInit::Continue => {}
+                    MracInit::Zero => {
+                        cont.mrac.f[s] = RowSVector::zeros();
+                        cont.mrac.k[s] = T::zero();
+                    }
+                    MracInit::CertaintyEquivalence => {
+                        let (f, k) = self.certainty_equivalence(&cont.ident, i);
+                        cont.mrac.f[s] = f;
+                        cont.mrac.k[s] = k;
+                    }
+                }
+                self.mrac.constrain(&mut cont.mrac);
+            }
+        }
+        disc.update_blend(i, self.spec.t_blend);
+        if self.spec.limits.open_period(&mut disc.limiter, dt) {
+            disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
+        }
+        Ok(())
     }
 
     /// The certainty-equivalence gains of region `i` from the identifier's estimate: the
@@ -494,68 +658,47 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         r: T,
         x: &SVector<T, N>,
     ) -> Result<(), StepError> {
-        let first = !disc.regions.started;
-        if !first && !crate::positive_finite(dt) {
-            return Err(StepError::BadTimeStep);
-        }
-        let entered = sample_regions(
-            &self.rm,
-            &self.pid,
-            &cont.xm,
-            &mut cont.pid,
-            &mut disc.regions,
-            r,
-            x,
-        )?;
-        if !first {
-            disc.advance(dt, &self.spec, self.region_cap);
-        }
-        let i = disc.regions.region;
-        if entered {
-            disc.enter(i, self.spec.latch);
-        }
-        disc.x_hat = None;
-        disc.criterion = None;
-        disc.handover = false;
-        if disc.stage[i] == Stage::Pid {
-            let e = cont.xm - x;
-            let u_pid = self.pid.parts(&cont.pid, i, &e).sat;
-            let s = self.mrac.set(i);
-            let (ok, xh, val) = self.spec.criterion.evaluate(
-                &cont.mrac.f[s],
-                cont.mrac.k[s],
-                cont.ident.xn_hat,
-                cont.ident.b[i],
-                r,
-                x,
-                u_pid,
-            );
-            disc.x_hat = xh;
-            disc.criterion = val;
-            if disc.decide(i, ok, &self.spec) {
-                match self.spec.mrac_init {
-                    MracInit::Continue => {}
-                    MracInit::Zero => {
-                        cont.mrac.f[s] = RowSVector::zeros();
-                        cont.mrac.k[s] = T::zero();
-                    }
-                    MracInit::CertaintyEquivalence => {
-                        let (f, k) = self.certainty_equivalence(&cont.ident, i);
-                        cont.mrac.f[s] = f;
-                        cont.mrac.k[s] = k;
-                    }
-                }
-                self.mrac.constrain(&mut cont.mrac);
-            }
-        }
-        disc.update_blend(i, self.spec.t_blend);
-        if self.spec.limits.open_period(&mut disc.limiter, dt) {
-            disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
-        }
-        Ok(())
+        self.sample_with(cont, disc, dt, r, x, &mut |_| {})
     }
 
+    /// The discrete logic on the state in place, keeping a copy of the continuous state (the
+    /// first time only) before the rare writes to it: the derivative filter's start, the
+    /// integrator's reset on entry, the parameters at a hand-over. When no copy was taken
+    /// nothing wrote `cont`, which is then as finite as it was: finite, as `Sampled` keeps it
+    /// (the trait's default would test it again), so only a written state is tested.
     #[inline]
+    fn sample_checked(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        dt: T,
+        r: T,
+        x: &SVector<T, N>,
+    ) -> Result<Self::Eval, StepError> {
+        let saved_disc = *disc;
+        let mut saved: Option<SwitchCont<T, N, L>> = None;
+        // Its errors come before anything is written.
+        self.sample_with(cont, disc, dt, r, x, &mut |c| {
+            if saved.is_none() {
+                saved = Some(*c);
+            }
+        })?;
+        let ev = self.eval(cont, disc, r, x);
+        if !ev.u.is_finite() || (saved.is_some() && !cont.is_finite()) {
+            *disc = saved_disc;
+            if let Some(c) = saved {
+                *cont = c;
+            }
+            return Err(StepError::NonFiniteOutput);
+        }
+        Ok(ev)
+    }
+
+    // Inlined into the sampled step on hosted targets (about 50 instructions less on x86-64);
+    // on bare metal inlining it too gives -65 instructions on the Cortex-M4F for 152 B more
+    // flash, left out to keep the size example's margin.
+    #[cfg_attr(not(target_os = "none"), inline(always))]
+    #[cfg_attr(target_os = "none", inline)]
     fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>) -> Self::Eval {
         let i = disc.regions.region;
         let e = cont.xm - x;
@@ -595,30 +738,60 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         x: &SVector<T, N>,
         eval: &Self::Eval,
     ) -> Output<T, N> {
-        let i = disc.regions.region;
-        let mut out = pid_output(&eval.parts, &disc.regions, eval.e, cont.xm);
-        out.stage = disc.stage[i];
-        out.u = eval.u;
-        out.saturated |= eval.limited.is_limited();
-        out.u_mrac = if out.stage == Stage::Mrac {
-            eval.u_mrac
-        } else {
-            self.mrac.output(&cont.mrac, i, r, x)
-        };
-        out.blend = disc.blend;
-        out.x_hat = disc.x_hat;
-        out.criterion = disc.criterion;
-        out.handover = disc.handover;
-        let s = self.mrac.set(i);
-        out.params = Some((cont.mrac.f[s], cont.mrac.k[s]));
-        if let Criterion::Identifier { .. } = self.spec.criterion {
-            out.ident = Some(IdentEstimate {
-                a: cont.ident.a[i],
-                b: cont.ident.b[i],
-                xn_hat: cont.ident.xn_hat,
-            });
-        }
+        let mut out = Output::zero();
+        self.output_into(cont, disc, r, x, eval, &mut out);
         out
+    }
+
+    /// Every field written in place.
+    #[inline]
+    fn output_into(
+        &self,
+        cont: &Self::Cont,
+        disc: &Self::Disc,
+        r: T,
+        x: &SVector<T, N>,
+        eval: &Self::Eval,
+        out: &mut Output<T, N>,
+    ) {
+        let i = disc.regions.region;
+        let stage = disc.stage[i];
+        let s = self.mrac.set(i);
+        let parts = &eval.parts;
+        *out = Output {
+            u: eval.u,
+            u_p: parts.p,
+            u_i: parts.i,
+            u_d: parts.d,
+            u_pid_unsat: parts.unsat,
+            u_pid_sat: parts.sat,
+            saturated: parts.saturated | eval.limited.is_limited(),
+            u_mrac: if stage == Stage::Mrac {
+                eval.u_mrac
+            } else {
+                self.mrac.output(&cont.mrac, i, r, x)
+            },
+            region: i,
+            ref_region: disc.regions.ref_region,
+            stage,
+            handover: disc.handover,
+            e: eval.e,
+            x_hat: disc.x_hat,
+            criterion: disc.criterion,
+            blend: disc.blend,
+            xm: cont.xm,
+            params: Some((cont.mrac.f[s], cont.mrac.k[s])),
+            ident: if let Criterion::Identifier { .. } = self.spec.criterion {
+                Some(IdentEstimate {
+                    a: cont.ident.a[i],
+                    b: cont.ident.b[i],
+                    xn_hat: cont.ident.xn_hat,
+                })
+            } else {
+                None
+            },
+            fault: None,
+        };
     }
 
     fn derivative(
@@ -662,20 +835,20 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
     /// [`crate::block::integrate`]: each entry of the result is `c + a1 d1 + ...` over its own
     /// derivatives, and an entry whose derivative is zero at every stage (another region's
     /// integrator or parameter set, `w` without a derivative term) comes out as `c + 0`, which
-    /// is what the whole-state sums of `+0` give. The finiteness test covers the entries that
-    /// moved: the others are `c + 0` of a finite `c`, then clamped to their bounds.
+    /// is what the whole-state sums of `+0` give. The moving entries are advanced (and the
+    /// parameters and the identifier constrained) in locals and written into `cont` only when
+    /// they are finite: the others are `c + 0` of a finite `c`, then clamped to their bounds.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn advance_sampled(
         &self,
-        cont: &Self::Cont,
+        cont: &mut Self::Cont,
         disc: &Self::Disc,
         r: T,
         x: &SVector<T, N>,
         eval: &Self::Eval,
         dt: T,
         method: Method,
-        next: &mut Self::Cont,
     ) -> bool {
         let i = disc.regions.region;
         let j = disc.regions.ref_region;
@@ -693,42 +866,62 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             has_w,
             adapt,
         };
-        let f = |m: &Moving<T, N>| self.moving_derivative(m, i, j, r, x, eval, gate);
+        let field = MovingField {
+            switch: self,
+            i,
+            j,
+            r,
+            x,
+            eval,
+            gate,
+        };
         let mut moved = start;
-        integrate(&start, &mut moved, dt, method, f);
-        // The entries that did not move: `c + 0`.
-        *next = *cont;
-        for z in next.pid.z.iter_mut() {
-            plus_zero(z);
-        }
-        for f in next.mrac.f.iter_mut() {
+        integrate_moving(&start, &mut moved, dt, method, &field);
+        // The parameters as `constrain` leaves them: the sets that did not move are `c + 0`.
+        let mut mrac = cont.mrac;
+        for f in mrac.f.iter_mut() {
             plus_zero(f);
         }
-        for k in next.mrac.k.iter_mut() {
+        for k in mrac.k.iter_mut() {
             *k += T::zero();
         }
-        next.xm = moved.xm;
-        next.pid.z[zi] = moved.z;
-        if has_w {
-            next.pid.w = moved.w;
-        } else {
-            plus_zero(&mut next.pid.w);
-        }
         if adapt {
-            next.mrac.f[s] = moved.f;
-            next.mrac.k[s] = moved.k;
+            mrac.f[s] = moved.f;
+            mrac.k[s] = moved.k;
         }
-        // As in `derivative`: the identifier moves with its criterion.
+        self.mrac.constrain(&mut mrac);
+        let finite = crate::all_finite(moved.xm.iter())
+            && crate::all_finite(moved.z.iter())
+            && (!has_w || crate::all_finite(moved.w.iter()))
+            && (!adapt || (crate::all_finite(mrac.f[s].iter()) && mrac.k[s].is_finite()));
+        if !finite {
+            return false;
+        }
+        // As in `derivative`: the identifier moves with its criterion (and is otherwise left
+        // alone: inactive, its `constrain` does nothing).
         if let Criterion::Identifier { .. } = self.spec.criterion {
             let crit = &self.spec.criterion;
-            integrate_ident(&cont.ident, &mut next.ident, crit, i, x, eval.u, dt, method);
+            let mut ident = cont.ident;
+            integrate_ident(&cont.ident, &mut ident, crit, i, x, eval.u, dt, method);
+            ident.constrain(crit);
+            if !ident.is_finite() {
+                return false;
+            }
+            cont.ident = ident;
         }
-        self.constrain(next);
-        crate::all_finite(next.xm.iter())
-            && crate::all_finite(next.pid.z[zi].iter())
-            && (!has_w || crate::all_finite(next.pid.w.iter()))
-            && (!adapt || (crate::all_finite(next.mrac.f[s].iter()) && next.mrac.k[s].is_finite()))
-            && next.ident.is_finite()
+        // Committed: the entries that did not move are `c + 0`.
+        cont.xm = moved.xm;
+        for z in cont.pid.z.iter_mut() {
+            plus_zero(z);
+        }
+        cont.pid.z[zi] = moved.z;
+        if has_w {
+            cont.pid.w = moved.w;
+        } else {
+            plus_zero(&mut cont.pid.w);
+        }
+        cont.mrac = mrac;
+        true
     }
 
     fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {
