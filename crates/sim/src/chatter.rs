@@ -259,9 +259,15 @@ impl Stream {
         }
     }
 
-    /// No change in the window and no open episode: the same region again is a no-op.
-    fn quiet(&self) -> bool {
-        self.recent.is_empty() && self.open.is_none()
+    /// The first sample at which the same region again can change this stream: when its oldest
+    /// change in the window leaves it (`u64::MAX` without a change in the window, and then no
+    /// episode is open: an episode is closed as soon as its window holds fewer than `K`
+    /// changes). Before that, the same region again pops no change, so the chattering test and
+    /// the open episode stay as they are: a no-op.
+    fn wake(&self, set: &ChatterSettings) -> u64 {
+        self.recent
+            .front()
+            .map_or(u64::MAX, |c| c.k.saturating_add(set.window.max(1) as u64))
     }
 
     fn close(&mut self) {
@@ -281,15 +287,16 @@ impl Stream {
 }
 
 /// Counts region changes and detects chattering episodes, fed the regions (0-based) at every
-/// sample; cheap (a comparison per signal) while nothing changes. See the module docs.
+/// sample; cheap (a comparison per signal) while no region changes and no change leaves a
+/// window. See the module docs.
 #[derive(Debug, Clone)]
 pub struct ChatterDetector {
     set: ChatterSettings,
     k: u64,
-    /// The regions fed last, and whether no stream has a change in its window: then the same
-    /// regions again change nothing but the sample count.
+    /// The regions fed last, and the first sample at which the same regions again can change a
+    /// stream ([`Stream::wake`]): before it, they change nothing but the sample count.
     last: Option<(Option<usize>, usize, usize)>,
-    quiet: bool,
+    wake: u64,
     plant: Option<Stream>,
     controller: Stream,
     reference: Stream,
@@ -302,7 +309,7 @@ impl ChatterDetector {
             set,
             k: 0,
             last: None,
-            quiet: false,
+            wake: 0,
             plant: plant.then(Stream::default),
             controller: Stream::default(),
             reference: Stream::default(),
@@ -323,7 +330,7 @@ impl ChatterDetector {
         let k = self.k;
         self.k += 1;
         let now = Some((plant, controller, reference));
-        if self.quiet && self.last == now {
+        if k < self.wake && self.last == now {
             return;
         }
         self.last = now;
@@ -332,9 +339,13 @@ impl ChatterDetector {
         }
         self.controller.feed(k, t, controller, x, &self.set);
         self.reference.feed(k, t, reference, x, &self.set);
-        self.quiet = self.plant.as_ref().is_none_or(Stream::quiet)
-            && self.controller.quiet()
-            && self.reference.quiet();
+        let set = &self.set;
+        self.wake = self
+            .plant
+            .as_ref()
+            .map_or(u64::MAX, |s| s.wake(set))
+            .min(self.controller.wake(set))
+            .min(self.reference.wake(set));
     }
 
     /// The report, closing any open episode at its last change.

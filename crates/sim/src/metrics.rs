@@ -233,25 +233,6 @@ trait Cols {
     fn xm1(&self, k: usize) -> f64;
 }
 
-/// The four values of each sample side by side (what [`StepColumns`] keeps).
-impl Cols for [[f64; 4]] {
-    fn len(&self) -> usize {
-        <[[f64; 4]]>::len(self)
-    }
-    fn t(&self, k: usize) -> f64 {
-        self[k][0]
-    }
-    fn r(&self, k: usize) -> f64 {
-        self[k][1]
-    }
-    fn x1(&self, k: usize) -> f64 {
-        self[k][2]
-    }
-    fn xm1(&self, k: usize) -> f64 {
-        self[k][3]
-    }
-}
-
 /// Four separate columns of the same length (what [`metrics`] takes from a trace).
 struct Split<'a> {
     t: &'a [f64],
@@ -390,42 +371,183 @@ fn step_figures<C: Cols + ?Sized>(c: &C, w: &Window) -> StepFigures {
     }
 }
 
-/// What the step-response figures of [`metrics`] need from a run, and nothing more: `t`, `r`,
-/// `x1` and `x_m1` of every sample (32 bytes a sample, side by side, against the hundreds of a
-/// [`Trace`]). A run recorded into [`OnlineMetrics`] and this gives, through
-/// [`OnlineMetrics::finish_with_steps`], the same metrics as [`metrics`] of its whole trace, bit
-/// for bit (what a study records).
+/// What the step-response figures of [`metrics`] need from a run, gathered as it goes: the
+/// reference steps found one sample late (a step at `k - 1` needs `r` of `k + 1`), `t` and `x1`
+/// of the open segment's samples only (16 bytes a sample, against the hundreds of a [`Trace`]),
+/// and each closed segment's response, computed when the next step closes it. A run recorded
+/// into [`OnlineMetrics`] and this gives, through [`OnlineMetrics::finish_with_steps`], the same
+/// metrics as [`metrics`] of its whole trace, bit for bit (what a study records).
+///
+/// The figures of a segment are the same values as [`metrics`] computes, found with less work
+/// (see `segment_response`): the 10 % and 90 % crossings are searched among the samples
+/// that exceed every earlier one in the step's direction (the fraction of the step is a
+/// monotone function of `x1` under rounding, so the first sample at or beyond a fraction is one
+/// of them), the overshoot is the fraction's excess at the segment's extreme `x1` (the largest
+/// excess, by the same monotonicity), and the settling time is searched backwards from the end.
 #[derive(Debug, Clone, Default)]
 pub struct StepColumns {
-    rows: Vec<[f64; 4]>,
+    /// `t` and `x1` of the open segment's samples (its first to the last sample taken).
+    seg: Vec<[f64; 2]>,
+    /// `x_m1` of the last three samples, the oldest first.
+    xm: [f64; 3],
+    /// `r` of the last sample.
+    r_last: f64,
+    /// Whether `r` of the sample before the last and of the last is the same as its
+    /// predecessor's ([`same`]), the older first.
+    same: [bool; 2],
+    /// Samples taken.
+    count: usize,
+    /// The closed segments of two samples or more: `t` of each one's second sample (a window
+    /// reports the step when it holds that sample) and its response.
+    closed: Vec<(f64, StepResponse)>,
 }
 
 impl StepColumns {
-    /// Empty columns with room for `samples` samples.
+    /// Empty, with room for a segment of `samples` samples (a run's samples: one reference
+    /// step or none then needs no reallocation).
     pub fn with_capacity(samples: usize) -> Self {
         Self {
-            rows: Vec::with_capacity(samples),
+            seg: Vec::with_capacity(samples),
+            ..Self::default()
         }
     }
 
-    /// The step-response figures over `w` (as [`metrics`] computes them), `None` when no
-    /// sample falls in it.
-    fn figures(&self, w: &Window) -> Option<StepFigures> {
-        if !self.rows.iter().any(|row| w.contains(row[0])) {
-            return None;
+    /// Every segment of two samples or more, the open one included: `t` of its second sample and
+    /// its response, in time order.
+    fn segments(&self) -> Vec<(f64, StepResponse)> {
+        let mut all = self.closed.clone();
+        if self.seg.len() >= 2 {
+            all.push((self.seg[1][0], segment_response(&self.seg, self.xm[2])));
         }
-        Some(step_figures(self.rows.as_slice(), w))
+        all
     }
 }
 
+/// Whether `r` is the same as the previous sample's: [`same`], with the common case (the same
+/// finite value) decided by one comparison (`same(a, a)` holds for finite `a`: `0 <= ...`).
+#[inline(always)]
+fn same_r(a: f64, b: f64) -> bool {
+    (a == b && a.is_finite()) || same(a, b)
+}
+
 impl crate::trace::Recorder for StepColumns {
+    #[inline]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
-        self.rows.push([
-            s.t,
-            s.r,
-            s.x.first().copied().unwrap_or(0.0),
-            s.xm.first().copied().unwrap_or(0.0),
-        ]);
+        let (t, r) = (s.t, s.r);
+        let x1 = s.x.first().copied().unwrap_or(0.0);
+        let xm1 = s.xm.first().copied().unwrap_or(0.0);
+        let m = self.count;
+        self.count += 1;
+        if m >= 1 {
+            // Sample `m` is `k + 1` of `step_starts`: with `same[0]` its `before`, `same[1]` its
+            // `here` and `after` this one, a step at `k - 1 = m - 2`.
+            let after = same_r(r, self.r_last);
+            if m >= 3 && after && !self.same[1] && self.same[0] {
+                self.close_segment();
+            }
+            self.same = [self.same[1], after];
+        }
+        self.r_last = r;
+        self.xm = [self.xm[1], self.xm[2], xm1];
+        self.seg.push([t, x1]);
+    }
+}
+
+impl StepColumns {
+    /// A step at the sample before the last: the open segment ends at the sample before it
+    /// (its target `x_m1` there), and the last two samples begin the next one.
+    #[cold]
+    fn close_segment(&mut self) {
+        let n = self.seg.len().saturating_sub(2);
+        if n >= 2 {
+            let r = segment_response(&self.seg[..n], self.xm[0]);
+            self.closed.push((self.seg[1][0], r));
+        }
+        self.seg.drain(..n);
+    }
+}
+
+/// The response over one segment, `(t, x1)` of its samples (at least one), against `target`:
+/// the values of `step_response` on the same samples, bit for bit.
+///
+/// With `f(x) = (x - start) / delta` as `step_response` computes it: for a finite `start` and a
+/// finite `delta`, `f` is monotone in `x` (non-decreasing for `delta > 0`, non-increasing for
+/// `delta < 0`; rounding is monotone) and not NaN for a `x` that is not. So the first sample
+/// with `f >= 0.1` (or `0.9`) has an `x` beyond every earlier one in the step's direction (a
+/// record), and the largest `(f - 1) 100` is that at the extreme `x` (`max` is exact, and skips
+/// NaN as the fold of `step_response` does). With an infinite `start` or `delta`, `f` is `+-0`
+/// or NaN for every sample: no crossing, and the overshoot is the initial `0.0` both ways. The
+/// crossings are tested with the same predicates on the records only, so a record that is not a
+/// crossing is never taken for one. The settling time is the same backward search.
+fn segment_response(seg: &[[f64; 2]], target: f64) -> StepResponse {
+    let ([t0, start], end) = (seg[0], seg[seg.len() - 1][0]);
+    let delta = target - start;
+    let none = |s| (None, s);
+    let ((rise_time, rise_st), (settling_time, settle_st), (overshoot, over_st));
+    if delta.abs() > 1e-12 {
+        let up = delta > 0.0;
+        let (mut t10, mut t90) = (None, None);
+        let mut ext = if up { f64::NEG_INFINITY } else { f64::INFINITY };
+        for &[t, x] in seg {
+            if (up && x > ext) || (!up && x < ext) {
+                ext = x;
+                if t90.is_none() {
+                    let f = (x - start) / delta;
+                    if t10.is_none() && f >= 0.1 {
+                        t10 = Some(t);
+                    }
+                    if f >= 0.9 {
+                        t90 = Some(t);
+                    }
+                }
+            }
+        }
+        let over = 0.0f64.max(((ext - start) / delta - 1.0) * 100.0);
+        (rise_time, rise_st) = match t10.zip(t90) {
+            Some((a, b)) => (Some(b - a), FigureStatus::Ok),
+            None => none(FigureStatus::NotReached),
+        };
+        let band = 0.02 * delta.abs();
+        (settling_time, settle_st) = match seg.iter().rposition(|&[_, x]| (x - target).abs() > band)
+        {
+            None => (Some(0.0), FigureStatus::Ok),
+            Some(k) if k + 1 < seg.len() => (Some(seg[k + 1][0] - t0), FigureStatus::Ok),
+            Some(_) => none(FigureStatus::NotSettled),
+        };
+        (overshoot, over_st) = (Some(over), FigureStatus::Ok);
+    } else {
+        (rise_time, rise_st) = none(FigureStatus::NoStep);
+        (settling_time, settle_st) = none(FigureStatus::NoStep);
+        (overshoot, over_st) = none(FigureStatus::NoStep);
+    }
+    StepResponse {
+        t: t0,
+        end,
+        from: start,
+        target,
+        rise_time,
+        rise_time_status: rise_st,
+        settling_time,
+        settling_time_status: settle_st,
+        overshoot,
+        overshoot_status: over_st,
+    }
+}
+
+/// The step-response figures of the window `w` from the segments of [`StepColumns::segments`]:
+/// the steps whose second sample `w` holds, and the worst of each figure over them ([`worst`]),
+/// as [`step_figures`] gives them.
+fn figures_of(segments: &[(f64, StepResponse)], w: &Window) -> StepFigures {
+    let steps: Vec<StepResponse> = segments
+        .iter()
+        .filter(|(t1, _)| w.contains(*t1))
+        .map(|(_, r)| r.clone())
+        .collect();
+    StepFigures {
+        rise_time: worst(&steps, |s| (s.rise_time, s.rise_time_status)),
+        settling_time: worst(&steps, |s| (s.settling_time, s.settling_time_status)),
+        overshoot: worst(&steps, |s| (s.overshoot, s.overshoot_status)),
+        steps,
     }
 }
 
@@ -607,8 +729,11 @@ struct Acc<L> {
     has_last: bool,
     tp: f64,
     up2: f64,
-    /// The first `ep_len` errors of the window's last sample (only the first `n` are used).
-    ep: L,
+    /// `|e_j|`, `e_j^2` and `(t - t_0) |e_j|` of the first `ep_len` errors of the window's last
+    /// sample: the terms of its trapezoids, computed once (only the first `n` are used).
+    pa: L,
+    pq: L,
+    pw: L,
     ep_len: usize,
     e1_last: f64,
     region_changes: Vec<f64>,
@@ -629,7 +754,9 @@ impl<L: Lanes> Acc<L> {
             has_last: false,
             tp: 0.0,
             up2: 0.0,
-            ep: L::zeros(n),
+            pa: L::zeros(n),
+            pq: L::zeros(n),
+            pw: L::zeros(n),
             ep_len: 0,
             e1_last: 0.0,
             region_changes: Vec::new(),
@@ -654,10 +781,8 @@ impl<L: Lanes> Acc<L> {
         let m = e.len().min(n);
         if m == n && self.ep_len == n {
             self.lanes(t, u2, &e[..n], n);
-            self.ep.as_mut().copy_from_slice(&e[..n]);
         } else {
             self.lanes(t, u2, &e[..m], m.min(self.ep_len));
-            self.ep.as_mut()[..m].copy_from_slice(&e[..m]);
         }
         self.tp = t;
         self.up2 = u2;
@@ -673,28 +798,50 @@ impl<L: Lanes> Acc<L> {
     }
 
     /// The sums of squares over `e` (the first `m <= n` errors) and the trapezoids from the last
-    /// sample over the first `k` of them (`k <= m`, `k <= ep_len`).
+    /// sample over the first `k` of them (`k <= m`, `k <= ep_len`). Per error, `|e|`, `e^2`
+    /// and `(t - t_0) |e|` are computed once and kept for the next sample's trapezoid: the
+    /// products [`metrics`] computes for both ends of an interval are the same values (the
+    /// same operands), so the sums keep their bits.
     #[inline(always)]
     fn lanes(&mut self, t: f64, u2: f64, e: &[f64], k: usize) {
-        for (sq, e) in self.sq.as_mut().iter_mut().zip(e) {
-            *sq += e * e;
-        }
+        let dt_e = t - self.t0;
+        let m = e.len();
+        let (sq, pa, pq, pw) = (
+            &mut self.sq.as_mut()[..m],
+            &mut self.pa.as_mut()[..m],
+            &mut self.pq.as_mut()[..m],
+            &mut self.pw.as_mut()[..m],
+        );
         if self.has_last {
             let h = 0.5 * (t - self.tp);
             self.effort += h * (self.up2 + u2);
-            // The same products as per element, computed once (the same bits).
-            let (dt_p, dt_e) = (self.tp - self.t0, t - self.t0);
             let (iae, ise, itae) = (
                 &mut self.iae.as_mut()[..k],
                 &mut self.ise.as_mut()[..k],
                 &mut self.itae.as_mut()[..k],
             );
-            let (e, ep) = (&e[..k], &self.ep.as_ref()[..k]);
             for j in 0..k {
-                let (p, e) = (ep[j], e[j]);
-                iae[j] += h * (p.abs() + e.abs());
-                ise[j] += h * (p * p + e * e);
-                itae[j] += h * (dt_p * p.abs() + dt_e * e.abs());
+                let e = e[j];
+                let (a, q) = (e.abs(), e * e);
+                let w = dt_e * a;
+                sq[j] += q;
+                iae[j] += h * (pa[j] + a);
+                ise[j] += h * (pq[j] + q);
+                itae[j] += h * (pw[j] + w);
+                (pa[j], pq[j], pw[j]) = (a, q, w);
+            }
+            for j in k..m {
+                let e = e[j];
+                let (a, q) = (e.abs(), e * e);
+                sq[j] += q;
+                (pa[j], pq[j], pw[j]) = (a, q, dt_e * a);
+            }
+        } else {
+            for j in 0..m {
+                let e = e[j];
+                let (a, q) = (e.abs(), e * e);
+                sq[j] += q;
+                (pa[j], pq[j], pw[j]) = (a, q, dt_e * a);
             }
         }
     }
@@ -824,7 +971,8 @@ impl OnlineMetrics {
     /// [`StepColumns`] of the same run: the metrics of [`metrics`] on the run's whole trace,
     /// without keeping it.
     pub fn finish_with_steps(self, steps: &StepColumns) -> Vec<Metrics> {
-        self.finish_by(|w| steps.figures(w))
+        let segments = steps.segments();
+        self.finish_by(|w| Some(figures_of(&segments, w)))
     }
 
     fn finish_by(self, figures: impl Fn(&Window) -> Option<StepFigures>) -> Vec<Metrics> {
@@ -839,6 +987,7 @@ impl OnlineMetrics {
 }
 
 impl crate::trace::Recorder for OnlineMetrics {
+    #[inline]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
         let changes = match self.prev {
             Some((r, st)) => (r != s.region, st != s.stage),
@@ -1111,6 +1260,89 @@ mod tests {
             assert_eq!(want.len(), 2);
             assert_eq!(want[1].samples, 5, "samples 0.3 to 0.7");
             assert_eq!(on.finish_with(Some(&tr)), want, "n = {n}");
+        }
+    }
+
+    /// The step figures gathered online ([`StepColumns`]) and the online accumulators against
+    /// [`metrics`] on the kept trace (the definition), on many pseudo-random runs: references
+    /// with steps at every position (at the second sample, at neighbouring samples, ramps, NaN
+    /// and infinite values), states, errors and commands with ties, NaN, infinities and values
+    /// whose differences overflow. Every figure must be the same (compared by `{:?}`, which
+    /// tells `-0.0` from `0.0` and prints every bit of a number but a NaN's payload).
+    #[test]
+    fn step_columns_match_the_trace() {
+        let mut seed: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 33) as u32
+        };
+        let specials = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e308,
+            -1e308,
+            0.0,
+            -0.0,
+            1.0,
+        ];
+        let windows = [
+            Window::all(),
+            Window {
+                name: "mid".into(),
+                start: 3.0,
+                end: 9.0,
+                start_inclusive: false,
+                end_inclusive: true,
+            },
+        ];
+        for case in 0..4000 {
+            let len = 1 + (next() % 30) as usize;
+            let mut tr = Trace::new(1);
+            let (mut r, mut x) = (1.0f64, 0.0f64);
+            for k in 0..len {
+                // r: mostly held, sometimes a new level, a ramp or a special value.
+                r = match next() % 10 {
+                    0..=5 => r,
+                    6 | 7 => f64::from(next() % 5) - 2.0,
+                    8 => r + 0.5,
+                    _ if case % 7 == 0 => specials[(next() % 3) as usize],
+                    _ => -r,
+                };
+                // x1: a walk with ties, and specials in some runs.
+                x = match next() % 12 {
+                    0 | 1 => x,
+                    2 if case % 5 == 0 => specials[(next() % 8) as usize],
+                    _ => x + (f64::from(next() % 9) - 3.0) * 0.25,
+                };
+                let xm = match next() % 20 {
+                    0 if case % 3 == 0 => specials[(next() % 8) as usize],
+                    _ => r,
+                };
+                let u = match next() % 10 {
+                    0 if case % 4 == 0 => specials[(next() % 8) as usize],
+                    _ => f64::from(next() % 7) - 3.0,
+                };
+                push_r(&mut tr, k as f64, r, x, xm, u, 1 + (next() % 2) as usize);
+            }
+            let mut on = OnlineMetrics::new(1, &windows);
+            let mut cols = StepColumns::default();
+            for s in tr.iter() {
+                crate::trace::Recorder::record(&mut on, &s);
+                crate::trace::Recorder::record(&mut cols, &s);
+            }
+            let want = format!("{:?}", on.clone().finish_with(Some(&tr)));
+            // The online accumulators against the batch metrics too (errors with specials), on
+            // windows of two samples or more: over one sample the batch integrals are an empty
+            // sum, `-0.0` (Rust's `f64` sum starts there), the online ones `0.0` (as before).
+            let batch: Vec<Metrics> = windows.iter().filter_map(|w| metrics(&tr, w)).collect();
+            if batch.iter().all(|m| m.samples >= 2) {
+                assert_eq!(format!("{batch:?}"), want, "case {case}, batch");
+            }
+            let got = format!("{:?}", on.finish_with_steps(&cols));
+            assert_eq!(got, want, "case {case}");
         }
     }
 

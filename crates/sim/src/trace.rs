@@ -79,12 +79,14 @@ pub trait Recorder {
 }
 
 impl<R: Recorder + ?Sized> Recorder for &mut R {
+    #[inline]
     fn record(&mut self, s: &Sample<'_>) {
         (**self).record(s);
     }
 }
 
 impl<A: Recorder, B: Recorder> Recorder for (A, B) {
+    #[inline]
     fn record(&mut self, s: &Sample<'_>) {
         self.0.record(s);
         self.1.record(s);
@@ -92,6 +94,7 @@ impl<A: Recorder, B: Recorder> Recorder for (A, B) {
 }
 
 impl<A: Recorder, B: Recorder, C: Recorder> Recorder for (A, B, C) {
+    #[inline]
     fn record(&mut self, s: &Sample<'_>) {
         self.0.record(s);
         self.1.record(s);
@@ -100,6 +103,7 @@ impl<A: Recorder, B: Recorder, C: Recorder> Recorder for (A, B, C) {
 }
 
 impl<R: Recorder> Recorder for Option<R> {
+    #[inline]
     fn record(&mut self, s: &Sample<'_>) {
         if let Some(r) = self {
             r.record(s);
