@@ -348,6 +348,16 @@ impl ChatterDetector {
             .min(self.reference.wake(set));
     }
 
+    /// One sample with the same regions as the last, before any change leaves a window: then
+    /// [`Self::feed`] would only count it, which this does, returning `true`; otherwise it does
+    /// nothing and returns `false` (feed the sample then).
+    #[inline(always)]
+    pub fn repeat(&mut self, plant: Option<usize>, controller: usize, reference: usize) -> bool {
+        let quiet = self.k < self.wake && self.last == Some((plant, controller, reference));
+        self.k += u64::from(quiet);
+        quiet
+    }
+
     /// The report, closing any open episode at its last change.
     pub fn finish(self) -> ChatterReport {
         let plant = self.plant.map(Stream::finish);
@@ -404,6 +414,28 @@ pub struct ChatterRecorder<'a, R: ?Sized> {
 impl<R: crate::trace::Recorder + ?Sized> crate::trace::Recorder for ChatterRecorder<'_, R> {
     #[inline]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
+        // The common sample: the plant's region is the controller's (not classified) and no
+        // region changed, before any change leaves a window: counted only.
+        if self.regions.is_none() {
+            let controller = s.region.saturating_sub(1);
+            let plant = self.plant_is_controller.then_some(controller);
+            if self
+                .det
+                .repeat(plant, controller, s.ref_region.saturating_sub(1))
+            {
+                self.inner.record(s);
+                return;
+            }
+        }
+        self.feed(s);
+        self.inner.record(s);
+    }
+}
+
+impl<R: ?Sized> ChatterRecorder<'_, R> {
+    /// The sample to the detector, its plant's region classified where it has to be.
+    #[inline(never)]
+    fn feed(&mut self, s: &crate::trace::Sample<'_>) {
         let x = if self.true_state && s.plant.len() >= s.x.len() {
             &s.plant[..s.x.len()]
         } else {
@@ -420,7 +452,6 @@ impl<R: crate::trace::Recorder + ?Sized> crate::trace::Recorder for ChatterRecor
             s.ref_region.saturating_sub(1),
             x,
         );
-        self.inner.record(s);
     }
 }
 

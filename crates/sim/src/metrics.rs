@@ -649,50 +649,44 @@ pub struct OnlineMetrics {
 /// arrays (the state dimensions a run supports, [`crate::scenario::MAX_STATES`]).
 pub const MAX_FIXED: usize = 8;
 
-/// A window's edges with the tolerance applied: `t` belongs to it when `t >= lo` (`t > lo` when
-/// `lo_strict`) and `t <= hi` (`t < hi` when `hi_strict`), the comparisons of
-/// [`Window::contains`] on the same values.
+/// A window's edges with the tolerance applied: `t` belongs to it when `t >= lo` and `t <= hi`,
+/// the comparisons of [`Window::contains`] on the same values, an open edge moved to the
+/// nearest float inside (`t > v` holds exactly when `t >= v.next_up()`, for every `t`, NaN
+/// included, but for `v = +inf`, above which nothing lies: NaN then, which no `t` reaches).
 #[derive(Debug, Clone, Copy)]
 struct Bounds {
     lo: f64,
-    lo_strict: bool,
     hi: f64,
-    hi_strict: bool,
 }
 
 impl Bounds {
     fn of(w: &Window) -> Self {
-        let (lo, lo_strict) = if w.start_inclusive {
-            (w.start - TOL, false)
+        let lo = if w.start_inclusive {
+            w.start - TOL
         } else {
-            (w.start + TOL, true)
+            let v = w.start + TOL;
+            if v == f64::INFINITY {
+                f64::NAN
+            } else {
+                v.next_up()
+            }
         };
-        let (hi, hi_strict) = if w.end_inclusive {
-            (w.end + TOL, false)
+        let hi = if w.end_inclusive {
+            w.end + TOL
         } else {
-            (w.end - TOL, true)
+            let v = w.end - TOL;
+            if v == f64::NEG_INFINITY {
+                f64::NAN
+            } else {
+                v.next_down()
+            }
         };
-        Self {
-            lo,
-            lo_strict,
-            hi,
-            hi_strict,
-        }
+        Self { lo, hi }
     }
 
     #[inline(always)]
     fn contains(&self, t: f64) -> bool {
-        let after = if self.lo_strict {
-            t > self.lo
-        } else {
-            t >= self.lo
-        };
-        let before = if self.hi_strict {
-            t < self.hi
-        } else {
-            t <= self.hi
-        };
-        after && before
+        t >= self.lo && t <= self.hi
     }
 }
 
@@ -764,10 +758,10 @@ impl<L: Lanes> Acc<L> {
         }
     }
 
-    /// Takes a sample of the window: `e` its errors, `changes` whether the plant's region and
-    /// stage differ from the previous sample's.
+    /// Takes a sample of the window: `e` its errors (the region and stage changes are
+    /// [`Self::changes`]).
     #[inline(always)]
-    fn add(&mut self, t: f64, u: f64, e: &[f64], changes: (bool, bool)) {
+    fn add(&mut self, t: f64, u: f64, e: &[f64]) {
         if self.count == 0 {
             self.t0 = t;
         }
@@ -789,6 +783,11 @@ impl<L: Lanes> Acc<L> {
         self.ep_len = m;
         self.has_last = true;
         self.e1_last = e.first().copied().unwrap_or(0.0);
+    }
+
+    /// A change of the plant's region (`changes.0`) or stage (`changes.1`) at `t`, a sample of
+    /// the window.
+    fn changes(&mut self, t: f64, changes: (bool, bool)) {
         if changes.0 {
             self.region_changes.push(t);
         }
@@ -927,17 +926,24 @@ impl Accs {
     }
 }
 
-/// A sample to every window of `accs` holding it.
+/// A sample to every window of `accs` holding it (no call in the loop, so nothing is spilled
+/// around one).
 #[inline(always)]
-fn add_all<L: Lanes>(
-    accs: &mut [Acc<L>],
-    bounds: &[Bounds],
-    s: &crate::trace::Sample<'_>,
-    changes: (bool, bool),
-) {
+fn add_all<L: Lanes>(accs: &mut [Acc<L>], bounds: &[Bounds], s: &crate::trace::Sample<'_>) {
     for (a, b) in accs.iter_mut().zip(bounds) {
         if b.contains(s.t) {
-            a.add(s.t, s.u, s.e, changes);
+            a.add(s.t, s.u, s.e);
+        }
+    }
+}
+
+/// A change of the plant's region or stage at `s` to every window of `accs` holding it.
+#[cold]
+#[inline(never)]
+fn changes_all<L: Lanes>(accs: &mut [Acc<L>], bounds: &[Bounds], t: f64, changes: (bool, bool)) {
+    for (a, b) in accs.iter_mut().zip(bounds) {
+        if b.contains(t) {
+            a.changes(t, changes);
         }
     }
 }
@@ -995,7 +1001,10 @@ impl crate::trace::Recorder for OnlineMetrics {
         };
         self.prev = Some((s.region, s.stage));
         let bounds = &self.bounds;
-        each_accs!(&mut self.accs, v => add_all(v, bounds, s, changes));
+        each_accs!(&mut self.accs, v => add_all(v, bounds, s));
+        if changes.0 || changes.1 {
+            each_accs!(&mut self.accs, v => changes_all(v, bounds, s.t, changes));
+        }
     }
 }
 
@@ -1343,6 +1352,50 @@ mod tests {
             }
             let got = format!("{:?}", on.finish_with_steps(&cols));
             assert_eq!(got, want, "case {case}");
+        }
+    }
+
+    /// The online metrics' window edges ([`Bounds`], open edges moved to the nearest float
+    /// inside) hold the same samples as [`Window::contains`], for edges and times at and next to
+    /// every kind of value (zeros, the tolerance, the largest floats, infinities, NaN).
+    #[test]
+    fn bounds_hold_what_the_window_holds() {
+        let edges = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            TOL,
+            -TOL,
+            1e-300,
+            f64::MAX,
+            f64::MIN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        let mut times: Vec<f64> = Vec::new();
+        for &e in &edges {
+            for v in [e, e + TOL, e - TOL] {
+                times.extend([v, v.next_up(), v.next_down()]);
+            }
+        }
+        for &start in &edges {
+            for &end in &edges {
+                for (si, ei) in [(true, true), (true, false), (false, true), (false, false)] {
+                    let w = Window {
+                        name: "w".into(),
+                        start,
+                        end,
+                        start_inclusive: si,
+                        end_inclusive: ei,
+                    };
+                    let b = Bounds::of(&w);
+                    for &t in &times {
+                        assert_eq!(b.contains(t), w.contains(t), "{w:?} at {t:e}");
+                    }
+                }
+            }
         }
     }
 
