@@ -424,10 +424,12 @@ impl StepColumns {
 }
 
 /// Whether `r` is the same as the previous sample's: [`same`], with the common case (the same
-/// finite value) decided by one comparison (`same(a, a)` holds for finite `a`: `0 <= ...`).
+/// finite value) decided by one subtraction (`same(a, a)` holds for finite `a`: `0 <= ...`).
 #[inline(always)]
 fn same_r(a: f64, b: f64) -> bool {
-    (a == b && a.is_finite()) || same(a, b)
+    // `a - b` is zero exactly when `a == b` is finite (no difference of two distinct floats
+    // rounds to zero; `inf - inf` is NaN).
+    a - b == 0.0 || same(a, b)
 }
 
 impl crate::trace::Recorder for StepColumns {
@@ -767,7 +769,12 @@ impl<L: Lanes> Acc<L> {
         }
         self.count += 1;
         let u2 = u * u;
-        self.max_u = self.max_u.max(u.abs());
+        // `max_u.max(|u|)`: `max_u` starts at `0.0` and only takes values of `|u|`, so it is
+        // never NaN nor `-0.0`, and `f64::max` keeps it for a NaN `|u|` as this does.
+        let au = u.abs();
+        if au > self.max_u {
+            self.max_u = au;
+        }
         let n = self.sq.as_ref().len();
         // The first `n` errors (`sq` and the integrals hold `n`); with `L` an array, `n` is a
         // constant and the common case (every error given, as every run gives them) runs loops
