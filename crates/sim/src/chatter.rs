@@ -294,8 +294,9 @@ pub struct ChatterDetector {
     set: ChatterSettings,
     k: u64,
     /// The regions fed last, and the first sample at which the same regions again can change a
-    /// stream ([`Stream::wake`]): before it, they change nothing but the sample count.
-    last: Option<(Option<usize>, usize, usize)>,
+    /// stream ([`Stream::wake`]): before it, they change nothing but the sample count (`wake`
+    /// is 0 until the first sample, so `last` is not read before it is set).
+    last: (Option<usize>, usize, usize),
     wake: u64,
     plant: Option<Stream>,
     controller: Stream,
@@ -308,7 +309,7 @@ impl ChatterDetector {
         Self {
             set,
             k: 0,
-            last: None,
+            last: (None, 0, 0),
             wake: 0,
             plant: plant.then(Stream::default),
             controller: Stream::default(),
@@ -329,7 +330,7 @@ impl ChatterDetector {
     ) {
         let k = self.k;
         self.k += 1;
-        let now = Some((plant, controller, reference));
+        let now = (plant, controller, reference);
         if k < self.wake && self.last == now {
             return;
         }
@@ -353,7 +354,7 @@ impl ChatterDetector {
     /// nothing and returns `false` (feed the sample then).
     #[inline(always)]
     pub fn repeat(&mut self, plant: Option<usize>, controller: usize, reference: usize) -> bool {
-        let quiet = self.k < self.wake && self.last == Some((plant, controller, reference));
+        let quiet = self.k < self.wake && self.last == (plant, controller, reference);
         self.k += u64::from(quiet);
         quiet
     }

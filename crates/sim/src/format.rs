@@ -36,7 +36,12 @@ fn decimal(dt: f64) -> Option<(u64, i32)> {
 /// `0.35000000000000003`). Falls back to `k as f64 * dt` when `dt` has no short decimal form or
 /// the product does not fit `f64`'s integers (beyond `2^53`), where the two agree to rounding.
 pub fn grid_time(k: u64, dt: f64) -> f64 {
-    if let Some((d, p)) = decimal(dt)
+    grid_time_dec(k, dt, decimal(dt))
+}
+
+/// [`grid_time`] with `dt`'s decimal form ([`decimal`]) given.
+fn grid_time_dec(k: u64, dt: f64, dec: Option<(u64, i32)>) -> f64 {
+    if let Some((d, p)) = dec
         && let Some(num) = k.checked_mul(d)
         && num < (1 << 53)
     {
@@ -56,15 +61,39 @@ pub const GRID_TOL: f64 = 1e-6;
 /// (`on_grid(0.35000000000000003, 0.01)` is `0.35`; a duration `t_90 - t_10` likewise), else `t`
 /// unchanged. Non-finite `t`, and `dt` that is not a positive finite number, give `t`.
 pub fn on_grid(t: f64, dt: f64) -> f64 {
-    if !(t.is_finite() && dt.is_finite() && dt > 0.0) {
-        return t;
+    Grid::new(dt).snap(t)
+}
+
+/// The sample grid of `dt` with `dt`'s decimal form found once: [`Grid::snap`] is [`on_grid`]
+/// for many times of the same grid (the decimal form is found by printing `dt`).
+#[derive(Debug, Clone, Copy)]
+pub struct Grid {
+    dt: f64,
+    dec: Option<(u64, i32)>,
+}
+
+impl Grid {
+    /// The grid of `dt`.
+    pub fn new(dt: f64) -> Self {
+        Self {
+            dt,
+            dec: decimal(dt),
+        }
     }
-    let k = (t / dt).round();
-    if k.abs() >= 9.0e15 || (t - k * dt).abs() > GRID_TOL * dt {
-        return t;
+
+    /// [`on_grid`]`(t, dt)`.
+    pub fn snap(&self, t: f64) -> f64 {
+        let dt = self.dt;
+        if !(t.is_finite() && dt.is_finite() && dt > 0.0) {
+            return t;
+        }
+        let k = (t / dt).round();
+        if k.abs() >= 9.0e15 || (t - k * dt).abs() > GRID_TOL * dt {
+            return t;
+        }
+        let g = grid_time_dec(k.abs() as u64, dt, self.dec);
+        if k < 0.0 { -g } else { g }
     }
-    let g = grid_time(k.abs() as u64, dt);
-    if k < 0.0 { -g } else { g }
 }
 
 /// The JSON of a run's `status` (`{"status": "diverged", "t": 1.23}`) with its time `t` moved

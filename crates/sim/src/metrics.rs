@@ -168,13 +168,13 @@ impl Metrics {
     /// what the outputs print.
     #[must_use]
     pub fn on_grid(mut self, dt: f64) -> Self {
-        use crate::format::on_grid;
-        let snap = |v: &mut Option<f64>| *v = v.map(|t| on_grid(t, dt));
+        let grid = crate::format::Grid::new(dt);
+        let snap = |v: &mut Option<f64>| *v = v.map(|t| grid.snap(t));
         snap(&mut self.rise_time);
         snap(&mut self.settling_time);
         for s in &mut self.steps {
-            s.t = on_grid(s.t, dt);
-            s.end = on_grid(s.end, dt);
+            s.t = grid.snap(s.t);
+            s.end = grid.snap(s.end);
             snap(&mut s.rise_time);
             snap(&mut s.settling_time);
         }
@@ -183,7 +183,7 @@ impl Metrics {
             .iter_mut()
             .chain(&mut self.stage_changes)
         {
-            *t = on_grid(*t, dt);
+            *t = grid.snap(*t);
         }
         self
     }
@@ -490,20 +490,28 @@ fn segment_response(seg: &[[f64; 2]], target: f64) -> StepResponse {
         let up = delta > 0.0;
         let (mut t10, mut t90) = (None, None);
         let mut ext = if up { f64::NEG_INFINITY } else { f64::INFINITY };
-        for &[t, x] in seg {
+        // Until the 90 % crossing, each record's fraction; after it, the extreme only.
+        let mut rest = seg.len();
+        for (k, &[t, x]) in seg.iter().enumerate() {
             if (up && x > ext) || (!up && x < ext) {
                 ext = x;
-                if t90.is_none() {
-                    let f = (x - start) / delta;
-                    if t10.is_none() && f >= 0.1 {
-                        t10 = Some(t);
-                    }
-                    if f >= 0.9 {
-                        t90 = Some(t);
-                    }
+                let f = (x - start) / delta;
+                if t10.is_none() && f >= 0.1 {
+                    t10 = Some(t);
+                }
+                if f >= 0.9 {
+                    t90 = Some(t);
+                    rest = k + 1;
+                    break;
                 }
             }
         }
+        let tail = seg[rest..].iter().map(|p| p[1]);
+        ext = if up {
+            tail.fold(ext, |m, x| if x > m { x } else { m })
+        } else {
+            tail.fold(ext, |m, x| if x < m { x } else { m })
+        };
         let over = 0.0f64.max(((ext - start) / delta - 1.0) * 100.0);
         (rise_time, rise_st) = match t10.zip(t90) {
             Some((a, b)) => (Some(b - a), FigureStatus::Ok),

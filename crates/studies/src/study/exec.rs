@@ -6,7 +6,7 @@ use toml::Value;
 use super::draw::perturb_last_row;
 use super::results::{RunRow, metric_values};
 use super::spec::Study;
-use pwlctl_sim::format::on_grid;
+use pwlctl_sim::format::Grid;
 use pwlctl_sim::metrics::{Metrics, OnlineMetrics, StepColumns, metrics};
 use pwlctl_sim::runner;
 use pwlctl_sim::scenario::{ControllerKind, Edit, Scenario, ScenarioError};
@@ -284,10 +284,11 @@ impl Study {
         // Times on this run's sample grid (a point may change `simulation.dt`).
         let dt = sc.simulation.dt;
         row.status = name.into();
-        row.status_t = t.map(|t| on_grid(t, dt));
+        let grid = Grid::new(dt);
+        row.status_t = t.map(|t| grid.snap(t));
         row.handovers = handovers
             .into_iter()
-            .map(|(t, r)| (on_grid(t, dt), r))
+            .map(|(t, r)| (grid.snap(t), r))
             .collect();
         if status == RunStatus::Completed {
             let mut k = 0;
