@@ -259,9 +259,15 @@ impl Stream {
         }
     }
 
-    /// No change in the window and no open episode: the same region again is a no-op.
-    fn quiet(&self) -> bool {
-        self.recent.is_empty() && self.open.is_none()
+    /// The first sample at which the same region again can change this stream: when its oldest
+    /// change in the window leaves it (`u64::MAX` without a change in the window, and then no
+    /// episode is open: an episode is closed as soon as its window holds fewer than `K`
+    /// changes). Before that, the same region again pops no change, so the chattering test and
+    /// the open episode stay as they are: a no-op.
+    fn wake(&self, set: &ChatterSettings) -> u64 {
+        self.recent
+            .front()
+            .map_or(u64::MAX, |c| c.k.saturating_add(set.window.max(1) as u64))
     }
 
     fn close(&mut self) {
@@ -281,15 +287,17 @@ impl Stream {
 }
 
 /// Counts region changes and detects chattering episodes, fed the regions (0-based) at every
-/// sample; cheap (a comparison per signal) while nothing changes. See the module docs.
+/// sample; cheap (a comparison per signal) while no region changes and no change leaves a
+/// window. See the module docs.
 #[derive(Debug, Clone)]
 pub struct ChatterDetector {
     set: ChatterSettings,
     k: u64,
-    /// The regions fed last, and whether no stream has a change in its window: then the same
-    /// regions again change nothing but the sample count.
-    last: Option<(Option<usize>, usize, usize)>,
-    quiet: bool,
+    /// The regions fed last, and the first sample at which the same regions again can change a
+    /// stream ([`Stream::wake`]): before it, they change nothing but the sample count (`wake`
+    /// is 0 until the first sample, so `last` is not read before it is set).
+    last: (Option<usize>, usize, usize),
+    wake: u64,
     plant: Option<Stream>,
     controller: Stream,
     reference: Stream,
@@ -301,8 +309,8 @@ impl ChatterDetector {
         Self {
             set,
             k: 0,
-            last: None,
-            quiet: false,
+            last: (None, 0, 0),
+            wake: 0,
             plant: plant.then(Stream::default),
             controller: Stream::default(),
             reference: Stream::default(),
@@ -322,8 +330,8 @@ impl ChatterDetector {
     ) {
         let k = self.k;
         self.k += 1;
-        let now = Some((plant, controller, reference));
-        if self.quiet && self.last == now {
+        let now = (plant, controller, reference);
+        if k < self.wake && self.last == now {
             return;
         }
         self.last = now;
@@ -332,9 +340,23 @@ impl ChatterDetector {
         }
         self.controller.feed(k, t, controller, x, &self.set);
         self.reference.feed(k, t, reference, x, &self.set);
-        self.quiet = self.plant.as_ref().is_none_or(Stream::quiet)
-            && self.controller.quiet()
-            && self.reference.quiet();
+        let set = &self.set;
+        self.wake = self
+            .plant
+            .as_ref()
+            .map_or(u64::MAX, |s| s.wake(set))
+            .min(self.controller.wake(set))
+            .min(self.reference.wake(set));
+    }
+
+    /// One sample with the same regions as the last, before any change leaves a window: then
+    /// [`Self::feed`] would only count it, which this does, returning `true`; otherwise it does
+    /// nothing and returns `false` (feed the sample then).
+    #[inline(always)]
+    pub fn repeat(&mut self, plant: Option<usize>, controller: usize, reference: usize) -> bool {
+        let quiet = self.k < self.wake && self.last == (plant, controller, reference);
+        self.k += u64::from(quiet);
+        quiet
     }
 
     /// The report, closing any open episode at its last change.
@@ -393,6 +415,28 @@ pub struct ChatterRecorder<'a, R: ?Sized> {
 impl<R: crate::trace::Recorder + ?Sized> crate::trace::Recorder for ChatterRecorder<'_, R> {
     #[inline]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
+        // The common sample: the plant's region is the controller's (not classified) and no
+        // region changed, before any change leaves a window: counted only.
+        if self.regions.is_none() {
+            let controller = s.region.saturating_sub(1);
+            let plant = self.plant_is_controller.then_some(controller);
+            if self
+                .det
+                .repeat(plant, controller, s.ref_region.saturating_sub(1))
+            {
+                self.inner.record(s);
+                return;
+            }
+        }
+        self.feed(s);
+        self.inner.record(s);
+    }
+}
+
+impl<R: ?Sized> ChatterRecorder<'_, R> {
+    /// The sample to the detector, its plant's region classified where it has to be.
+    #[inline(never)]
+    fn feed(&mut self, s: &crate::trace::Sample<'_>) {
         let x = if self.true_state && s.plant.len() >= s.x.len() {
             &s.plant[..s.x.len()]
         } else {
@@ -409,7 +453,6 @@ impl<R: crate::trace::Recorder + ?Sized> crate::trace::Recorder for ChatterRecor
             s.ref_region.saturating_sub(1),
             x,
         );
-        self.inner.record(s);
     }
 }
 
