@@ -105,9 +105,11 @@ impl<T: Real, const N: usize, const H: usize> Region<T, N, H> {
     /// Whether `x` satisfies every inequality (closed region). False for a NaN `x`.
     #[inline]
     pub fn contains(&self, x: &SVector<T, N>) -> bool {
-        // An indexed loop: the iterator chain (`row_iter().zip(..).take(..).all(..)`) cost a
-        // few instructions more per half-space in the joint run (issue 9); the same products.
-        (0..self.used.min(H)).all(|k| self.rows.row(k).dot(&x.transpose()) <= self.rhs[k])
+        self.rows
+            .row_iter()
+            .zip(self.rhs.iter())
+            .take(self.used)
+            .all(|(row, h)| row.dot(&x.transpose()) <= *h)
     }
 
     /// The largest violation `max_k (H_k x - h_k)` (`<= 0` inside). `-inf` for the whole
@@ -232,6 +234,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Partition<T, N, L,
     /// The first region containing `x` (0-based), or `None` when no region does.
     #[inline]
     pub fn classify(&self, x: &SVector<T, N>) -> Option<usize> {
+        // An indexed loop over the regions in use: fewer instructions in the joint run than
+        // `iter().take(count).position(..)` (issue 9) and a smaller firmware; the same tests.
         (0..self.count.min(L)).find(|&i| self.regions[i].contains(x))
     }
 
