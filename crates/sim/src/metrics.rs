@@ -333,10 +333,13 @@ fn worst(
 }
 
 fn trapz(t: &[f64], y: &[f64]) -> f64 {
+    // From `+0.0`, as the online accumulators: over one sample (no interval) the integral is
+    // `0`, where Rust's `f64` sum of nothing is `-0.0`; every term here is `+0.0` or more, so
+    // the start changes nothing else.
     t.windows(2)
         .zip(y.windows(2))
         .map(|(t, y)| 0.5 * (t[1] - t[0]) * (y[0] + y[1]))
-        .sum()
+        .fold(0.0, |a, v| a + v)
 }
 
 /// The step-response figures of the window `w`, from the columns of a whole run: the step
@@ -1358,13 +1361,10 @@ mod tests {
                 crate::trace::Recorder::record(&mut cols, &s);
             }
             let want = format!("{:?}", on.clone().finish_with(Some(&tr)));
-            // The online accumulators against the batch metrics too (errors with specials), on
-            // windows of two samples or more: over one sample the batch integrals are an empty
-            // sum, `-0.0` (Rust's `f64` sum starts there), the online ones `0.0` (as before).
+            // The online accumulators against the batch metrics too (errors with specials),
+            // windows of one sample included (both integrals `+0.0` there).
             let batch: Vec<Metrics> = windows.iter().filter_map(|w| metrics(&tr, w)).collect();
-            if batch.iter().all(|m| m.samples >= 2) {
-                assert_eq!(format!("{batch:?}"), want, "case {case}, batch");
-            }
+            assert_eq!(format!("{batch:?}"), want, "case {case}, batch");
             let got = format!("{:?}", on.finish_with_steps(&cols));
             assert_eq!(got, want, "case {case}");
         }
