@@ -146,10 +146,10 @@ pub trait Block<T: Real, const N: usize> {
     /// of the same bits that needs fewer copies (the switch copies its continuous state only
     /// before its discrete logic writes it).
     ///
-    ///
-    /// [`Sampled`] keeps its continuous state finite (every state it commits passed this test
-    /// or the advance's), and an override may rely on it: given a finite `cont`, it need test
-    /// only what its discrete logic wrote.
+    /// [`Sampled`] keeps its continuous state finite (its initial state is finite, every state
+    /// it commits passed this test or the advance's, and its bumpless `retune` refuses a
+    /// non-finite integrator), and an override may rely on it: given a finite `cont`, it need
+    /// test only what its discrete logic wrote.
     ///
     /// # Errors
     /// The errors of [`Block::sample`] and [`StepError::NonFiniteOutput`].
@@ -605,7 +605,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Sampled<T, N, Pid<
     ///
     /// # Errors
     /// The new gains' validation errors; [`ConfigError::BumplessImpossible`] when the active
-    /// region's new integral gain is zero. Nothing changes on error.
+    /// region's new integral gain is zero or the moved integrator would not be finite (which
+    /// would make every later sample refused). Nothing changes on error.
     pub fn retune(&mut self, gains: [PidGains<T, N>; L]) -> Result<(), ConfigError> {
         self.block = if self.samples == 0 {
             Pid::try_new(
@@ -630,22 +631,15 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Sampled<T, N, Swit
     /// swapped.
     ///
     /// # Errors
-    /// As the PID controller's `retune`, and [`ConfigError::BumplessImpossible`] when the moved
-    /// integrator would not be finite (the step keeps the continuous state finite: see
-    /// [`Block::sample_checked`]). Nothing changes on error.
+    /// As the PID controller's `retune`: [`ConfigError::BumplessImpossible`] also when the
+    /// moved integrator would not be finite, which keeps the continuous state finite as the
+    /// switch's [`Block::sample_checked`] relies on. Nothing changes on error.
     pub fn retune(&mut self, gains: [PidGains<T, N>; L]) -> Result<(), ConfigError> {
         self.block = if self.samples == 0 {
             self.block.with_pid_gains(gains)?
         } else {
-            let mut cont = self.cont;
-            let block = self
-                .block
-                .bumpless_transfer(gains, &mut cont, &self.disc, &self.last_x)?;
-            if !cont.is_finite() {
-                return Err(ConfigError::BumplessImpossible);
-            }
-            self.cont = cont;
-            block
+            self.block
+                .bumpless_transfer(gains, &mut self.cont, &self.disc, &self.last_x)?
         };
         Ok(())
     }

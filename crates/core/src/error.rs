@@ -384,7 +384,8 @@ impl fmt::Display for ConfigError {
             Self::BumplessImpossible => {
                 write!(
                     f,
-                    "bumpless transfer needs a non-zero integral gain and a finite integrator"
+                    "bumpless transfer impossible: the active region's new integral gain is \
+                     zero, or moving its integrator onto it would overflow"
                 )
             }
             Self::NoStates => write!(
@@ -547,7 +548,7 @@ mod tests {
                 ConfigError::BumplessImpossible,
                 Param::Ki,
                 None,
-                "bumpless transfer needs a non-zero integral gain and a finite integrator",
+                "bumpless transfer impossible: the active region's new integral gain is zero, or moving its integrator onto it would overflow",
             ),
             (
                 ConfigError::NonFinite {

@@ -408,7 +408,10 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
     /// on error.
     ///
     /// # Errors
-    /// [`ConfigError::BumplessImpossible`] when the new integral gain of `region` is zero.
+    /// [`ConfigError::BumplessImpossible`] when the new integral gain of `region` is zero, or
+    /// when the moved integrator would not be finite (a new integral gain so small that the
+    /// division by `|k_i_new|^2` overflows): a sampled controller keeps its state finite, and
+    /// one given a non-finite integrator would refuse every later sample.
     pub fn transfer_to(
         &self,
         new: &Self,
@@ -424,7 +427,11 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
             return Err(ConfigError::BumplessImpossible);
         }
         let zi = new.z_index(region);
-        st.z[zi] += ki.transpose() * ((old_u - new_u) / n2);
+        let z = st.z[zi] + ki.transpose() * ((old_u - new_u) / n2);
+        if !crate::all_finite(z.iter()) {
+            return Err(ConfigError::BumplessImpossible);
+        }
+        st.z[zi] = z;
         Ok(())
     }
 
@@ -508,7 +515,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Pid<T, N, L, H> {
     ///
     /// # Errors
     /// [`ConfigError::BumplessImpossible`] when the new integral gain of the active region is
-    /// zero; the new gains' validation errors.
+    /// zero or the moved integrator would not be finite ([`PidSpec::transfer_to`]); the new
+    /// gains' validation errors.
     pub fn bumpless_transfer(
         &self,
         gains: [PidGains<T, N>; L],

@@ -52,6 +52,28 @@ fn pid_retune_does_not_jump() {
     assert!((a - b).abs() > 1e-9, "{a} vs {b}");
 }
 
+/// A transfer that would move the integrator to a non-finite value is refused, as for the
+/// switch (`tests/advance.rs`): taken, it would leave `z` infinite and every later sample
+/// refused with `NonFiniteOutput`. By hand: k_i^1 = (1e-160, 0) gives |k_i|^2 = 1e-320 (a
+/// positive subnormal, so not the zero-gain refusal), and `z_1` moves by
+/// 1e-160 (u_old - u_new) / 1e-320, which overflows for any |u_old - u_new| above ~2e-148;
+/// here k_p^1 changes from (20, 1) to (5, 2) at e = x_m - x with x = (-0.3, 0.1), a difference
+/// of order 1.
+#[test]
+fn pid_retune_to_a_non_finite_integrator_is_refused() {
+    let mut ctl = Sampled::new(pid::<f64>(), Method::Rk4);
+    let (r, x) = warm_up(&mut ctl);
+    let before = common::fingerprint(&ctl);
+    let mut g = new_gains();
+    g[0].ki = row(1e-160, 0.0);
+    assert_eq!(ctl.retune(g), Err(ConfigError::BumplessImpossible));
+    assert_eq!(common::fingerprint(&ctl), before);
+    // The controller still runs, and finite new gains are still taken.
+    assert!(ctl.step(r, &x, DT).is_ok());
+    assert_eq!(ctl.retune(new_gains()), Ok(()));
+    assert!(ctl.step(r, &x, DT).is_ok());
+}
+
 #[test]
 fn pid_retune_refuses_bad_gains_and_changes_nothing() {
     let mut ctl = Sampled::new(pid::<f64>(), Method::Rk4);

@@ -483,7 +483,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
     ///
     /// # Errors
     /// [`ConfigError::BumplessImpossible`] when the new integral gain of the active region is
-    /// zero; the new gains' validation errors.
+    /// zero or the moved integrator would not be finite ([`PidSpec::transfer_to`]); the new
+    /// gains' validation errors.
     pub fn bumpless_transfer(
         &self,
         gains: [PidGains<T, N>; L],
