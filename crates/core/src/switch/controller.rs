@@ -939,3 +939,145 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
             || self.spec.limits.has_rate_limit()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The two builds of the sampled advance's RK4 against each other: the hosted
+    //! `integrate_moving` (inlined) and the bare-metal one (`integrate` with `Moving`'s
+    //! out-of-line `axpy`), which only the firmware compiles. `tests/advance.rs` compares the
+    //! hosted advance with the whole-state default; this ties the bare-metal body to it, since
+    //! the host's test runs never compile that body.
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+    use super::*;
+    use crate::prelude::*;
+    use nalgebra::{matrix, vector};
+    use std::format;
+    use std::string::String;
+
+    /// The paper's settings (as in the integration tests' `common`): reference model (47), PI
+    /// gains (49) or those with a filtered derivative term, `P_m` (50).
+    fn switch<T: Real>(derivative: bool, adapt_in_pid: bool) -> Switch<T, 2, 2, 1> {
+        let c = |v: f64| nalgebra::convert::<f64, T>(v);
+        let rm = ReferenceModel::try_new(
+            Partition::threshold(0, c(0.1)).unwrap(),
+            [
+                matrix![c(0.0), c(1.0); c(-10.0), c(-5.0)],
+                matrix![c(0.0), c(1.0); c(-5.0), c(-5.0)],
+            ],
+            [vector![c(0.0), c(2.0)], vector![c(0.0), c(2.0)]],
+            RefRegionSource::ReferenceState,
+        )
+        .unwrap();
+        let kd = if derivative { [0.5, 0.2] } else { [0.0, 0.0] };
+        let gains = [
+            PidGains::pid(
+                matrix![c(20.0), c(1.0)],
+                matrix![c(10.0), c(1.0)],
+                matrix![c(kd[0]), c(0.1)],
+            ),
+            PidGains::pid(
+                matrix![c(15.0), c(3.0)],
+                matrix![c(2.0), c(2.0)],
+                matrix![c(kd[1]), c(0.3)],
+            ),
+        ];
+        let gains = if derivative {
+            gains
+        } else {
+            [0, 1].map(|i| PidGains::pi(gains[i].kp, gains[i].ki))
+        };
+        let pid = PidSpec {
+            derivative_filter: if derivative { c(50.0) } else { inf() },
+            ..PidSpec::new(gains)
+        };
+        let p_m = [
+            matrix![c(3.0), c(1.0); c(1.0), c(1.0)],
+            matrix![c(3.0), c(1.0); c(1.0), c(2.0)],
+        ];
+        let mrac = MracSpec::new(p_m).with_bounds(c(-1000.0), c(1000.0));
+        let spec = SwitchSpec {
+            adapt_in_pid,
+            ..SwitchSpec::paper()
+        };
+        Switch::try_new(rm, pid, mrac, spec).unwrap()
+    }
+
+    fn entries<T: Real>(m: &Moving<T, 2>) -> String {
+        format!("{:?} {:?} {:?} {:?} {:?}", m.xm, m.z, m.w, m.f, m.k)
+    }
+
+    /// Drives the block's own sampled step on deterministic inputs (both regions, and now and
+    /// then a period long enough to overflow the advance); at every sample both builds advance
+    /// the moving entries from the same start, and must agree entry for entry (`Debug` prints
+    /// every float exactly, signed zeros included).
+    fn compare<T: Real>() {
+        let c = |v: f64| nalgebra::convert::<f64, T>(v);
+        let mut seen = [[false; 2]; 2];
+        for (derivative, adapt_in_pid) in [(false, true), (true, false), (true, true)] {
+            let sw = switch::<T>(derivative, adapt_in_pid);
+            for method in [Method::Euler, Method::Rk4] {
+                let (mut cont, mut disc) = sw.initial();
+                let mut dt = c(0.01);
+                for k in 0..600_u32 {
+                    let kf = f64::from(k);
+                    let r = c(if (k / 100) % 2 == 0 { 1.0 } else { -0.5 });
+                    let x = vector![c(0.3 * (0.05 * kf).sin() - 0.05), c((0.07 * kf).cos())];
+                    let Ok(ev) = sw.sample_checked(&mut cont, &mut disc, dt, r, &x) else {
+                        continue;
+                    };
+                    dt = c(if k % 97 == 96 { 1e30 } else { 0.01 });
+                    let i = disc.regions.region;
+                    let s = sw.mrac.set(i);
+                    let has_w = sw.pid.has_derivative();
+                    let adapt = disc.stage[i] == Stage::Mrac || sw.spec.adapt_in_pid;
+                    seen[usize::from(has_w)][usize::from(adapt)] = true;
+                    let start = Moving {
+                        xm: cont.xm,
+                        z: cont.pid.z[sw.pid.z_index(i)],
+                        w: cont.pid.w,
+                        f: cont.mrac.f[s],
+                        k: cont.mrac.k[s],
+                        has_w,
+                        adapt,
+                    };
+                    let field = MovingField {
+                        switch: &sw,
+                        i,
+                        j: disc.regions.ref_region,
+                        r,
+                        x: &x,
+                        eval: &ev,
+                        gate: sw.spec.limits.gate(ev.limited),
+                    };
+                    let mut hosted = start;
+                    integrate_moving(&start, &mut hosted, dt, method, &field);
+                    // The bare-metal body of `integrate_moving`.
+                    let mut bare = start;
+                    integrate(&start, &mut bare, dt, method, |m| field.at(m));
+                    assert_eq!(
+                        entries(&hosted),
+                        entries(&bare),
+                        "{derivative} {adapt_in_pid} {method:?}: sample {k}"
+                    );
+                    sw.advance_sampled(&mut cont, &disc, r, &x, &ev, dt, method);
+                }
+            }
+        }
+        assert_eq!(
+            seen,
+            [[false, true], [true, true]],
+            "(has_w, adapt) covered"
+        );
+    }
+
+    #[test]
+    fn hosted_rk4_is_the_bare_metal_integrate_f64() {
+        compare::<f64>();
+    }
+
+    #[test]
+    fn hosted_rk4_is_the_bare_metal_integrate_f32() {
+        compare::<f32>();
+    }
+}
