@@ -4,7 +4,8 @@
 //! bit for bit, the state and the output after every sample, for every setting that changes
 //! which entries move (criteria, identifier with gradient and RLS, integrator policy,
 //! derivative filter, output and command limits, adaptation in the PID stage, shared sets, dead
-//! zone, leakage, projection, signed zeros in the initial parameters), RK4 and Euler, `f64`
+//! zone, leakage, projection, signed zeros in the initial parameters), refused samples (the
+//! discrete logic undone), RK4 and Euler, `f64`
 //! and `f32`, in closed loop with the plant `eq43` and on random inputs with periods that make
 //! the advance overflow.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -127,6 +128,19 @@ fn variants<T: Real>() -> Vec<(&'static str, Switch<T, 2, 2, 1>)> {
         (
             "paper, signed zeros",
             build(pid_spec(), mrac_zeros, SwitchSpec::paper()),
+        ),
+        (
+            // No command limits: an absurd reading that changes the region resets the
+            // integrator, then the output overflows and the reset must be undone.
+            "paper, integrator reset on entry",
+            build(
+                PidSpec {
+                    integrator: IntegratorPolicy::ResetOnEntry,
+                    ..pid_spec()
+                },
+                mrac_spec(),
+                SwitchSpec::paper(),
+            ),
         ),
         (
             "residual, no adaptation in PID, zero init",
@@ -256,11 +270,14 @@ fn closed_loop_bit_identical() {
 }
 
 /// Seeded random inputs as in the step benchmark, with now and then a period so long that the
-/// advance overflows (refused: `NonFiniteUpdate`) and now and then a non-finite input.
-fn random_inputs<T: Real>(seed: u64, len: usize) -> Vec<(T, SVector<T, 2>, T)> {
+/// advance overflows (refused: `NonFiniteUpdate`), now and then a non-finite input, and now and
+/// then a reading `x1 = +-huge` so large that the control law overflows (refused:
+/// `NonFiniteOutput`, after the discrete logic ran: a region entry, an integrator reset on
+/// entry, which the switch's `sample_checked` must undo as the default does).
+fn random_inputs<T: Real>(seed: u64, len: usize, huge: f64) -> Vec<(T, SVector<T, 2>, T)> {
     let mut rng = XorShift(seed);
     (0..len)
-        .map(|_| {
+        .map(|k| {
             let r = if rng.next_u64() & 1 == 0 { 1.0 } else { -1.0 };
             let x1 = rng.uniform(-0.3, 0.5);
             let x2 = rng.uniform(-3.0, 3.0);
@@ -275,6 +292,13 @@ fn random_inputs<T: Real>(seed: u64, len: usize) -> Vec<(T, SVector<T, 2>, T)> {
             } else {
                 x2
             };
+            // The first sample too (it starts the derivative filter, which must be undone).
+            let x1 = match rng.next_u64() % 64 {
+                _ if k == 0 => -huge,
+                0 => huge,
+                1 => -huge,
+                _ => x1,
+            };
             (c::<T>(r), col::<T>(x1, x2), c::<T>(dt))
         })
         .collect()
@@ -282,17 +306,20 @@ fn random_inputs<T: Real>(seed: u64, len: usize) -> Vec<(T, SVector<T, 2>, T)> {
 
 #[test]
 fn random_inputs_bit_identical_f64() {
-    let inputs = random_inputs::<f64>(0x5eed_2017_0043, 3000);
-    // The overflowing periods are refused in both forms, not skipped by the inputs.
+    // 20 * 1e307 (k_p^1 x1) overflows f64 (max 1.8e308).
+    let inputs = random_inputs::<f64>(0x5eed_2017_0043, 3000, 1e307);
+    // The overflowing periods and outputs are refused in both forms, not skipped by the inputs.
     let mut ctl = Sampled::new(variants::<f64>()[0].1, Method::Rk4);
-    let faults = inputs
-        .iter()
-        .filter(|(r, x, dt)| {
-            ctl.step(*r, x, *dt)
-                .is_ok_and(|o| o.fault == Some(StepError::NonFiniteUpdate))
-        })
-        .count();
+    let (mut faults, mut refused) = (0, 0);
+    for (r, x, dt) in &inputs {
+        match ctl.step(*r, x, *dt) {
+            Ok(o) if o.fault == Some(StepError::NonFiniteUpdate) => faults += 1,
+            Err(StepError::NonFiniteOutput) => refused += 1,
+            _ => {}
+        }
+    }
     assert!(faults > 0, "no refused advance in the inputs");
+    assert!(refused > 0, "no refused output in the inputs");
     for method in [Method::Rk4, Method::Euler] {
         compare("f64", method, &inputs);
     }
@@ -300,7 +327,8 @@ fn random_inputs_bit_identical_f64() {
 
 #[test]
 fn random_inputs_bit_identical_f32() {
-    let inputs = random_inputs::<f32>(0x0bad_5eed_0017, 3000);
+    // 20 * 1e38 overflows f32 (max 3.4e38).
+    let inputs = random_inputs::<f32>(0x0bad_5eed_0017, 3000, 1e38);
     for method in [Method::Rk4, Method::Euler] {
         compare("f32", method, &inputs);
     }
