@@ -4,10 +4,10 @@
 //! bit for bit, the state and the output after every sample, for every setting that changes
 //! which entries move (criteria, identifier with gradient and RLS, integrator policy,
 //! derivative filter, output and command limits, adaptation in the PID stage, shared sets, dead
-//! zone, leakage, projection, signed zeros in the initial parameters), refused samples (the
-//! discrete logic undone), RK4 and Euler, `f64`
+//! zone, leakage, projection, signed zeros in the initial parameters), RK4 and Euler, `f64`
 //! and `f32`, in closed loop with the plant `eq43` and on random inputs with periods that make
-//! the advance overflow.
+//! the advance overflow and readings that make the output overflow (the discrete logic undone).
+//! The switch's `sample_checked` and `output_into` are compared with the defaults the same way.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod common;
@@ -19,8 +19,8 @@ use pwlctl_core::limits::CommandLimits;
 use pwlctl_core::prelude::*;
 use pwlctl_core::switch::{Criterion, Latch, MracInit, Rls, SwitchCont, SwitchDisc, SwitchEval};
 
-/// A switch controller whose `advance_sampled` is the trait's default: every other method is
-/// the switch's own.
+/// A switch controller whose `sample_checked`, `output_into` and `advance_sampled` are the
+/// trait's defaults: every other method is the switch's own.
 #[derive(Clone)]
 struct Whole<T: Real>(Switch<T, 2, 2, 1>);
 
