@@ -471,8 +471,9 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
 
     /// [`Self::step`], always with a command: on an error the output is the last valid one
     /// (zero before the first) with `u` the last valid command ([`FaultPolicy::Hold`]) or the
-    /// safe value ([`FaultPolicy::Safe`]), `saturated` false and the error in
-    /// [`Output::fault`]; the controller state is unchanged. A non-finite safe value is replaced
+    /// safe value ([`FaultPolicy::Safe`]), the error in [`Output::fault`], and every other
+    /// field (`saturated` included) that of the last valid output; the controller state is
+    /// unchanged. A non-finite safe value is replaced
     /// by 0, so `u` is always finite.
     pub fn step_or_hold(&mut self, r: T, x: &SVector<T, N>, dt: T) -> Output<T, N> {
         match self.step(r, x, dt) {

@@ -217,11 +217,16 @@ where
     format!("{out:?} || {}", fingerprint(ctl))
 }
 
-/// The two forms on the same inputs, compared after every sample.
+/// The two forms on the same inputs, compared after every sample; and a third copy driven by
+/// `step_or_hold` (whose last valid output the hosted step writes in place), against what its
+/// documentation says: the output of `step` when it succeeds, else the last one that
+/// succeeded (zero before the first) with the error in `fault`.
 fn compare<T: Real>(name: &str, method: Method, inputs: &[(T, SVector<T, 2>, T)]) {
     for (variant, switch) in variants::<T>() {
         let mut own = Sampled::new(switch, method);
         let mut whole = Sampled::new(Whole(switch), method);
+        let mut held = Sampled::new(switch, method);
+        let mut last_ok = Output::zero();
         for (k, (r, x, dt)) in inputs.iter().enumerate() {
             let a = own.step(*r, x, *dt);
             let b = whole.step(*r, x, *dt);
@@ -229,6 +234,22 @@ fn compare<T: Real>(name: &str, method: Method, inputs: &[(T, SVector<T, 2>, T)]
                 trace(&own, &a),
                 trace(&whole, &b),
                 "{name}, {variant}, {method:?}: sample {k}"
+            );
+            let expected = match a {
+                Ok(out) => {
+                    last_ok = out;
+                    out
+                }
+                Err(e) => Output {
+                    fault: Some(e),
+                    ..last_ok
+                },
+            };
+            let h = held.step_or_hold(*r, x, *dt);
+            assert_eq!(
+                format!("{h:?}"),
+                format!("{expected:?}"),
+                "{name}, {variant}, {method:?}: step_or_hold at sample {k}"
             );
         }
     }
