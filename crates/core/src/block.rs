@@ -146,10 +146,10 @@ pub trait Block<T: Real, const N: usize> {
     /// of the same bits that needs fewer copies (the switch copies its continuous state only
     /// before its discrete logic writes it).
     ///
-    ///
-    /// [`Sampled`] keeps its continuous state finite (every state it commits passed this test
-    /// or the advance's), and an override may rely on it: given a finite `cont`, it need test
-    /// only what its discrete logic wrote.
+    /// [`Sampled`] keeps its continuous state finite (its initial state is finite, every state
+    /// it commits passed this test or the advance's, and its bumpless `retune` refuses a
+    /// non-finite integrator), and an override may rely on it: given a finite `cont`, it need
+    /// test only what its discrete logic wrote.
     ///
     /// # Errors
     /// The errors of [`Block::sample`] and [`StepError::NonFiniteOutput`].
@@ -481,8 +481,9 @@ impl<T: Real, const N: usize, B: Block<T, N>> Sampled<T, N, B> {
 
     /// [`Self::step`], always with a command: on an error the output is the last valid one
     /// (zero before the first) with `u` the last valid command ([`FaultPolicy::Hold`]) or the
-    /// safe value ([`FaultPolicy::Safe`]), `saturated` false and the error in
-    /// [`Output::fault`]; the controller state is unchanged. A non-finite safe value is replaced
+    /// safe value ([`FaultPolicy::Safe`]), the error in [`Output::fault`], and every other
+    /// field (`saturated` included) that of the last valid output; the controller state is
+    /// unchanged. A non-finite safe value is replaced
     /// by 0, so `u` is always finite.
     pub fn step_or_hold(&mut self, r: T, x: &SVector<T, N>, dt: T) -> Output<T, N> {
         match self.step(r, x, dt) {
@@ -615,7 +616,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Sampled<T, N, Pid<
     ///
     /// # Errors
     /// The new gains' validation errors; [`ConfigError::BumplessImpossible`] when the active
-    /// region's new integral gain is zero. Nothing changes on error.
+    /// region's new integral gain is zero or the moved integrator would not be finite (which
+    /// would make every later sample refused). Nothing changes on error.
     pub fn retune(&mut self, gains: [PidGains<T, N>; L]) -> Result<(), ConfigError> {
         self.block = if self.samples == 0 {
             Pid::try_new(
@@ -640,22 +642,15 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Sampled<T, N, Swit
     /// swapped.
     ///
     /// # Errors
-    /// As the PID controller's `retune`, and [`ConfigError::BumplessImpossible`] when the moved
-    /// integrator would not be finite (the step keeps the continuous state finite: see
-    /// [`Block::sample_checked`]). Nothing changes on error.
+    /// As the PID controller's `retune`: [`ConfigError::BumplessImpossible`] also when the
+    /// moved integrator would not be finite, which keeps the continuous state finite as the
+    /// switch's [`Block::sample_checked`] relies on. Nothing changes on error.
     pub fn retune(&mut self, gains: [PidGains<T, N>; L]) -> Result<(), ConfigError> {
         self.block = if self.samples == 0 {
             self.block.with_pid_gains(gains)?
         } else {
-            let mut cont = self.cont;
-            let block = self
-                .block
-                .bumpless_transfer(gains, &mut cont, &self.disc, &self.last_x)?;
-            if !cont.is_finite() {
-                return Err(ConfigError::BumplessImpossible);
-            }
-            self.cont = cont;
-            block
+            self.block
+                .bumpless_transfer(gains, &mut self.cont, &self.disc, &self.last_x)?
         };
         Ok(())
     }
