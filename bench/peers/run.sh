@@ -149,7 +149,10 @@ if ! grep -q '^solver = "adaptive"$' "$adaptive"; then
   exit 1
 fi
 "$pw" run "$adaptive" --out "$out/pwlctl-adaptive" > /dev/null
-a_plants=$((plants < 100 ? plants : 100))
+# As many plants as the joint rows: a robustness study's start-up and figures (20-25 ms) are
+# then a few per cent of the time per simulation; at 100 plants they were 28 % of the located
+# row's (valgrind: 346 M instructions fixed, 4.5 M per simulation).
+a_plants=$plants
 read -r w c <<< "$(RAYON_NUM_THREADS=1 times_of "$reps" "$pw" robustness "$adaptive" \
   --controller mrac --controller mrac:R=1.0 --plants "$a_plants")"
 "$py" "$here/pwlctl_row.py" adaptive "$out/pwlctl-adaptive/trace.csv" "$a_plants" "$w" "$c" \
