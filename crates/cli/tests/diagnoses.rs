@@ -301,6 +301,10 @@ fn switch_limits_wider_than_the_pids_are_warned() {
         !e.contains("u_min"),
         "the PID's lower limit is the tighter: {e}"
     );
+    assert!(
+        !e.contains("  "),
+        "one sentence without runs of spaces: {e}"
+    );
     // The same limits on the PID: nothing to warn about.
     let f = three_region(
         &d,

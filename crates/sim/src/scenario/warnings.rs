@@ -365,7 +365,10 @@ impl Scenario {
         ] {
             if wider {
                 out.push(format!(
-                    "controller.switch.{side} = {} limits the command, but the PID stage's                      integrator is limited only by controller.pid.{side} = {}: it winds up while                      the switch holds the command at {}; set controller.pid.{side} to {} or                      tighter for the PID's anti-windup to act",
+                    "controller.switch.{side} = {} limits the command, but the PID stage's \
+                     integrator is limited only by controller.pid.{side} = {}: it winds up while \
+                     the switch holds the command at {}; set controller.pid.{side} to {} or \
+                     tighter for the PID's anti-windup to act",
                     num(s),
                     num(p),
                     num(s),
