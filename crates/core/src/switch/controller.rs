@@ -317,9 +317,7 @@ impl<T: Real, const N: usize> Moving<T, N> {
             self.k += a * d.k;
         }
     }
-}
 
-impl<T: Real, const N: usize> Moving<T, N> {
     /// `self + a d` on the moving entries: what [`Continuous::axpy`] makes of a copy of `self`.
     #[cfg(not(target_os = "none"))]
     #[inline(always)]
@@ -335,7 +333,6 @@ impl<T: Real, const N: usize> Moving<T, N> {
 /// instructions per switch step less on x86-64); on a bare-metal one (`target_os = "none"`,
 /// the firmware) this is [`integrate`] with the out-of-line `axpy`, which costs the same
 /// there (Cortex-M4F, PIL) and about 900 B less flash.
-#[cfg(not(target_os = "none"))]
 #[inline]
 fn integrate_moving<T: Real, const N: usize, const L: usize, const H: usize>(
     start: &Moving<T, N>,
@@ -344,37 +341,29 @@ fn integrate_moving<T: Real, const N: usize, const L: usize, const H: usize>(
     method: Method,
     f: &MovingField<'_, T, N, L, H>,
 ) {
-    *moved = match method {
-        Method::Euler => start.plus(dt, &f.at(start)),
-        Method::Rk4 => {
-            let half = dt * c::<T>(0.5);
-            let k1 = f.at(start);
-            let k2 = f.at(&start.plus(half, &k1));
-            let k3 = f.at(&start.plus(half, &k2));
-            let k4 = f.at(&start.plus(dt, &k3));
-            let sixth = dt / c::<T>(6.0);
-            let third = sixth * c::<T>(2.0);
-            let mut m = *start;
-            m.add_scaled(sixth, &k1);
-            m.add_scaled(third, &k2);
-            m.add_scaled(third, &k3);
-            m.add_scaled(sixth, &k4);
-            m
-        }
-    };
-}
-
-/// [`integrate`] of the moving entries (see the hosted version above).
-#[cfg(target_os = "none")]
-#[inline]
-fn integrate_moving<T: Real, const N: usize, const L: usize, const H: usize>(
-    start: &Moving<T, N>,
-    moved: &mut Moving<T, N>,
-    dt: T,
-    method: Method,
-    f: &MovingField<'_, T, N, L, H>,
-) {
+    #[cfg(target_os = "none")]
     integrate(start, moved, dt, method, |m| f.at(m));
+    #[cfg(not(target_os = "none"))]
+    {
+        *moved = match method {
+            Method::Euler => start.plus(dt, &f.at(start)),
+            Method::Rk4 => {
+                let half = dt * c::<T>(0.5);
+                let k1 = f.at(start);
+                let k2 = f.at(&start.plus(half, &k1));
+                let k3 = f.at(&start.plus(half, &k2));
+                let k4 = f.at(&start.plus(dt, &k3));
+                let sixth = dt / c::<T>(6.0);
+                let third = sixth * c::<T>(2.0);
+                let mut m = *start;
+                m.add_scaled(sixth, &k1);
+                m.add_scaled(third, &k2);
+                m.add_scaled(third, &k3);
+                m.add_scaled(sixth, &k4);
+                m
+            }
+        };
+    }
 }
 
 /// The derivative of the moving entries with the sample's frozen arguments: what the sampled
