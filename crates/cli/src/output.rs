@@ -356,7 +356,11 @@ impl OutDir {
                 parent = p.parent();
             }
         }
-        self.write_manifest(&new)?;
+        // Without earlier files that were not written again (a new folder, or the same
+        // command run again) the union was already `new`: one manifest, one flush less.
+        if union != new {
+            self.write_manifest(&new)?;
+        }
         self.committed = true;
         let _ = std::fs::remove_dir_all(&self.stage);
         Ok(files)
