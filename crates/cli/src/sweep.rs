@@ -10,8 +10,10 @@ use pwlctl_sim::metrics::metrics;
 use pwlctl_sim::scenario::Scenario;
 use pwlctl_sim::solver::RunStatus;
 use pwlctl_studies::output::{Provenance, RunFacts, run_summary};
+use pwlctl_studies::study::results::VariantSummary;
 use pwlctl_studies::study::results::winner;
 use pwlctl_studies::study::{RunRow, Source, Study, Summary, join, read_csv, summarize, write_csv};
+use rayon::prelude::*;
 
 use crate::output::{OutDir, write_atomic, wrote};
 use crate::report;
@@ -257,8 +259,29 @@ use crate::output::file_label;
 
 /// The figures of a study in `out`: the ranking metric against each numeric grid axis (median
 /// over the other axes and the samples), box plots per variant when there are random samples,
-/// the win map of a two-axis grid, and each variant's best and worst runs overlaid.
+/// the win map of a two-axis grid, and each variant's best and worst runs overlaid (rerun with
+/// their traces).
+///
+/// The figures are independent of each other, so they are made in parallel on the study's
+/// thread pool: they are the study's serial part after its runs, which limits its Monte Carlo
+/// rate (issue 9). When several fail, the summary figures' error is reported first, then the
+/// variants' in their order.
 fn figures(st: &Study, rows: &[RunRow], sum: &Summary, out: &Path) -> Result<()> {
+    let (summary, variants) = rayon::join(
+        || summary_figures(st, rows, sum, out),
+        || {
+            sum.variants
+                .par_iter()
+                .map(|v| best_worst(st, sum, v, out))
+                .collect::<Vec<_>>()
+        },
+    );
+    summary?;
+    variants.into_iter().collect()
+}
+
+/// The figures made from the rows: metric against each grid parameter, box plots, win map.
+fn summary_figures(st: &Study, rows: &[RunRow], sum: &Summary, out: &Path) -> Result<()> {
     let nv = st.variants.len();
     let rank = st.rank_columns();
     let names = st.metric_columns();
@@ -394,15 +417,19 @@ fn figures(st: &Study, rows: &[RunRow], sum: &Summary, out: &Path) -> Result<()>
             },
         )?;
     }
-    // Best and worst runs of each variant, rerun with their traces.
-    for v in &sum.variants {
+    Ok(())
+}
+
+/// Variant `v`'s best and worst runs, rerun with their traces, in one overlay figure.
+fn best_worst(st: &Study, sum: &Summary, v: &VariantSummary, out: &Path) -> Result<()> {
+    {
         let (Some(b), Some(w)) = (v.best, v.worst) else {
-            continue;
+            return Ok(());
         };
         let best = st.run_index(b.index, true)?;
         let worst = st.run_index(w.index, true)?;
         let (Some(rb), Some(rw)) = (best.result, worst.result) else {
-            continue;
+            return Ok(());
         };
         let lb = format!("best: run {}", b.index);
         let lw = format!("worst: run {}", w.index);
