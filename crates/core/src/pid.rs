@@ -326,6 +326,18 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
     /// The PID output parts for plant region `region` and error `e`.
     #[inline]
     pub fn parts(&self, st: &PidCont<T, N, L>, region: usize, e: &SVector<T, N>) -> PidParts<T> {
+        self.parts_inlined(st, region, e)
+    }
+
+    /// [`Self::parts`], always inlined (the switch's sampled step, where the parts of the
+    /// hand-over test are reused by the evaluation; the PID's own step is faster with the call).
+    #[inline(always)]
+    pub(crate) fn parts_inlined(
+        &self,
+        st: &PidCont<T, N, L>,
+        region: usize,
+        e: &SVector<T, N>,
+    ) -> PidParts<T> {
         let g = &self.gains[region];
         let p = (g.kp * e)[0];
         let i = (g.ki * st.z[self.z_index(region)])[0];
@@ -373,6 +385,24 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
         e: &SVector<T, N>,
         parts: &PidParts<T>,
     ) -> (SVector<T, N>, SVector<T, N>) {
+        let dz = self.integrator_derivative(region, e, parts);
+        let dw = if self.has_derivative() {
+            self.filter_derivative(w, e)
+        } else {
+            SVector::zeros()
+        };
+        (dz, dw)
+    }
+
+    /// The derivative of the integrator `z[self.z_index(region)]` (the first part of
+    /// [`Self::derivative_active`]): `e`, with anti-windup while `parts` is saturated.
+    #[inline(always)]
+    pub(crate) fn integrator_derivative(
+        &self,
+        region: usize,
+        e: &SVector<T, N>,
+        parts: &PidParts<T>,
+    ) -> SVector<T, N> {
         let ki = &self.gains[region].ki;
         let mut dz = *e;
         if parts.saturated {
@@ -394,12 +424,14 @@ impl<T: Real, const N: usize, const L: usize> PidSpec<T, N, L> {
                 }
             }
         }
-        let dw = if self.has_derivative() {
-            (e - w) * self.derivative_filter
-        } else {
-            SVector::zeros()
-        };
-        (dz, dw)
+        dz
+    }
+
+    /// The derivative of the filter state `w` with a derivative term: `N (e - w)` (the second
+    /// part of [`Self::derivative_active`]).
+    #[inline(always)]
+    pub(crate) fn filter_derivative(&self, w: &SVector<T, N>, e: &SVector<T, N>) -> SVector<T, N> {
+        (e - w) * self.derivative_filter
     }
 
     /// Bumpless transfer onto `new` (the same spec with other gains): moves the integrator of

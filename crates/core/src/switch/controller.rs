@@ -216,6 +216,13 @@ pub struct Switch<T: Real, const N: usize, const L: usize, const H: usize> {
     spec: SwitchSpec<T>,
     /// Where the time in region stops counting: past `T_min` and (if finite) `T_max`.
     region_cap: T,
+    /// Whether every initial parameter set (all `L`, also those of regions not in use) is
+    /// inside the projection bounds. Every later state the switch commits keeps its sets
+    /// inside them (each write is clamped, every other change is `c + 0`), so the sampled
+    /// advance need clamp only the set that moved. Hosted targets only: on bare metal the
+    /// advance clamps every set (flash).
+    #[cfg(not(target_os = "none"))]
+    sets_inside: bool,
 }
 
 /// Continuous state of a [`Switch`] controller.
@@ -318,21 +325,38 @@ impl<T: Real, const N: usize> Moving<T, N> {
         }
     }
 
-    /// `self + a d` on the moving entries: what [`Continuous::axpy`] makes of a copy of `self`.
+    /// [`Self::add_scaled`] for `has_w = W`, `adapt = A` (the flags of `d`).
     #[cfg(not(target_os = "none"))]
     #[inline(always)]
-    fn plus(&self, a: T, d: &Self) -> Self {
+    fn add_scaled_c<const W: bool, const A: bool>(&mut self, a: T, d: &Self) {
+        self.xm.axpy(a, &d.xm, T::one());
+        self.z.axpy(a, &d.z, T::one());
+        if W {
+            self.w.axpy(a, &d.w, T::one());
+        }
+        if A {
+            self.f += d.f * a;
+            self.k += a * d.k;
+        }
+    }
+
+    /// `self + a d` on the moving entries (`has_w = W`, `adapt = A`): what
+    /// [`Continuous::axpy`] makes of a copy of `self`.
+    #[cfg(not(target_os = "none"))]
+    #[inline(always)]
+    fn plus_c<const W: bool, const A: bool>(&self, a: T, d: &Self) -> Self {
         let mut m = *self;
-        m.add_scaled(a, d);
+        m.add_scaled_c::<W, A>(a, d);
         m
     }
 }
 
 /// [`integrate`] of the moving entries: the same sums in the same order. On a hosted target
-/// they are inlined, without the copies of the state between the stages (about 150
-/// instructions per switch step less on x86-64); on a bare-metal one (`target_os = "none"`,
-/// the firmware) this is [`integrate`] with the out-of-line `axpy`, which costs the same
-/// there (Cortex-M4F, PIL) and about 900 B less flash.
+/// they are inlined, without the copies of the state between the stages, in one body per
+/// combination of the flags that are fixed over the step ([`Moving::has_w`],
+/// [`Moving::adapt`] and the PID parts' saturation, [`hosted_step`]); on a bare-metal one
+/// (`target_os = "none"`, the firmware) this is [`integrate`] with the out-of-line `axpy`,
+/// which costs the same there (Cortex-M4F, PIL) and about 900 B less flash.
 #[inline]
 fn integrate_moving<T: Real, const N: usize, const L: usize, const H: usize>(
     start: &Moving<T, N>,
@@ -345,26 +369,79 @@ fn integrate_moving<T: Real, const N: usize, const L: usize, const H: usize>(
     integrate(start, moved, dt, method, |m| f.at(m));
     #[cfg(not(target_os = "none"))]
     {
-        *moved = match method {
-            Method::Euler => start.plus(dt, &f.at(start)),
-            Method::Rk4 => {
-                let half = dt * c::<T>(0.5);
-                let k1 = f.at(start);
-                let k2 = f.at(&start.plus(half, &k1));
-                let k3 = f.at(&start.plus(half, &k2));
-                let k4 = f.at(&start.plus(dt, &k3));
-                let sixth = dt / c::<T>(6.0);
-                let third = sixth * c::<T>(2.0);
-                let mut m = *start;
-                m.add_scaled(sixth, &k1);
-                m.add_scaled(third, &k2);
-                m.add_scaled(third, &k3);
-                m.add_scaled(sixth, &k4);
-                m
+        *moved = match (start.has_w, start.adapt, f.eval.parts.saturated) {
+            (false, false, false) => {
+                hosted_step::<T, N, L, H, false, false, false>(start, dt, method, f)
             }
+            (false, false, true) => {
+                hosted_step::<T, N, L, H, false, false, true>(start, dt, method, f)
+            }
+            (false, true, false) => {
+                hosted_step::<T, N, L, H, false, true, false>(start, dt, method, f)
+            }
+            (false, true, true) => {
+                hosted_step::<T, N, L, H, false, true, true>(start, dt, method, f)
+            }
+            (true, false, false) => {
+                hosted_step::<T, N, L, H, true, false, false>(start, dt, method, f)
+            }
+            (true, false, true) => {
+                hosted_step::<T, N, L, H, true, false, true>(start, dt, method, f)
+            }
+            (true, true, false) => {
+                hosted_step::<T, N, L, H, true, true, false>(start, dt, method, f)
+            }
+            (true, true, true) => hosted_step::<T, N, L, H, true, true, true>(start, dt, method, f),
         };
     }
 }
+
+/// The hosted body of [`integrate_moving`] for `has_w = W`, `adapt = A` and the PID parts'
+/// saturation `S` (all three fixed over the step): Euler `c + dt k1`, or RK4 with the stages
+/// `c + dt/2 k1`, `c + dt/2 k2`, `c + dt k3` and the result
+/// `c + dt/6 k1 + 2 dt/6 k2 + 2 dt/6 k3 + dt/6 k4`, each sum entry by entry in this order
+/// (what [`integrate`] with [`Moving`]'s `axpy` computes). With the flags known the stages
+/// carry no test of them, `w` is neither summed nor derived without a derivative term, and
+/// without saturation the integrator's derivative is the error itself.
+#[cfg(not(target_os = "none"))]
+#[inline(always)]
+fn hosted_step<
+    T: Real,
+    const N: usize,
+    const L: usize,
+    const H: usize,
+    const W: bool,
+    const A: bool,
+    const S: bool,
+>(
+    start: &Moving<T, N>,
+    dt: T,
+    method: Method,
+    f: &MovingField<'_, T, N, L, H>,
+) -> Moving<T, N> {
+    match method {
+        Method::Euler => start.plus_c::<W, A>(dt, &f.at_c::<W, A, S>(start)),
+        Method::Rk4 => {
+            let half = dt * c::<T>(0.5);
+            let k1 = f.at_c::<W, A, S>(start);
+            let k2 = f.at_c::<W, A, S>(&start.plus_c::<W, A>(half, &k1));
+            let k3 = f.at_c::<W, A, S>(&start.plus_c::<W, A>(half, &k2));
+            let k4 = f.at_c::<W, A, S>(&start.plus_c::<W, A>(dt, &k3));
+            let sixth = dt / c::<T>(6.0);
+            let third = sixth * c::<T>(2.0);
+            let mut m = *start;
+            m.add_scaled_c::<W, A>(sixth, &k1);
+            m.add_scaled_c::<W, A>(third, &k2);
+            m.add_scaled_c::<W, A>(third, &k3);
+            m.add_scaled_c::<W, A>(sixth, &k4);
+            m
+        }
+    }
+}
+
+/// What the hand-over test computed at a sample and the evaluation reuses: the error
+/// `x_m - x` and the PID parts.
+type Tested<T, const N: usize> = (SVector<T, N>, PidParts<T>);
 
 /// The derivative of the moving entries with the sample's frozen arguments: what the sampled
 /// advance integrates (a struct, not a closure, so that the hosted RK4 inlines it).
@@ -379,11 +456,22 @@ struct MovingField<'a, T: Real, const N: usize, const L: usize, const H: usize> 
 }
 
 impl<T: Real, const N: usize, const L: usize, const H: usize> MovingField<'_, T, N, L, H> {
-    /// [`Switch::moving_derivative`] at `m`.
+    /// [`Switch::moving_derivative`] at `m` (the bare-metal advance's field, and the tests'
+    /// reference for the hosted one).
+    #[cfg(any(target_os = "none", test))]
     #[inline(always)]
     fn at(&self, m: &Moving<T, N>) -> Moving<T, N> {
         self.switch
             .moving_derivative(m, self.i, self.j, self.r, self.x, self.eval, self.gate)
+    }
+
+    /// [`Self::at`] for `has_w = W`, `adapt = A` and the PID parts' saturation `S` (the
+    /// flags of `m` and of the evaluation): [`Switch::moving_derivative_c`].
+    #[cfg(not(target_os = "none"))]
+    #[inline(always)]
+    fn at_c<const W: bool, const A: bool, const S: bool>(&self, m: &Moving<T, N>) -> Moving<T, N> {
+        self.switch
+            .moving_derivative_c::<W, A, S>(m, self.i, self.j, self.r, self.x, self.eval, self.gate)
     }
 }
 
@@ -436,12 +524,22 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
         } else {
             spec.t_min
         };
+        #[cfg(not(target_os = "none"))]
+        let sets_inside = {
+            let b = mrac.spec();
+            let inside = |v: T, lo: T, hi: T| v >= lo && v <= hi;
+            b.f0.iter()
+                .all(|f| (0..N).all(|j| inside(f[j], b.f_min[j], b.f_max[j])))
+                && b.k0.iter().all(|k| inside(*k, b.k_min, b.k_max))
+        };
         Ok(Self {
             rm,
             pid,
             mrac,
             spec,
             region_cap,
+            #[cfg(not(target_os = "none"))]
+            sets_inside,
         })
     }
 
@@ -499,8 +597,60 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
         Ok(Self { pid, ..*self })
     }
 
+    /// [`Block::eval`] given the error `e = x_m - x` and the PID parts at `(cont, e)` (which
+    /// [`Self::sample_with`] has computed for the hand-over test in the PID stage).
+    // Inlined into the sampled step on hosted targets (about 50 instructions less on x86-64);
+    // on bare metal inlining it too gives -65 instructions on the Cortex-M4F for 152 B more
+    // flash, left out to keep the size example's margin.
+    #[cfg_attr(not(target_os = "none"), inline(always))]
+    #[cfg_attr(target_os = "none", inline)]
+    fn eval_from(
+        &self,
+        cont: &SwitchCont<T, N, L>,
+        disc: &SwitchDisc<T, N, L>,
+        r: T,
+        x: &SVector<T, N>,
+        e: SVector<T, N>,
+        parts: PidParts<T>,
+    ) -> SwitchEval<T, N> {
+        let i = disc.regions.region;
+        let (u_mrac, u) = if disc.stage[i] == Stage::Mrac {
+            let u_mrac = self.mrac.output(&cont.mrac, i, r, x);
+            let l = disc.blend;
+            (u_mrac, (T::one() - l) * parts.sat + l * u_mrac)
+        } else {
+            (T::zero(), parts.sat)
+        };
+        let limits = &self.spec.limits;
+        let (u, limited) = if limits.is_active() {
+            limits.apply(&disc.limiter, u)
+        } else {
+            (u, Limited::No)
+        };
+        SwitchEval {
+            e,
+            parts,
+            u_mrac,
+            u,
+            limited,
+        }
+    }
+
+    /// One parameter set clamped into the projection bounds, entry by entry as
+    /// [`MracLaw::constrain`] clamps every set.
+    #[inline(always)]
+    fn clamp_set(&self, f: &mut RowSVector<T, N>, k: &mut T) {
+        let b = self.mrac.spec();
+        for j in 0..N {
+            f[j] = crate::projection::clamp(f[j], b.f_min[j], b.f_max[j]);
+        }
+        *k = crate::projection::clamp(*k, b.k_min, b.k_max);
+    }
+
     /// The derivative of the moving entries ([`Moving`]) in plant region `i`, reference-model
-    /// region `j`: the entries [`Block::derivative`] computes for them.
+    /// region `j`: the entries [`Block::derivative`] computes for them (the bare-metal
+    /// advance's; the hosted one uses [`Self::moving_derivative_c`]).
+    #[cfg(any(target_os = "none", test))]
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn moving_derivative(
@@ -531,8 +681,54 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
         }
     }
 
+    /// [`Self::moving_derivative`] for `has_w = W`, `adapt = A` (the flags of `m`) and the
+    /// PID parts' saturation `S` (`eval.parts.saturated`): the same operations, without the
+    /// tests of the flags; without a derivative term `w`'s derivative is left zero (never
+    /// summed), and without saturation the integrator's derivative is `e`.
+    #[cfg(not(target_os = "none"))]
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn moving_derivative_c<const W: bool, const A: bool, const S: bool>(
+        &self,
+        m: &Moving<T, N>,
+        i: usize,
+        j: usize,
+        r: T,
+        x: &SVector<T, N>,
+        eval: &SwitchEval<T, N>,
+        gate: Limited,
+    ) -> Moving<T, N> {
+        let e = m.xm - x;
+        let dz = if S {
+            self.pid.integrator_derivative(i, &e, &eval.parts)
+        } else {
+            e
+        };
+        let dw = if W {
+            self.pid.filter_derivative(&m.w, &e)
+        } else {
+            SVector::zeros()
+        };
+        let (df, dk) = if A {
+            self.mrac.derivative_set(&m.f, m.k, i, &e, x, r, gate)
+        } else {
+            (RowSVector::zeros(), T::zero())
+        };
+        Moving {
+            xm: self.rm.derivative(j, &m.xm, r),
+            z: dz,
+            w: dw,
+            f: df,
+            k: dk,
+            has_w: W,
+            adapt: A,
+        }
+    }
+
     /// [`Block::sample`], calling `save` with the continuous state before anything writes it
-    /// (after the errors, which come first).
+    /// (after the errors, which come first). Returns the error `x_m - x` and the PID parts of
+    /// the hand-over test when it ran (the plant's region in its PID stage): those of the
+    /// state it leaves, since the hand-over writes only the parameters.
     #[inline]
     fn sample_with(
         &self,
@@ -542,7 +738,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
         r: T,
         x: &SVector<T, N>,
         save: &mut impl FnMut(&SwitchCont<T, N, L>),
-    ) -> Result<(), StepError> {
+    ) -> Result<Option<Tested<T, N>>, StepError> {
         let first = !disc.regions.started;
         if !first && !crate::positive_finite(dt) {
             return Err(StepError::BadTimeStep);
@@ -569,9 +765,17 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
         disc.x_hat = None;
         disc.criterion = None;
         disc.handover = false;
+        let mut tested = None;
         if disc.stage[i] == Stage::Pid {
             let e = cont.xm - x;
-            let u_pid = self.pid.parts(&cont.pid, i, &e).sat;
+            // Inlined on a hosted target, where `eval` reuses the parts (about 40 instructions
+            // less on x86-64); a call on bare metal (flash).
+            #[cfg(not(target_os = "none"))]
+            let parts = self.pid.parts_inlined(&cont.pid, i, &e);
+            #[cfg(target_os = "none")]
+            let parts = self.pid.parts(&cont.pid, i, &e);
+            tested = Some((e, parts));
+            let u_pid = parts.sat;
             let s = self.mrac.set(i);
             let (ok, xh, val) = self.spec.criterion.evaluate(
                 &cont.mrac.f[s],
@@ -605,7 +809,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
         if self.spec.limits.open_period(&mut disc.limiter, dt) {
             disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
         }
-        Ok(())
+        Ok(tested)
     }
 
     /// The certainty-equivalence gains of region `i` from the identifier's estimate: the
@@ -649,6 +853,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         x: &SVector<T, N>,
     ) -> Result<(), StepError> {
         self.sample_with(cont, disc, dt, r, x, &mut |_| {})
+            .map(|_| ())
     }
 
     /// The discrete logic on the state in place, keeping a copy of the continuous state (the
@@ -668,12 +873,23 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         let saved_disc = *disc;
         let mut saved: Option<SwitchCont<T, N, L>> = None;
         // Its errors come before anything is written.
-        self.sample_with(cont, disc, dt, r, x, &mut |c| {
+        let tested = self.sample_with(cont, disc, dt, r, x, &mut |c| {
             if saved.is_none() {
                 saved = Some(*c);
             }
         })?;
-        let ev = self.eval(cont, disc, r, x);
+        // On a hosted target the evaluation reuses the hand-over test's error and PID parts
+        // (the same values: nothing after the test writes `x_m` or the PID state).
+        #[cfg(not(target_os = "none"))]
+        let ev = match tested {
+            Some((e, parts)) => self.eval_from(cont, disc, r, x, e, parts),
+            None => self.eval(cont, disc, r, x),
+        };
+        #[cfg(target_os = "none")]
+        let ev = {
+            let _ = tested;
+            self.eval(cont, disc, r, x)
+        };
         if !ev.u.is_finite() || (saved.is_some() && !cont.is_finite()) {
             *disc = saved_disc;
             if let Some(c) = saved {
@@ -690,29 +906,9 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
     #[cfg_attr(not(target_os = "none"), inline(always))]
     #[cfg_attr(target_os = "none", inline)]
     fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>) -> Self::Eval {
-        let i = disc.regions.region;
         let e = cont.xm - x;
-        let parts = self.pid.parts(&cont.pid, i, &e);
-        let (u_mrac, u) = if disc.stage[i] == Stage::Mrac {
-            let u_mrac = self.mrac.output(&cont.mrac, i, r, x);
-            let l = disc.blend;
-            (u_mrac, (T::one() - l) * parts.sat + l * u_mrac)
-        } else {
-            (T::zero(), parts.sat)
-        };
-        let limits = &self.spec.limits;
-        let (u, limited) = if limits.is_active() {
-            limits.apply(&disc.limiter, u)
-        } else {
-            (u, Limited::No)
-        };
-        SwitchEval {
-            e,
-            parts,
-            u_mrac,
-            u,
-            limited,
-        }
+        let parts = self.pid.parts(&cont.pid, disc.regions.region, &e);
+        self.eval_from(cont, disc, r, x, e, parts)
     }
 
     #[inline]
@@ -867,23 +1063,18 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         };
         let mut moved = start;
         integrate_moving(&start, &mut moved, dt, method, &field);
-        // The parameters as `constrain` leaves them: the sets that did not move are `c + 0`.
-        let mut mrac = cont.mrac;
-        for f in mrac.f.iter_mut() {
-            plus_zero(f);
-        }
-        for k in mrac.k.iter_mut() {
-            *k += T::zero();
-        }
+        // The moving set as `constrain` leaves it (the others are below).
         if adapt {
-            mrac.f[s] = moved.f;
-            mrac.k[s] = moved.k;
+            self.clamp_set(&mut moved.f, &mut moved.k);
         }
-        self.mrac.constrain(&mut mrac);
+        #[cfg(not(target_os = "none"))]
+        let constrain_all = !self.sets_inside;
+        #[cfg(target_os = "none")]
+        let constrain_all = true;
         let finite = crate::all_finite(moved.xm.iter())
             && crate::all_finite(moved.z.iter())
             && (!has_w || crate::all_finite(moved.w.iter()))
-            && (!adapt || (crate::all_finite(mrac.f[s].iter()) && mrac.k[s].is_finite()));
+            && (!adapt || (crate::all_finite(moved.f.iter()) && moved.k.is_finite()));
         if !finite {
             return false;
         }
@@ -910,7 +1101,22 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         } else {
             plus_zero(&mut cont.pid.w);
         }
-        cont.mrac = mrac;
+        // The sets that did not move are `c + 0`, which `constrain` leaves as they are when
+        // they were inside their bounds (`sets_inside`, hosted); otherwise (and on bare metal)
+        // they are clamped as by `constrain` (the moving set, clamped already, stays as it is).
+        for f in cont.mrac.f.iter_mut() {
+            plus_zero(f);
+        }
+        for k in cont.mrac.k.iter_mut() {
+            *k += T::zero();
+        }
+        if adapt {
+            cont.mrac.f[s] = moved.f;
+            cont.mrac.k[s] = moved.k;
+        }
+        if constrain_all {
+            self.mrac.constrain(&mut cont.mrac);
+        }
         true
     }
 
@@ -932,8 +1138,9 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
 #[cfg(test)]
 mod tests {
     //! The two builds of the sampled advance's RK4 against each other: the hosted
-    //! `integrate_moving` (inlined) and the bare-metal one (`integrate` with `Moving`'s
-    //! out-of-line `axpy`), which only the firmware compiles. `tests/advance.rs` compares the
+    //! `integrate_moving` (inlined, one body per `(has_w, adapt, saturated)`) and the
+    //! bare-metal one (`integrate` with `Moving`'s out-of-line `axpy`), which only the
+    //! firmware compiles. `tests/advance.rs` compares the
     //! hosted advance with the whole-state default; this ties the bare-metal body to it, since
     //! the host's test runs never compile that body.
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -945,8 +1152,9 @@ mod tests {
     use std::string::String;
 
     /// The paper's settings (as in the integration tests' `common`): reference model (47), PI
-    /// gains (49) or those with a filtered derivative term, `P_m` (50).
-    fn switch<T: Real>(derivative: bool, adapt_in_pid: bool) -> Switch<T, 2, 2, 1> {
+    /// gains (49) or those with a filtered derivative term, `P_m` (50); with `limited` the
+    /// PID's output limited to `[-2, 2]` with back-calculation (so that its parts saturate).
+    fn switch<T: Real>(derivative: bool, adapt_in_pid: bool, limited: bool) -> Switch<T, 2, 2, 1> {
         let c = |v: f64| nalgebra::convert::<f64, T>(v);
         let rm = ReferenceModel::try_new(
             Partition::threshold(0, c(0.1)).unwrap(),
@@ -980,6 +1188,18 @@ mod tests {
             derivative_filter: if derivative { c(50.0) } else { inf() },
             ..PidSpec::new(gains)
         };
+        let pid = if limited {
+            PidSpec {
+                u_min: c(-2.0),
+                u_max: c(2.0),
+                anti_windup: AntiWindup::BackCalculation {
+                    tracking_time: c(0.5),
+                },
+                ..pid
+            }
+        } else {
+            pid
+        };
         let p_m = [
             matrix![c(3.0), c(1.0); c(1.0), c(1.0)],
             matrix![c(3.0), c(1.0); c(1.0), c(2.0)],
@@ -1002,9 +1222,18 @@ mod tests {
     /// every float exactly, signed zeros included).
     fn compare<T: Real>() {
         let c = |v: f64| nalgebra::convert::<f64, T>(v);
-        let mut seen = [[false; 2]; 2];
-        for (derivative, adapt_in_pid) in [(false, true), (true, false), (true, true)] {
-            let sw = switch::<T>(derivative, adapt_in_pid);
+        let mut seen = [[[false; 2]; 2]; 2];
+        for (derivative, adapt_in_pid, limited) in [
+            (false, false, false),
+            (false, true, false),
+            (true, false, false),
+            (true, true, false),
+            (false, false, true),
+            (false, true, true),
+            (true, false, true),
+            (true, true, true),
+        ] {
+            let sw = switch::<T>(derivative, adapt_in_pid, limited);
             for method in [Method::Euler, Method::Rk4] {
                 let (mut cont, mut disc) = sw.initial();
                 let mut dt = c(0.01);
@@ -1020,7 +1249,8 @@ mod tests {
                     let s = sw.mrac.set(i);
                     let has_w = sw.pid.has_derivative();
                     let adapt = disc.stage[i] == Stage::Mrac || sw.spec.adapt_in_pid;
-                    seen[usize::from(has_w)][usize::from(adapt)] = true;
+                    seen[usize::from(has_w)][usize::from(adapt)][usize::from(ev.parts.saturated)] =
+                        true;
                     let start = Moving {
                         xm: cont.xm,
                         z: cont.pid.z[sw.pid.z_index(i)],
@@ -1047,16 +1277,16 @@ mod tests {
                     assert_eq!(
                         entries(&hosted),
                         entries(&bare),
-                        "{derivative} {adapt_in_pid} {method:?}: sample {k}"
+                        "{derivative} {adapt_in_pid} {limited} {method:?}: sample {k}"
                     );
                     sw.advance_sampled(&mut cont, &disc, r, &x, &ev, dt, method);
                 }
             }
         }
+        // Every body of the hosted advance: (has_w, adapt, saturated).
         assert_eq!(
-            seen,
-            [[false, true], [true, true]],
-            "(has_w, adapt) covered"
+            seen, [[[true; 2]; 2]; 2],
+            "(has_w, adapt, saturated) covered"
         );
     }
 
