@@ -1290,6 +1290,68 @@ mod tests {
         );
     }
 
+    /// The switch's advance (which clamps only the moving parameter set when every set
+    /// starts inside its bounds, `sets_inside`) against the whole-state one (`integrate` with
+    /// `derivative`, then `constrain` of every set), bit for bit after every sample: with a
+    /// third parameter set for a region not in use (`L = 3`, two regions), inside the bounds
+    /// and outside them (where every set is clamped, as before).
+    fn clamp_only_the_moving_set<T: Real>() {
+        let c = |v: f64| nalgebra::convert::<f64, T>(v);
+        for (f_unused, inside) in [(5.0, true), (5000.0, false)] {
+            let rm = ReferenceModel::<T, 2, 3, 1>::try_new(
+                Partition::threshold(0, c(0.1)).unwrap(),
+                [
+                    matrix![c(0.0), c(1.0); c(-10.0), c(-5.0)],
+                    matrix![c(0.0), c(1.0); c(-5.0), c(-5.0)],
+                    matrix![c(0.0), c(1.0); c(-5.0), c(-5.0)],
+                ],
+                [vector![c(0.0), c(2.0)]; 3],
+                RefRegionSource::ReferenceState,
+            )
+            .unwrap();
+            let gains = PidGains::pi(matrix![c(20.0), c(1.0)], matrix![c(10.0), c(1.0)]);
+            let p = matrix![c(3.0), c(1.0); c(1.0), c(1.0)];
+            let mut mrac = MracSpec::new([p; 3]).with_bounds(c(-1000.0), c(1000.0));
+            mrac.f0[2] = matrix![c(f_unused), c(-0.0)];
+            mrac.k0[1] = c(-0.0);
+            let sw =
+                Switch::try_new(rm, PidSpec::new([gains; 3]), mrac, SwitchSpec::paper()).unwrap();
+            assert_eq!(sw.sets_inside, inside);
+            for method in [Method::Euler, Method::Rk4] {
+                let (mut cont, mut disc) = sw.initial();
+                for k in 0..400_u32 {
+                    let kf = f64::from(k);
+                    let r = c(if (k / 100) % 2 == 0 { 1.0 } else { -0.5 });
+                    let x = vector![c(0.3 * (0.05 * kf).sin() - 0.05), c((0.07 * kf).cos())];
+                    let Ok(ev) = sw.sample_checked(&mut cont, &mut disc, c(0.01), r, &x) else {
+                        continue;
+                    };
+                    let mut whole = cont;
+                    integrate(&cont, &mut whole, c(0.01), method, |s| {
+                        sw.derivative(s, &disc, r, &x, &ev)
+                    });
+                    sw.constrain(&mut whole);
+                    assert!(sw.advance_sampled(&mut cont, &disc, r, &x, &ev, c(0.01), method));
+                    assert_eq!(
+                        format!("{cont:?}"),
+                        format!("{whole:?}"),
+                        "{f_unused} {method:?}: sample {k}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn clamp_only_the_moving_set_f64() {
+        clamp_only_the_moving_set::<f64>();
+    }
+
+    #[test]
+    fn clamp_only_the_moving_set_f32() {
+        clamp_only_the_moving_set::<f32>();
+    }
+
     #[test]
     fn hosted_rk4_is_the_bare_metal_integrate_f64() {
         compare::<f64>();
