@@ -357,7 +357,8 @@ impl<T: Real, const N: usize> Moving<T, N> {
 /// [`Moving::adapt`] and the PID parts' saturation, [`hosted_step`]); on a bare-metal one
 /// (`target_os = "none"`, the firmware) this is [`integrate`] with the out-of-line `axpy`,
 /// which costs the same there (Cortex-M4F, PIL) and about 900 B less flash.
-#[inline]
+#[cfg_attr(not(target_os = "none"), inline(always))]
+#[cfg_attr(target_os = "none", inline)]
 fn integrate_moving<T: Real, const N: usize, const L: usize, const H: usize>(
     start: &Moving<T, N>,
     moved: &mut Moving<T, N>,
@@ -637,7 +638,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
     }
 
     /// One parameter set clamped into the projection bounds, entry by entry as
-    /// [`MracLaw::constrain`] clamps every set.
+    /// [`MracLaw::constrain`] clamps every set (the hosted sampled advance's).
+    #[cfg(not(target_os = "none"))]
     #[inline(always)]
     fn clamp_set(&self, f: &mut RowSVector<T, N>, k: &mut T) {
         let b = self.mrac.spec();
@@ -1063,14 +1065,31 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         };
         let mut moved = start;
         integrate_moving(&start, &mut moved, dt, method, &field);
-        // The moving set as `constrain` leaves it (the others are below).
+        // The moving set as `constrain` leaves it: on a hosted target clamped alone (the
+        // others are below); on bare metal every set as `constrain` leaves it, in a copy (the
+        // sets that did not move are `c + 0`), which costs less there than the two paths.
+        #[cfg(not(target_os = "none"))]
         if adapt {
             self.clamp_set(&mut moved.f, &mut moved.k);
         }
-        #[cfg(not(target_os = "none"))]
-        let constrain_all = !self.sets_inside;
         #[cfg(target_os = "none")]
-        let constrain_all = true;
+        let mrac = {
+            let mut mrac = cont.mrac;
+            for f in mrac.f.iter_mut() {
+                plus_zero(f);
+            }
+            for k in mrac.k.iter_mut() {
+                *k += T::zero();
+            }
+            if adapt {
+                mrac.f[s] = moved.f;
+                mrac.k[s] = moved.k;
+            }
+            self.mrac.constrain(&mut mrac);
+            moved.f = mrac.f[s];
+            moved.k = mrac.k[s];
+            mrac
+        };
         let finite = crate::all_finite(moved.xm.iter())
             && crate::all_finite(moved.z.iter())
             && (!has_w || crate::all_finite(moved.w.iter()))
@@ -1101,21 +1120,28 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         } else {
             plus_zero(&mut cont.pid.w);
         }
-        // The sets that did not move are `c + 0`, which `constrain` leaves as they are when
-        // they were inside their bounds (`sets_inside`, hosted); otherwise (and on bare metal)
-        // they are clamped as by `constrain` (the moving set, clamped already, stays as it is).
-        for f in cont.mrac.f.iter_mut() {
-            plus_zero(f);
+        // Hosted: the sets that did not move are `c + 0`, which `constrain` leaves as they are
+        // when they were inside their bounds (`sets_inside`); otherwise they are clamped as by
+        // `constrain` (the moving set, clamped already, stays as it is).
+        #[cfg(not(target_os = "none"))]
+        {
+            for f in cont.mrac.f.iter_mut() {
+                plus_zero(f);
+            }
+            for k in cont.mrac.k.iter_mut() {
+                *k += T::zero();
+            }
+            if adapt {
+                cont.mrac.f[s] = moved.f;
+                cont.mrac.k[s] = moved.k;
+            }
+            if !self.sets_inside {
+                self.mrac.constrain(&mut cont.mrac);
+            }
         }
-        for k in cont.mrac.k.iter_mut() {
-            *k += T::zero();
-        }
-        if adapt {
-            cont.mrac.f[s] = moved.f;
-            cont.mrac.k[s] = moved.k;
-        }
-        if constrain_all {
-            self.mrac.constrain(&mut cont.mrac);
+        #[cfg(target_os = "none")]
+        {
+            cont.mrac = mrac;
         }
         true
     }
