@@ -413,7 +413,7 @@ pub struct ChatterRecorder<'a, R: ?Sized> {
 }
 
 impl<R: crate::trace::Recorder + ?Sized> crate::trace::Recorder for ChatterRecorder<'_, R> {
-    #[inline]
+    #[inline(always)]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
         // The common sample: the plant's region is the controller's (not classified) and no
         // region changed, before any change leaves a window: counted only.

@@ -436,7 +436,7 @@ fn same_r(a: f64, b: f64) -> bool {
 }
 
 impl crate::trace::Recorder for StepColumns {
-    #[inline]
+    #[inline(always)]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
         let (t, r) = (s.t, s.r);
         let x1 = s.x.first().copied().unwrap_or(0.0);
@@ -1011,7 +1011,7 @@ impl OnlineMetrics {
 }
 
 impl crate::trace::Recorder for OnlineMetrics {
-    #[inline]
+    #[inline(always)]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
         let changes = match self.prev {
             Some((r, st)) => (r != s.region, st != s.stage),
@@ -1022,6 +1022,50 @@ impl crate::trace::Recorder for OnlineMetrics {
         each_accs!(&mut self.accs, v => add_all(v, bounds, s));
         if changes.0 || changes.1 {
             each_accs!(&mut self.accs, v => changes_all(v, bounds, s.t, changes));
+        }
+    }
+}
+
+/// What a study records of a run it does not keep: the metrics of every window online
+/// ([`OnlineMetrics`]), the columns of the step-response figures ([`StepColumns`]) and the
+/// hand-overs `(t, region)` (region 1-based, as [`Trace::handovers`] lists them). The runner
+/// hands it every sample directly, without building a [`Sample`](crate::trace::Sample) for a
+/// recorder behind `dyn` ([`crate::runner::run_online`]); [`Self::finish`] gives the metrics of
+/// [`metrics`] on the run's whole trace, bit for bit.
+#[derive(Debug, Clone)]
+pub struct OnlineRun {
+    /// The metrics of every window.
+    pub metrics: OnlineMetrics,
+    /// The step-response columns.
+    pub steps: StepColumns,
+    /// The hand-overs `(t, region)`, in time order.
+    pub handovers: Vec<(f64, usize)>,
+}
+
+impl OnlineRun {
+    /// Empty, for a run of `n` states, `samples` samples and the windows `windows`.
+    pub fn new(n: usize, windows: &[Window], samples: usize) -> Self {
+        Self {
+            metrics: OnlineMetrics::new(n, windows),
+            steps: StepColumns::with_capacity(samples),
+            handovers: Vec::new(),
+        }
+    }
+
+    /// The metrics of every window that holds a sample, with their step-response figures
+    /// ([`OnlineMetrics::finish_with_steps`]), and the hand-overs.
+    pub fn finish(self) -> (Vec<Metrics>, Vec<(f64, usize)>) {
+        (self.metrics.finish_with_steps(&self.steps), self.handovers)
+    }
+}
+
+impl crate::trace::Recorder for OnlineRun {
+    #[inline(always)]
+    fn record(&mut self, s: &crate::trace::Sample<'_>) {
+        self.metrics.record(s);
+        self.steps.record(s);
+        if s.handover {
+            self.handovers.push((s.t, s.region));
         }
     }
 }

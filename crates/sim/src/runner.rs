@@ -13,6 +13,7 @@ use nalgebra::SVector;
 
 use crate::build::{self, Controller, OpenLoop, SampledController, dispatch_n};
 use crate::chatter::{ChatterDetector, ChatterRecorder};
+use crate::metrics::OnlineRun;
 use crate::plant::{PlantModel, PwlSampled, SampledPlant};
 use crate::scenario::{ControllerKind, Scenario, ScenarioError, SolverSettings};
 use crate::solver::{RunEnd, RunResult, RunSpec, Solver, run_sampled_with, run_with_chatter};
@@ -41,6 +42,51 @@ pub fn run_recorded(
     kind: ControllerKind,
     rec: &mut dyn Recorder,
 ) -> Result<RunEnd, ScenarioError> {
+    run_into(sc, kind, Sink::Any(rec))
+}
+
+/// Runs controller `kind` on the scenario, recording what a study keeps of a run into `rec`:
+/// [`run_recorded`] with `rec`, the same samples and results, but with the recorder called
+/// directly by the joint solvers (inlined into their loops, no [`Sample`](crate::trace::Sample)
+/// built for a call through `dyn`).
+///
+/// # Errors
+/// As [`run`].
+pub fn run_online(
+    sc: &Scenario,
+    kind: ControllerKind,
+    rec: &mut OnlineRun,
+) -> Result<RunEnd, ScenarioError> {
+    run_into(sc, kind, Sink::Online(rec))
+}
+
+/// Where a run's samples go after the chattering detector: any recorder (through `dyn`), or a
+/// study's [`OnlineRun`], called directly. One type, so that the solvers are instantiated once
+/// per controller and size for both.
+enum Sink<'a> {
+    Any(&'a mut dyn Recorder),
+    Online(&'a mut OnlineRun),
+}
+
+impl Recorder for Sink<'_> {
+    #[inline(always)]
+    fn record(&mut self, s: &crate::trace::Sample<'_>) {
+        match self {
+            Self::Any(r) => r.record(s),
+            Self::Online(r) => r.record(s),
+        }
+    }
+}
+
+/// The recorder the runner's solvers are given: the chattering detector in front of the run's
+/// [`Sink`].
+type RunRecorder<'a, 'b> = ChatterRecorder<'a, Sink<'b>>;
+
+fn run_into(
+    sc: &Scenario,
+    kind: ControllerKind,
+    mut sink: Sink<'_>,
+) -> Result<RunEnd, ScenarioError> {
     sc.require(kind)?;
     check_solver_for(sc, kind)?;
     // Every sample also feeds the chattering detector (crate::chatter): the plant's own region
@@ -51,7 +97,7 @@ pub fn run_recorded(
     let pwl = matches!(sc.plant, PlantModel::Pwl(_));
     let own = sc.hysteresis > 0.0 || sc.faults.is_some();
     let mut rec = ChatterRecorder {
-        inner: rec,
+        inner: &mut sink,
         det: ChatterDetector::new(sc.chatter, pwl),
         regions: (pwl && own).then_some(sc.regions.as_slice()),
         plant_is_controller: pwl && !own,
@@ -73,7 +119,7 @@ pub fn run_recorded(
 fn run_dispatch(
     sc: &Scenario,
     kind: ControllerKind,
-    rec: &mut dyn Recorder,
+    rec: &mut RunRecorder<'_, '_>,
 ) -> Result<RunEnd, ScenarioError> {
     match (&sc.plant, kind) {
         (PlantModel::Actuator(a), _) => {
@@ -319,7 +365,7 @@ fn small(sc: &Scenario) -> bool {
 fn run_n<const N: usize>(
     sc: &Scenario,
     kind: ControllerKind,
-    rec: &mut dyn Recorder,
+    rec: &mut RunRecorder<'_, '_>,
 ) -> Result<RunEnd, ScenarioError> {
     if small(sc) {
         run_sized::<N, 2, 1>(sc, kind, rec)
@@ -331,7 +377,7 @@ fn run_n<const N: usize>(
 fn run_sized<const N: usize, const L: usize, const H: usize>(
     sc: &Scenario,
     kind: ControllerKind,
-    rec: &mut dyn Recorder,
+    rec: &mut RunRecorder<'_, '_>,
 ) -> Result<RunEnd, ScenarioError> {
     let ctl = build::controller_in::<f64, N, L, H>(sc, kind)?;
     let sim = &sc.simulation;
@@ -352,9 +398,9 @@ fn run_sized<const N: usize, const L: usize, const H: usize>(
         };
     }
     Ok(match &ctl {
-        Controller::Pid(c) => run_with_chatter(c, &spec, &sc.chatter, &mut &mut *rec),
-        Controller::Mrac(c) => run_with_chatter(c, &spec, &sc.chatter, &mut &mut *rec),
-        Controller::Switch(c) => run_with_chatter(c, &spec, &sc.chatter, &mut &mut *rec),
+        Controller::Pid(c) => run_with_chatter(c, &spec, &sc.chatter, rec),
+        Controller::Mrac(c) => run_with_chatter(c, &spec, &sc.chatter, rec),
+        Controller::Switch(c) => run_with_chatter(c, &spec, &sc.chatter, rec),
     })
 }
 

@@ -7,11 +7,11 @@ use super::draw::perturb_last_row;
 use super::results::{RunRow, metric_values};
 use super::spec::Study;
 use pwlctl_sim::format::Grid;
-use pwlctl_sim::metrics::{Metrics, OnlineMetrics, StepColumns, metrics};
+use pwlctl_sim::metrics::{Metrics, OnlineRun, metrics};
 use pwlctl_sim::runner;
 use pwlctl_sim::scenario::{ControllerKind, Edit, Scenario, ScenarioError};
 use pwlctl_sim::solver::{RunResult, RunStatus};
-use pwlctl_sim::trace::{Num, Recorder, Sample};
+use pwlctl_sim::trace::Num;
 
 /// One run of a study, with its scenario and result when they could be built.
 #[derive(Debug, Clone)]
@@ -32,19 +32,6 @@ pub fn value_cell(v: &Value) -> String {
         Value::Float(f) => Num(*f).to_string(),
         Value::String(s) => s.clone(),
         other => other.to_string(),
-    }
-}
-
-/// The hand-overs `(t, region)` (region 1-based) of a run, as [`pwlctl_sim::trace::Trace::handovers`]
-/// lists them.
-#[derive(Debug, Default)]
-struct Handovers(Vec<(f64, usize)>);
-
-impl Recorder for Handovers {
-    fn record(&mut self, s: &Sample<'_>) {
-        if s.handover {
-            self.0.push((s.t, s.region));
-        }
     }
 }
 
@@ -254,13 +241,8 @@ impl Study {
                 Some(result),
             )
         } else {
-            let steps = sc.simulation.steps + 1;
-            let mut rec = (
-                OnlineMetrics::new(sc.n, &sc.windows),
-                StepColumns::with_capacity(steps),
-                Handovers::default(),
-            );
-            let end = match runner::run_recorded(&sc, kind, &mut rec) {
+            let mut rec = OnlineRun::new(sc.n, &sc.windows, sc.simulation.steps + 1);
+            let end = match runner::run_online(&sc, kind, &mut rec) {
                 Ok(end) => end,
                 Err(e) => {
                     row.error = e.to_string();
@@ -272,13 +254,8 @@ impl Study {
                     });
                 }
             };
-            let (online, cols, handovers) = rec;
-            (
-                end.status,
-                handovers.0,
-                online.finish_with_steps(&cols),
-                None,
-            )
+            let (window_metrics, handovers) = rec.finish();
+            (end.status, handovers, window_metrics, None)
         };
         let (name, t) = status_of(&status);
         // Times on this run's sample grid (a point may change `simulation.dt`).
