@@ -410,49 +410,71 @@ pub struct ChatterRecorder<'a, R: ?Sized> {
     /// Whether the plant's true state is in the sample's plant signals (behind `[faults]`)
     /// rather than in `x` (the measurement).
     pub true_state: bool,
+    /// `region` and `ref_region` of the last sample fed to the detector (when `regions` is
+    /// `None`, they determine all three regions it was fed).
+    seen: (usize, usize),
+}
+
+impl<'a, R: ?Sized> ChatterRecorder<'a, R> {
+    /// A recorder feeding `det` before `inner`; `regions`, `plant_is_controller` and
+    /// `true_state` as the fields of the same names.
+    pub fn new(
+        inner: &'a mut R,
+        det: ChatterDetector,
+        regions: Option<&'a HalfSpaces>,
+        plant_is_controller: bool,
+        true_state: bool,
+    ) -> Self {
+        Self {
+            inner,
+            det,
+            regions,
+            plant_is_controller,
+            true_state,
+            seen: (0, 0),
+        }
+    }
 }
 
 impl<R: crate::trace::Recorder + ?Sized> crate::trace::Recorder for ChatterRecorder<'_, R> {
     #[inline(always)]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
-        // The common sample: the plant's region is the controller's (not classified) and no
-        // region changed, before any change leaves a window: counted only.
-        if self.regions.is_none() {
-            let controller = s.region.saturating_sub(1);
-            let plant = self.plant_is_controller.then_some(controller);
-            if self
-                .det
-                .repeat(plant, controller, s.ref_region.saturating_sub(1))
-            {
-                self.inner.record(s);
-                return;
-            }
+        // The common sample: the plant's region is the controller's or not fed (not
+        // classified), and `region` and `ref_region` are those of the last sample fed, so the
+        // detector's three regions are the same again ([`ChatterDetector::repeat`] on the
+        // same values holds before a change leaves a window): counted only. Before the first
+        // sample `wake` is 0, so `seen` is not read before it is set.
+        if self.regions.is_none()
+            && self.det.k < self.det.wake
+            && (s.region, s.ref_region) == self.seen
+        {
+            self.det.k += 1;
+            self.inner.record(s);
+            return;
         }
-        self.feed(s);
+        self.feed(s.t, s.region, s.ref_region, s.x, s.plant);
         self.inner.record(s);
     }
 }
 
 impl<R: ?Sized> ChatterRecorder<'_, R> {
-    /// The sample to the detector, its plant's region classified where it has to be.
+    /// The sample to the detector, its plant's region classified where it has to be (its
+    /// fields, not the sample, so that the sample a solver builds stays in registers).
     #[inline(never)]
-    fn feed(&mut self, s: &crate::trace::Sample<'_>) {
-        let x = if self.true_state && s.plant.len() >= s.x.len() {
-            &s.plant[..s.x.len()]
+    fn feed(&mut self, t: f64, region: usize, ref_region: usize, x: &[f64], plant: &[f64]) {
+        let x = if self.true_state && plant.len() >= x.len() {
+            &plant[..x.len()]
         } else {
-            s.x
+            x
         };
-        let plant = match self.regions {
+        let controller = region.saturating_sub(1);
+        let own = match self.regions {
             Some(r) => classify(r, x),
-            None => self.plant_is_controller.then(|| s.region.saturating_sub(1)),
+            None => self.plant_is_controller.then_some(controller),
         };
-        self.det.feed(
-            s.t,
-            plant,
-            s.region.saturating_sub(1),
-            s.ref_region.saturating_sub(1),
-            x,
-        );
+        self.seen = (region, ref_region);
+        self.det
+            .feed(t, own, controller, ref_region.saturating_sub(1), x);
     }
 }
 

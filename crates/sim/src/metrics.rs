@@ -742,6 +742,8 @@ struct Acc<L> {
     pq: L,
     pw: L,
     ep_len: usize,
+    /// `has_last` with `ep_len = n`: the next sample with `n` errors takes the common path.
+    full: bool,
     e1_last: f64,
     region_changes: Vec<f64>,
     stage_changes: Vec<f64>,
@@ -765,6 +767,7 @@ impl<L: Lanes> Acc<L> {
             pq: L::zeros(n),
             pw: L::zeros(n),
             ep_len: 0,
+            full: false,
             e1_last: 0.0,
             region_changes: Vec::new(),
             stage_changes: Vec::new(),
@@ -775,21 +778,28 @@ impl<L: Lanes> Acc<L> {
     /// [`Self::changes`]).
     #[inline(always)]
     fn add(&mut self, t: f64, u: f64, e: &[f64]) {
+        let n = self.sq.as_ref().len();
+        if self.full && e.len() >= n {
+            // The common sample: the window holds a sample before it, with all `n` errors, as
+            // this one (`full`): the branch below with `count > 0`, `has_last`, `m = n` and
+            // `ep_len = n`, which it leaves as they are. With `L` an array, `n` is a constant
+            // and the loops have a length fixed at compile time.
+            self.count += 1;
+            let u2 = u * u;
+            self.max_abs(u);
+            self.trapezoids(t, u2, &e[..n], n);
+            self.tp = t;
+            self.up2 = u2;
+            self.e1_last = e.first().copied().unwrap_or(0.0);
+            return;
+        }
         if self.count == 0 {
             self.t0 = t;
         }
         self.count += 1;
         let u2 = u * u;
-        // `max_u.max(|u|)`: `max_u` starts at `0.0` and only takes values of `|u|`, so it is
-        // never NaN nor `-0.0`, and `f64::max` keeps it for a NaN `|u|` as this does.
-        let au = u.abs();
-        if au > self.max_u {
-            self.max_u = au;
-        }
-        let n = self.sq.as_ref().len();
-        // The first `n` errors (`sq` and the integrals hold `n`); with `L` an array, `n` is a
-        // constant and the common case (every error given, as every run gives them) runs loops
-        // of a length fixed at compile time.
+        self.max_abs(u);
+        // The first `n` errors (`sq` and the integrals hold `n`).
         let m = e.len().min(n);
         if m == n && self.ep_len == n {
             self.lanes(t, u2, &e[..n], n);
@@ -800,7 +810,18 @@ impl<L: Lanes> Acc<L> {
         self.up2 = u2;
         self.ep_len = m;
         self.has_last = true;
+        self.full = m == n;
         self.e1_last = e.first().copied().unwrap_or(0.0);
+    }
+
+    /// `max_u.max(|u|)`: `max_u` starts at `0.0` and only takes values of `|u|`, so it is
+    /// never NaN nor `-0.0`, and `f64::max` keeps it for a NaN `|u|` as this does.
+    #[inline(always)]
+    fn max_abs(&mut self, u: f64) {
+        let au = u.abs();
+        if au > self.max_u {
+            self.max_u = au;
+        }
     }
 
     /// A change of the plant's region (`changes.0`) or stage (`changes.1`) at `t`, a sample of
@@ -821,6 +842,29 @@ impl<L: Lanes> Acc<L> {
     /// same operands), so the sums keep their bits.
     #[inline(always)]
     fn lanes(&mut self, t: f64, u2: f64, e: &[f64], k: usize) {
+        if self.has_last {
+            self.trapezoids(t, u2, e, k);
+        } else {
+            let dt_e = t - self.t0;
+            let m = e.len();
+            let (sq, pa, pq, pw) = (
+                &mut self.sq.as_mut()[..m],
+                &mut self.pa.as_mut()[..m],
+                &mut self.pq.as_mut()[..m],
+                &mut self.pw.as_mut()[..m],
+            );
+            for j in 0..m {
+                let e = e[j];
+                let (a, q) = (e.abs(), e * e);
+                sq[j] += q;
+                (pa[j], pq[j], pw[j]) = (a, q, dt_e * a);
+            }
+        }
+    }
+
+    /// [`Self::lanes`] of a window holding a sample before this one (`has_last`).
+    #[inline(always)]
+    fn trapezoids(&mut self, t: f64, u2: f64, e: &[f64], k: usize) {
         let dt_e = t - self.t0;
         let m = e.len();
         let (sq, pa, pq, pw) = (
@@ -829,37 +873,28 @@ impl<L: Lanes> Acc<L> {
             &mut self.pq.as_mut()[..m],
             &mut self.pw.as_mut()[..m],
         );
-        if self.has_last {
-            let h = 0.5 * (t - self.tp);
-            self.effort += h * (self.up2 + u2);
-            let (iae, ise, itae) = (
-                &mut self.iae.as_mut()[..k],
-                &mut self.ise.as_mut()[..k],
-                &mut self.itae.as_mut()[..k],
-            );
-            for j in 0..k {
-                let e = e[j];
-                let (a, q) = (e.abs(), e * e);
-                let w = dt_e * a;
-                sq[j] += q;
-                iae[j] += h * (pa[j] + a);
-                ise[j] += h * (pq[j] + q);
-                itae[j] += h * (pw[j] + w);
-                (pa[j], pq[j], pw[j]) = (a, q, w);
-            }
-            for j in k..m {
-                let e = e[j];
-                let (a, q) = (e.abs(), e * e);
-                sq[j] += q;
-                (pa[j], pq[j], pw[j]) = (a, q, dt_e * a);
-            }
-        } else {
-            for j in 0..m {
-                let e = e[j];
-                let (a, q) = (e.abs(), e * e);
-                sq[j] += q;
-                (pa[j], pq[j], pw[j]) = (a, q, dt_e * a);
-            }
+        let h = 0.5 * (t - self.tp);
+        self.effort += h * (self.up2 + u2);
+        let (iae, ise, itae) = (
+            &mut self.iae.as_mut()[..k],
+            &mut self.ise.as_mut()[..k],
+            &mut self.itae.as_mut()[..k],
+        );
+        for j in 0..k {
+            let e = e[j];
+            let (a, q) = (e.abs(), e * e);
+            let w = dt_e * a;
+            sq[j] += q;
+            iae[j] += h * (pa[j] + a);
+            ise[j] += h * (pq[j] + q);
+            itae[j] += h * (pw[j] + w);
+            (pa[j], pq[j], pw[j]) = (a, q, w);
+        }
+        for j in k..m {
+            let e = e[j];
+            let (a, q) = (e.abs(), e * e);
+            sq[j] += q;
+            (pa[j], pq[j], pw[j]) = (a, q, dt_e * a);
         }
     }
 

@@ -72,7 +72,9 @@ impl Recorder for Sink<'_> {
     #[inline(always)]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
         match self {
-            Self::Any(r) => r.record(s),
+            // A copy for the call through `dyn`, so that the solver's sample is not taken by
+            // address on the other branch (its fields stay in registers there).
+            Self::Any(r) => r.record(&{ *s }),
             Self::Online(r) => r.record(s),
         }
     }
@@ -96,13 +98,13 @@ fn run_into(
     // region is the controller's and is not classified again.
     let pwl = matches!(sc.plant, PlantModel::Pwl(_));
     let own = sc.hysteresis > 0.0 || sc.faults.is_some();
-    let mut rec = ChatterRecorder {
-        inner: &mut sink,
-        det: ChatterDetector::new(sc.chatter, pwl),
-        regions: (pwl && own).then_some(sc.regions.as_slice()),
-        plant_is_controller: pwl && !own,
-        true_state: sc.faults.is_some(),
-    };
+    let mut rec = ChatterRecorder::new(
+        &mut sink,
+        ChatterDetector::new(sc.chatter, pwl),
+        (pwl && own).then_some(sc.regions.as_slice()),
+        pwl && !own,
+        sc.faults.is_some(),
+    );
     let mut end = run_dispatch(sc, kind, &mut rec)?;
     let located = end.chatter.located_crossings;
     let stop = end.chatter.stop.take();
