@@ -574,4 +574,93 @@ mod tests {
         assert_eq!(classify(&regions, &[0.11, 0.0]), Some(1));
         assert_eq!(classify(&regions, &[f64::NAN, 0.0]), None);
     }
+
+    /// The recorder's shortcut for a sample with the regions it last fed (two comparisons on
+    /// the sample's 1-based regions) against the detector fed every sample: the same report
+    /// on pseudo-random region sequences with long quiet runs, bursts that chatter, and region
+    /// 0, which `saturating_sub` maps onto region 1's 0 (so a change of the sample's region
+    /// may be no change for the detector).
+    #[test]
+    fn recorder_shortcut_matches_feeding_every_sample() {
+        struct Nothing(usize);
+        impl crate::trace::Recorder for Nothing {
+            fn record(&mut self, _: &crate::trace::Sample<'_>) {
+                self.0 += 1;
+            }
+        }
+        let mut seed: u64 = 0x2545_F491_4F6C_DD1D;
+        let mut next = move |m: u64| {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 33) % m
+        };
+        for case in 0..200 {
+            let (mut region, mut ref_region) = (1usize, 1usize);
+            let mut samples = Vec::new();
+            for _ in 0..300 {
+                // Mostly the same regions; now and then a burst of changes or a jump to 0.
+                match next(40) {
+                    0 => region = next(3) as usize,
+                    1 => ref_region = next(3) as usize,
+                    2..=5 if case % 2 == 0 => region = 1 + (region % 2),
+                    _ => {}
+                }
+                samples.push((region, ref_region));
+            }
+            for (plant_is_controller, window, changes) in [(true, 20, 5), (false, 6, 3)] {
+                let settings = set(window, changes);
+                let mut want = ChatterDetector::new(settings, plant_is_controller);
+                let mut inner = Nothing(0);
+                let mut rec = ChatterRecorder::new(
+                    &mut inner,
+                    ChatterDetector::new(settings, plant_is_controller),
+                    None,
+                    plant_is_controller,
+                    false,
+                );
+                for (k, &(region, ref_region)) in samples.iter().enumerate() {
+                    let t = k as f64 * 0.01;
+                    let x = [t];
+                    let c = region.saturating_sub(1);
+                    want.feed(
+                        t,
+                        plant_is_controller.then_some(c),
+                        c,
+                        ref_region.saturating_sub(1),
+                        &x,
+                    );
+                    let s = crate::trace::Sample {
+                        t,
+                        r: 0.0,
+                        region,
+                        ref_region,
+                        stage: pwlctl_core::Stage::Pid,
+                        handover: false,
+                        u: 0.0,
+                        u_pid: 0.0,
+                        u_mrac: 0.0,
+                        blend: 0.0,
+                        criterion: None,
+                        x: &x,
+                        xm: &x,
+                        e: &x,
+                        params: None,
+                        xhat: None,
+                        ident: None,
+                        plant: &[],
+                    };
+                    crate::trace::Recorder::record(&mut rec, &s);
+                }
+                let got = rec.det.finish();
+                assert_eq!(inner.0, samples.len(), "every sample passed on");
+                // `{:?}` shows every bit of the times (and tells -0.0 from 0.0).
+                assert_eq!(
+                    format!("{got:?}"),
+                    format!("{:?}", want.finish()),
+                    "case {case}, plant_is_controller {plant_is_controller}"
+                );
+            }
+        }
+    }
 }

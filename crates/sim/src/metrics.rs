@@ -1506,4 +1506,80 @@ mod tests {
         let m = m.on_grid(0.01);
         assert_eq!(format!("{}", m.region_changes[0]), "0.35");
     }
+
+    /// Samples whose error vector has fewer than `n` entries (or none) between full ones: the
+    /// online accumulators take the first `m` errors into the sums and the trapezoids over the
+    /// errors both ends have, and the common path of a full sample after a full one must give
+    /// what that definition gives. The reference below is that definition written out with the
+    /// same products (`(t_prev - t_0) |e_prev|` for the left end of the time-weighted
+    /// trapezoid), compared by bits.
+    #[test]
+    fn online_metrics_with_short_error_vectors() {
+        let n = 3;
+        let lens = [3, 3, 2, 3, 3, 0, 3, 1, 1, 3, 3, 3, 2, 2, 3];
+        let mut on = OnlineMetrics::new(n, &[Window::all()]);
+        let (mut sq, mut iae, mut ise, mut itae) = ([0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]);
+        let (mut effort, mut max_u, mut t0) = (0.0f64, 0.0f64, 0.0);
+        let mut last: Option<(f64, f64, Vec<f64>)> = None;
+        for (k, &m) in lens.iter().enumerate() {
+            let t = k as f64 * 0.1;
+            let u = (k as f64 * 0.7).sin() * 3.0;
+            let e: Vec<f64> = (0..m).map(|j| ((k * 3 + j) as f64).cos() - 0.2).collect();
+            let x = [0.0; 3];
+            crate::trace::Recorder::record(
+                &mut on,
+                &Sample {
+                    t,
+                    r: 1.0,
+                    region: 1,
+                    ref_region: 1,
+                    stage: Stage::Pid,
+                    handover: false,
+                    u,
+                    u_pid: u,
+                    u_mrac: 0.0,
+                    blend: 0.0,
+                    criterion: None,
+                    x: &x,
+                    xm: &x,
+                    e: &e,
+                    params: None,
+                    xhat: None,
+                    ident: None,
+                    plant: &[],
+                },
+            );
+            if k == 0 {
+                t0 = t;
+            }
+            if u.abs() > max_u {
+                max_u = u.abs();
+            }
+            for j in 0..m {
+                sq[j] += e[j] * e[j];
+            }
+            if let Some((tp, up, ep)) = &last {
+                let h = 0.5 * (t - tp);
+                effort += h * (up * up + u * u);
+                for j in 0..m.min(ep.len()) {
+                    iae[j] += h * (ep[j].abs() + e[j].abs());
+                    ise[j] += h * (ep[j] * ep[j] + e[j] * e[j]);
+                    itae[j] += h * ((tp - t0) * ep[j].abs() + (t - t0) * e[j].abs());
+                }
+            }
+            last = Some((t, u, e));
+        }
+        let got = on.finish_with(None).remove(0);
+        let count = lens.len() as f64;
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(got.samples, lens.len());
+        assert_eq!(bits(&got.mse), bits(&sq.map(|v| v / count)));
+        assert_eq!(bits(&got.iae), bits(&iae));
+        assert_eq!(bits(&got.ise), bits(&ise));
+        assert_eq!(bits(&got.itae), bits(&itae));
+        assert_eq!(got.control_effort.to_bits(), effort.to_bits());
+        assert_eq!(got.max_abs_u.to_bits(), max_u.to_bits());
+        let e_end = last.map_or(0.0, |(_, _, e)| e.first().copied().unwrap_or(0.0));
+        assert_eq!(got.steady_state_error.to_bits(), e_end.abs().to_bits());
+    }
 }
