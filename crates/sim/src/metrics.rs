@@ -436,7 +436,7 @@ fn same_r(a: f64, b: f64) -> bool {
 }
 
 impl crate::trace::Recorder for StepColumns {
-    #[inline]
+    #[inline(always)]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
         let (t, r) = (s.t, s.r);
         let x1 = s.x.first().copied().unwrap_or(0.0);
@@ -742,6 +742,8 @@ struct Acc<L> {
     pq: L,
     pw: L,
     ep_len: usize,
+    /// `has_last` with `ep_len = n`: the next sample with `n` errors takes the common path.
+    full: bool,
     e1_last: f64,
     region_changes: Vec<f64>,
     stage_changes: Vec<f64>,
@@ -765,6 +767,7 @@ impl<L: Lanes> Acc<L> {
             pq: L::zeros(n),
             pw: L::zeros(n),
             ep_len: 0,
+            full: false,
             e1_last: 0.0,
             region_changes: Vec::new(),
             stage_changes: Vec::new(),
@@ -775,21 +778,28 @@ impl<L: Lanes> Acc<L> {
     /// [`Self::changes`]).
     #[inline(always)]
     fn add(&mut self, t: f64, u: f64, e: &[f64]) {
+        let n = self.sq.as_ref().len();
+        if self.full && e.len() >= n {
+            // The common sample: the window holds a sample before it, with all `n` errors, as
+            // this one (`full`): the branch below with `count > 0`, `has_last`, `m = n` and
+            // `ep_len = n`, which it leaves as they are. With `L` an array, `n` is a constant
+            // and the loops have a length fixed at compile time.
+            self.count += 1;
+            let u2 = u * u;
+            self.max_abs(u);
+            self.trapezoids(t, u2, &e[..n], n);
+            self.tp = t;
+            self.up2 = u2;
+            self.e1_last = e.first().copied().unwrap_or(0.0);
+            return;
+        }
         if self.count == 0 {
             self.t0 = t;
         }
         self.count += 1;
         let u2 = u * u;
-        // `max_u.max(|u|)`: `max_u` starts at `0.0` and only takes values of `|u|`, so it is
-        // never NaN nor `-0.0`, and `f64::max` keeps it for a NaN `|u|` as this does.
-        let au = u.abs();
-        if au > self.max_u {
-            self.max_u = au;
-        }
-        let n = self.sq.as_ref().len();
-        // The first `n` errors (`sq` and the integrals hold `n`); with `L` an array, `n` is a
-        // constant and the common case (every error given, as every run gives them) runs loops
-        // of a length fixed at compile time.
+        self.max_abs(u);
+        // The first `n` errors (`sq` and the integrals hold `n`).
         let m = e.len().min(n);
         if m == n && self.ep_len == n {
             self.lanes(t, u2, &e[..n], n);
@@ -800,7 +810,18 @@ impl<L: Lanes> Acc<L> {
         self.up2 = u2;
         self.ep_len = m;
         self.has_last = true;
+        self.full = m == n;
         self.e1_last = e.first().copied().unwrap_or(0.0);
+    }
+
+    /// `max_u.max(|u|)`: `max_u` starts at `0.0` and only takes values of `|u|`, so it is
+    /// never NaN nor `-0.0`, and `f64::max` keeps it for a NaN `|u|` as this does.
+    #[inline(always)]
+    fn max_abs(&mut self, u: f64) {
+        let au = u.abs();
+        if au > self.max_u {
+            self.max_u = au;
+        }
     }
 
     /// A change of the plant's region (`changes.0`) or stage (`changes.1`) at `t`, a sample of
@@ -821,6 +842,29 @@ impl<L: Lanes> Acc<L> {
     /// same operands), so the sums keep their bits.
     #[inline(always)]
     fn lanes(&mut self, t: f64, u2: f64, e: &[f64], k: usize) {
+        if self.has_last {
+            self.trapezoids(t, u2, e, k);
+        } else {
+            let dt_e = t - self.t0;
+            let m = e.len();
+            let (sq, pa, pq, pw) = (
+                &mut self.sq.as_mut()[..m],
+                &mut self.pa.as_mut()[..m],
+                &mut self.pq.as_mut()[..m],
+                &mut self.pw.as_mut()[..m],
+            );
+            for j in 0..m {
+                let e = e[j];
+                let (a, q) = (e.abs(), e * e);
+                sq[j] += q;
+                (pa[j], pq[j], pw[j]) = (a, q, dt_e * a);
+            }
+        }
+    }
+
+    /// [`Self::lanes`] of a window holding a sample before this one (`has_last`).
+    #[inline(always)]
+    fn trapezoids(&mut self, t: f64, u2: f64, e: &[f64], k: usize) {
         let dt_e = t - self.t0;
         let m = e.len();
         let (sq, pa, pq, pw) = (
@@ -829,37 +873,28 @@ impl<L: Lanes> Acc<L> {
             &mut self.pq.as_mut()[..m],
             &mut self.pw.as_mut()[..m],
         );
-        if self.has_last {
-            let h = 0.5 * (t - self.tp);
-            self.effort += h * (self.up2 + u2);
-            let (iae, ise, itae) = (
-                &mut self.iae.as_mut()[..k],
-                &mut self.ise.as_mut()[..k],
-                &mut self.itae.as_mut()[..k],
-            );
-            for j in 0..k {
-                let e = e[j];
-                let (a, q) = (e.abs(), e * e);
-                let w = dt_e * a;
-                sq[j] += q;
-                iae[j] += h * (pa[j] + a);
-                ise[j] += h * (pq[j] + q);
-                itae[j] += h * (pw[j] + w);
-                (pa[j], pq[j], pw[j]) = (a, q, w);
-            }
-            for j in k..m {
-                let e = e[j];
-                let (a, q) = (e.abs(), e * e);
-                sq[j] += q;
-                (pa[j], pq[j], pw[j]) = (a, q, dt_e * a);
-            }
-        } else {
-            for j in 0..m {
-                let e = e[j];
-                let (a, q) = (e.abs(), e * e);
-                sq[j] += q;
-                (pa[j], pq[j], pw[j]) = (a, q, dt_e * a);
-            }
+        let h = 0.5 * (t - self.tp);
+        self.effort += h * (self.up2 + u2);
+        let (iae, ise, itae) = (
+            &mut self.iae.as_mut()[..k],
+            &mut self.ise.as_mut()[..k],
+            &mut self.itae.as_mut()[..k],
+        );
+        for j in 0..k {
+            let e = e[j];
+            let (a, q) = (e.abs(), e * e);
+            let w = dt_e * a;
+            sq[j] += q;
+            iae[j] += h * (pa[j] + a);
+            ise[j] += h * (pq[j] + q);
+            itae[j] += h * (pw[j] + w);
+            (pa[j], pq[j], pw[j]) = (a, q, w);
+        }
+        for j in k..m {
+            let e = e[j];
+            let (a, q) = (e.abs(), e * e);
+            sq[j] += q;
+            (pa[j], pq[j], pw[j]) = (a, q, dt_e * a);
         }
     }
 
@@ -1011,7 +1046,7 @@ impl OnlineMetrics {
 }
 
 impl crate::trace::Recorder for OnlineMetrics {
-    #[inline]
+    #[inline(always)]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
         let changes = match self.prev {
             Some((r, st)) => (r != s.region, st != s.stage),
@@ -1022,6 +1057,50 @@ impl crate::trace::Recorder for OnlineMetrics {
         each_accs!(&mut self.accs, v => add_all(v, bounds, s));
         if changes.0 || changes.1 {
             each_accs!(&mut self.accs, v => changes_all(v, bounds, s.t, changes));
+        }
+    }
+}
+
+/// What a study records of a run it does not keep: the metrics of every window online
+/// ([`OnlineMetrics`]), the columns of the step-response figures ([`StepColumns`]) and the
+/// hand-overs `(t, region)` (region 1-based, as [`Trace::handovers`] lists them). The runner
+/// hands it every sample directly, without building a [`Sample`](crate::trace::Sample) for a
+/// recorder behind `dyn` ([`crate::runner::run_online`]); [`Self::finish`] gives the metrics of
+/// [`metrics`] on the run's whole trace, bit for bit.
+#[derive(Debug, Clone)]
+pub struct OnlineRun {
+    /// The metrics of every window.
+    pub metrics: OnlineMetrics,
+    /// The step-response columns.
+    pub steps: StepColumns,
+    /// The hand-overs `(t, region)`, in time order.
+    pub handovers: Vec<(f64, usize)>,
+}
+
+impl OnlineRun {
+    /// Empty, for a run of `n` states, `samples` samples and the windows `windows`.
+    pub fn new(n: usize, windows: &[Window], samples: usize) -> Self {
+        Self {
+            metrics: OnlineMetrics::new(n, windows),
+            steps: StepColumns::with_capacity(samples),
+            handovers: Vec::new(),
+        }
+    }
+
+    /// The metrics of every window that holds a sample, with their step-response figures
+    /// ([`OnlineMetrics::finish_with_steps`]), and the hand-overs.
+    pub fn finish(self) -> (Vec<Metrics>, Vec<(f64, usize)>) {
+        (self.metrics.finish_with_steps(&self.steps), self.handovers)
+    }
+}
+
+impl crate::trace::Recorder for OnlineRun {
+    #[inline(always)]
+    fn record(&mut self, s: &crate::trace::Sample<'_>) {
+        self.metrics.record(s);
+        self.steps.record(s);
+        if s.handover {
+            self.handovers.push((s.t, s.region));
         }
     }
 }
@@ -1426,5 +1505,81 @@ mod tests {
         assert_eq!(format!("{}", m.region_changes[0]), "0.35000000000000003");
         let m = m.on_grid(0.01);
         assert_eq!(format!("{}", m.region_changes[0]), "0.35");
+    }
+
+    /// Samples whose error vector has fewer than `n` entries (or none) between full ones: the
+    /// online accumulators take the first `m` errors into the sums and the trapezoids over the
+    /// errors both ends have, and the common path of a full sample after a full one must give
+    /// what that definition gives. The reference below is that definition written out with the
+    /// same products (`(t_prev - t_0) |e_prev|` for the left end of the time-weighted
+    /// trapezoid), compared by bits.
+    #[test]
+    fn online_metrics_with_short_error_vectors() {
+        let n = 3;
+        let lens = [3, 3, 2, 3, 3, 0, 3, 1, 1, 3, 3, 3, 2, 2, 3];
+        let mut on = OnlineMetrics::new(n, &[Window::all()]);
+        let (mut sq, mut iae, mut ise, mut itae) = ([0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]);
+        let (mut effort, mut max_u, mut t0) = (0.0f64, 0.0f64, 0.0);
+        let mut last: Option<(f64, f64, Vec<f64>)> = None;
+        for (k, &m) in lens.iter().enumerate() {
+            let t = k as f64 * 0.1;
+            let u = (k as f64 * 0.7).sin() * 3.0;
+            let e: Vec<f64> = (0..m).map(|j| ((k * 3 + j) as f64).cos() - 0.2).collect();
+            let x = [0.0; 3];
+            crate::trace::Recorder::record(
+                &mut on,
+                &Sample {
+                    t,
+                    r: 1.0,
+                    region: 1,
+                    ref_region: 1,
+                    stage: Stage::Pid,
+                    handover: false,
+                    u,
+                    u_pid: u,
+                    u_mrac: 0.0,
+                    blend: 0.0,
+                    criterion: None,
+                    x: &x,
+                    xm: &x,
+                    e: &e,
+                    params: None,
+                    xhat: None,
+                    ident: None,
+                    plant: &[],
+                },
+            );
+            if k == 0 {
+                t0 = t;
+            }
+            if u.abs() > max_u {
+                max_u = u.abs();
+            }
+            for j in 0..m {
+                sq[j] += e[j] * e[j];
+            }
+            if let Some((tp, up, ep)) = &last {
+                let h = 0.5 * (t - tp);
+                effort += h * (up * up + u * u);
+                for j in 0..m.min(ep.len()) {
+                    iae[j] += h * (ep[j].abs() + e[j].abs());
+                    ise[j] += h * (ep[j] * ep[j] + e[j] * e[j]);
+                    itae[j] += h * ((tp - t0) * ep[j].abs() + (t - t0) * e[j].abs());
+                }
+            }
+            last = Some((t, u, e));
+        }
+        let got = on.finish_with(None).remove(0);
+        let count = lens.len() as f64;
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(got.samples, lens.len());
+        assert_eq!(bits(&got.mse), bits(&sq.map(|v| v / count)));
+        assert_eq!(bits(&got.iae), bits(&iae));
+        assert_eq!(bits(&got.ise), bits(&ise));
+        assert_eq!(bits(&got.itae), bits(&itae));
+        assert_eq!(got.control_effort.to_bits(), effort.to_bits());
+        assert_eq!(got.max_abs_u.to_bits(), max_u.to_bits());
+        let e_end = last.map_or(0.0, |(_, _, e)| e.first().copied().unwrap_or(0.0));
+        assert_eq!(got.steady_state_error.to_bits(), e_end.abs().to_bits());
     }
 }
