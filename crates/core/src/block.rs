@@ -234,6 +234,81 @@ pub trait Block<T: Real, const N: usize> {
     fn sample_changes_cont(&self) -> bool {
         true
     }
+
+    /// One classical RK4 step of `h` of the joint system (the joint semantics' step): the plant
+    /// state `x` and the continuous state `cont` advanced together in place, with `disc` and
+    /// `r` frozen over the step and the controller evaluated in every stage. `plant(x, u)` is
+    /// the plant's derivative (in its region frozen for the step) at `x` under the command `u`;
+    /// `ev` is the evaluation at `(cont, disc, r, x)`, the first stage's (a solver passes the
+    /// one it built for the sample when `r` is the sample's). [`Block::constrain`] is not
+    /// applied.
+    ///
+    /// The stages are [`joint_derivative`] at `(x, cont)`, `(x, cont) + h/2 k1`,
+    /// `(x, cont) + h/2 k2` and `(x, cont) + h k3`, each stage state formed by
+    /// `x + k h` and [`Continuous::axpy`]; the result is
+    /// `x + (k1 + 2 k2 + 2 k3 + k4) h/6` for the plant and four [`Continuous::axpy`] of
+    /// `h/6, h/3, h/3, h/6` for `cont` (the default). A block may override it with a
+    /// computation of the same bits that takes its per-step decisions once and keeps its stage
+    /// states in locals (the MRAC).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn rk4_joint(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &Self::Disc,
+        ev: &Self::Eval,
+        r: T,
+        x: &mut SVector<T, N>,
+        h: T,
+        plant: impl Fn(&SVector<T, N>, T) -> SVector<T, N>,
+    ) where
+        Self: Sized,
+    {
+        let two = crate::c::<T>(2.0);
+        let (k1x, k1c) = (plant(x, self.u(ev)), self.derivative(cont, disc, r, x, ev));
+        let (x2, c2) = axpy_joint(x, cont, h / two, &k1x, &k1c);
+        let (k2x, k2c) = joint_derivative(self, disc, r, &x2, &c2, &plant);
+        let (x3, c3) = axpy_joint(x, cont, h / two, &k2x, &k2c);
+        let (k3x, k3c) = joint_derivative(self, disc, r, &x3, &c3, &plant);
+        let (x4, c4) = axpy_joint(x, cont, h, &k3x, &k3c);
+        let (k4x, k4c) = joint_derivative(self, disc, r, &x4, &c4, &plant);
+        *x += (k1x + k2x * two + k3x * two + k4x) * (h / crate::c::<T>(6.0));
+        cont.axpy(h / crate::c::<T>(6.0), &k1c);
+        cont.axpy(h / crate::c::<T>(3.0), &k2c);
+        cont.axpy(h / crate::c::<T>(3.0), &k3c);
+        cont.axpy(h / crate::c::<T>(6.0), &k4c);
+    }
+}
+
+/// The derivative of the joint system at `(x, c)` with `disc` and `r` frozen: one evaluation
+/// of `block`, its command into `plant(x, u)` (the plant's derivative), and the controller's
+/// derivative for that evaluation (the stage of [`Block::rk4_joint`]'s default, and of the
+/// simulator's adaptive solver).
+#[inline(always)]
+pub fn joint_derivative<T: Real, const N: usize, B: Block<T, N>>(
+    block: &B,
+    disc: &B::Disc,
+    r: T,
+    x: &SVector<T, N>,
+    c: &B::Cont,
+    plant: &impl Fn(&SVector<T, N>, T) -> SVector<T, N>,
+) -> (SVector<T, N>, B::Cont) {
+    let ev = block.eval(c, disc, r, x);
+    (plant(x, block.u(&ev)), block.derivative(c, disc, r, x, &ev))
+}
+
+/// The stage state `(x + dx h, c + h dc)` of [`Block::rk4_joint`]'s default.
+#[inline(always)]
+fn axpy_joint<T: Real, C: Continuous<T>, const N: usize>(
+    x: &SVector<T, N>,
+    c: &C,
+    h: T,
+    dx: &SVector<T, N>,
+    dc: &C,
+) -> (SVector<T, N>, C) {
+    let mut c2 = c.clone();
+    c2.axpy(h, dc);
+    (x + dx * h, c2)
 }
 
 impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
@@ -327,6 +402,20 @@ impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
     }
     fn sample_changes_cont(&self) -> bool {
         (*self).sample_changes_cont()
+    }
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn rk4_joint(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &Self::Disc,
+        ev: &Self::Eval,
+        r: T,
+        x: &mut SVector<T, N>,
+        h: T,
+        plant: impl Fn(&SVector<T, N>, T) -> SVector<T, N>,
+    ) {
+        (*self).rk4_joint(cont, disc, ev, r, x, h, plant)
     }
 }
 

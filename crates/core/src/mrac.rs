@@ -336,7 +336,7 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
     #[inline]
     pub fn output(&self, st: &MracCont<T, N, L>, region: usize, r: T, x: &SVector<T, N>) -> T {
         let s = self.set(region);
-        (st.f[s] * x)[0] + st.k[s] * r
+        set_output(&st.f[s], st.k[s], r, x)
     }
 
     /// `s = b_mi^T P_mi e`, the scalar that drives the laws.
@@ -399,29 +399,24 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
         r: T,
         gate: Limited,
     ) -> (RowSVector<T, N>, T) {
-        // The dead zone first: without one (the usual case) no norm is computed.
-        if self.spec.dead_zone > T::zero() && e.norm() <= self.spec.dead_zone {
-            return (RowSVector::zeros(), T::zero());
+        self.region_law(region)
+            .derivative::<true>(f, k, e, x, r, gate)
+    }
+
+    /// The constants of the laws in plant region `region`, looked up once.
+    #[inline(always)]
+    fn region_law(&self, region: usize) -> RegionLaw<T, N> {
+        RegionLaw {
+            bp: self.bp[region],
+            gf: self.spec.gamma_f[region],
+            gk: self.spec.gamma_k[region],
+            sigma: self.spec.sigma,
+            dead_zone: self.spec.dead_zone,
+            f_min: self.spec.f_min,
+            f_max: self.spec.f_max,
+            k_min: self.spec.k_min,
+            k_max: self.spec.k_max,
         }
-        let mut s = self.signal(region, e);
-        let sigma = self.spec.sigma;
-        let gf = self.spec.gamma_f[region];
-        let gk = self.spec.gamma_k[region];
-        if gate != Limited::No {
-            let push = s * (gf * x.norm_squared() + gk * r * r);
-            if (gate == Limited::Upper && push > T::zero())
-                || (gate == Limited::Lower && push < T::zero())
-            {
-                s = T::zero();
-            }
-        }
-        let mut df = RowSVector::zeros();
-        for j in 0..N {
-            let raw = gf * (s * x[j] - sigma * f[j]);
-            df[j] = project(f[j], raw, self.spec.f_min[j], self.spec.f_max[j]);
-        }
-        let raw = gk * (s * r - sigma * k);
-        (df, project(k, raw, self.spec.k_min, self.spec.k_max))
     }
 
     /// Clamps every parameter into its projection box.
@@ -434,6 +429,106 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
         }
         for k in st.k.iter_mut() {
             *k = clamp(*k, self.spec.k_min, self.spec.k_max);
+        }
+    }
+}
+
+/// `F x + K r` for one parameter set `(f, k)`: the law's command.
+#[inline(always)]
+fn set_output<T: Real, const N: usize>(f: &RowSVector<T, N>, k: T, r: T, x: &SVector<T, N>) -> T {
+    (f * x)[0] + k * r
+}
+
+/// The constants of the laws (11) in one plant region: `b_mi^T P_mi`, the gains `R_i1`,
+/// `R_i2`, the leakage, the dead zone and the projection box (what a joint RK4 step reads in
+/// each of its four stages, looked up once for the step).
+#[derive(Debug, Clone, Copy)]
+struct RegionLaw<T: Real, const N: usize> {
+    bp: RowSVector<T, N>,
+    gf: T,
+    gk: T,
+    sigma: T,
+    dead_zone: T,
+    f_min: RowSVector<T, N>,
+    f_max: RowSVector<T, N>,
+    k_min: T,
+    k_max: T,
+}
+
+impl<T: Real, const N: usize> RegionLaw<T, N> {
+    /// The derivative of the parameter set `(f, k)` (see [`MracLaw::derivative_set`]); with
+    /// `DEAD` false the dead zone is not tested, which is the same when it is 0 (off).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn derivative<const DEAD: bool>(
+        &self,
+        f: &RowSVector<T, N>,
+        k: T,
+        e: &SVector<T, N>,
+        x: &SVector<T, N>,
+        r: T,
+        gate: Limited,
+    ) -> (RowSVector<T, N>, T) {
+        // The dead zone first: without one (the usual case) no norm is computed.
+        if DEAD && self.dead_zone > T::zero() && e.norm() <= self.dead_zone {
+            return (RowSVector::zeros(), T::zero());
+        }
+        let mut s = (self.bp * e)[0];
+        let (sigma, gf, gk) = (self.sigma, self.gf, self.gk);
+        if gate != Limited::No {
+            let push = s * (gf * x.norm_squared() + gk * r * r);
+            if (gate == Limited::Upper && push > T::zero())
+                || (gate == Limited::Lower && push < T::zero())
+            {
+                s = T::zero();
+            }
+        }
+        let mut df = RowSVector::zeros();
+        for j in 0..N {
+            let raw = gf * (s * x[j] - sigma * f[j]);
+            df[j] = project(f[j], raw, self.f_min[j], self.f_max[j]);
+        }
+        let raw = gk * (s * r - sigma * k);
+        (df, project(k, raw, self.k_min, self.k_max))
+    }
+}
+
+/// What moves in a joint RK4 step of an [`Mrac`]: the plant state, `x_m` and the parameter
+/// set of the plant's region.
+#[derive(Debug, Clone, Copy)]
+struct Moving<T: Real, const N: usize> {
+    x: SVector<T, N>,
+    xm: SVector<T, N>,
+    f: RowSVector<T, N>,
+    k: T,
+}
+
+impl<T: Real, const N: usize> Moving<T, N> {
+    /// The stage state `self + a d` as the default's `axpy_joint` forms it: `x + dx a`,
+    /// `x_m`'s `axpy`, `f += df a`, `k += a dk`.
+    #[inline(always)]
+    fn at(&self, a: T, dx: &SVector<T, N>, dm: &SVector<T, N>, dp: &(RowSVector<T, N>, T)) -> Self {
+        Self {
+            x: self.x + dx * a,
+            ..self.add(a, dm, dp)
+        }
+    }
+
+    /// The controller's part of [`Self::at`] (`x` unchanged): one of the default's
+    /// [`Continuous::axpy`] on the moving entries.
+    #[inline(always)]
+    fn add(&self, a: T, dm: &SVector<T, N>, (df, dk): &(RowSVector<T, N>, T)) -> Self {
+        let mut xm = self.xm;
+        xm.axpy(a, dm, T::one());
+        let mut f = self.f;
+        f += df * a;
+        let mut k = self.k;
+        k += a * *dk;
+        Self {
+            x: self.x,
+            xm,
+            f,
+            k,
         }
     }
 }
@@ -496,6 +591,118 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Mrac<T, N, L, H> {
     /// The validated law.
     pub fn law(&self) -> &MracLaw<T, N, L> {
         &self.law
+    }
+
+    /// One stage of [`Block::rk4_joint`]'s default for the moving parts `s`: the evaluation
+    /// (`cmd`, or the command of `s` in the limiter's window) and the derivative of the plant
+    /// (`plant`), of `x_m` in reference region `j` and of the moving parameter set (`law`).
+    ///
+    /// With `FULL` false the limits and the dead zone are not looked at: the same when there
+    /// are no active limits (the command is the law's, never limited, so the gate is open)
+    /// and no dead zone.
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    #[inline(always)]
+    fn joint_stage<const FULL: bool>(
+        &self,
+        law: &RegionLaw<T, N>,
+        j: usize,
+        disc: &MracDisc<T>,
+        r: T,
+        s: &Moving<T, N>,
+        cmd: Option<(T, Limited)>,
+        plant: &impl Fn(&SVector<T, N>, T) -> SVector<T, N>,
+    ) -> (SVector<T, N>, SVector<T, N>, (RowSVector<T, N>, T)) {
+        let (u, gate) = match (cmd, FULL) {
+            (Some((u, limited)), true) => (u, self.law.spec.limits.gate(limited)),
+            (Some((u, _)), false) => (u, Limited::No),
+            (None, true) => {
+                let (u, limited) = self.limit(&disc.limiter, set_output(&s.f, s.k, r, &s.x));
+                (u, self.law.spec.limits.gate(limited))
+            }
+            (None, false) => (set_output(&s.f, s.k, r, &s.x), Limited::No),
+        };
+        let e = s.xm - s.x;
+        (
+            plant(&s.x, u),
+            self.rm.derivative(j, &s.xm, r),
+            law.derivative::<FULL>(&s.f, s.k, &e, &s.x, r, gate),
+        )
+    }
+
+    /// [`Block::rk4_joint`] for an MRAC (see there); `FULL` as in [`Self::joint_stage`].
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn rk4_fused<const FULL: bool>(
+        &self,
+        cont: &mut MracState<T, N, L>,
+        disc: &MracDisc<T>,
+        ev: &MracEval<T, N>,
+        r: T,
+        x: &mut SVector<T, N>,
+        h: T,
+        plant: impl Fn(&SVector<T, N>, T) -> SVector<T, N>,
+    ) {
+        let (i, j) = (disc.regions.region, disc.regions.ref_region);
+        let set = self.law.set(i);
+        let law = self.law.region_law(i);
+        let s0 = Moving {
+            x: *x,
+            xm: cont.xm,
+            f: cont.params.f[set],
+            k: cont.params.k[set],
+        };
+        let two = crate::c::<T>(2.0);
+        let (k1x, k1m, k1p) =
+            self.joint_stage::<FULL>(&law, j, disc, r, &s0, Some((ev.u, ev.limited)), &plant);
+        let s2 = s0.at(h / two, &k1x, &k1m, &k1p);
+        let (k2x, k2m, k2p) = self.joint_stage::<FULL>(&law, j, disc, r, &s2, None, &plant);
+        let s3 = s0.at(h / two, &k2x, &k2m, &k2p);
+        let (k3x, k3m, k3p) = self.joint_stage::<FULL>(&law, j, disc, r, &s3, None, &plant);
+        let s4 = s0.at(h, &k3x, &k3m, &k3p);
+        let (k4x, k4m, k4p) = self.joint_stage::<FULL>(&law, j, disc, r, &s4, None, &plant);
+        *x += (k1x + k2x * two + k3x * two + k4x) * (h / crate::c::<T>(6.0));
+        let (sixth, third) = (h / crate::c::<T>(6.0), h / crate::c::<T>(3.0));
+        let s1 = s0
+            .add(sixth, &k1m, &k1p)
+            .add(third, &k2m, &k2p)
+            .add(third, &k3m, &k3p)
+            .add(sixth, &k4m, &k4p);
+        // The idle sets: the default's `v + 0 a` of each of the four sums.
+        let (z6, z3) = (T::zero() * sixth, T::zero() * third);
+        let plus_zero = |z: T| z == T::zero() && z.is_sign_positive();
+        let once = plus_zero(z6) && plus_zero(z3);
+        let idle = |v: &mut T| {
+            if once {
+                *v += T::zero();
+            } else {
+                *v += z6;
+                *v += z3;
+                *v += z3;
+                *v += z6;
+            }
+        };
+        let params = &mut cont.params;
+        for (m, (fm, km)) in params.f.iter_mut().zip(params.k.iter_mut()).enumerate() {
+            if m != set {
+                fm.iter_mut().for_each(idle);
+                idle(km);
+            }
+        }
+        cont.xm = s1.xm;
+        params.f[set] = s1.f;
+        params.k[set] = s1.k;
+    }
+
+    /// The command applied for the law's command `u_law` in the limiter's window `st`, and
+    /// on which side it was limited (`u_law` itself without active limits).
+    #[inline(always)]
+    fn limit(&self, st: &LimiterState<T>, u_law: T) -> (T, Limited) {
+        let limits = &self.law.spec.limits;
+        if limits.is_active() {
+            limits.apply(st, u_law)
+        } else {
+            (u_law, Limited::No)
+        }
     }
 }
 
@@ -579,12 +786,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
     #[inline(always)]
     fn eval(&self, cont: &Self::Cont, disc: &Self::Disc, r: T, x: &SVector<T, N>) -> Self::Eval {
         let u_law = self.law.output(&cont.params, disc.regions.region, r, x);
-        let limits = &self.law.spec.limits;
-        let (u, limited) = if limits.is_active() {
-            limits.apply(&disc.limiter, u_law)
-        } else {
-            (u_law, Limited::No)
-        };
+        let (u, limited) = self.limit(&disc.limiter, u_law);
         MracEval {
             e: cont.xm - x,
             u_law,
@@ -644,6 +846,34 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
 
     fn constrain(&self, cont: &mut Self::Cont) {
         self.law.constrain(&mut cont.params);
+    }
+
+    /// The default's step with the same bits, fused: the regions, the parameter set, the
+    /// laws' constants and the limits are looked up once, and the stage states are the plant
+    /// state, `x_m` and the one parameter set that moves, in locals (the default builds and
+    /// combines every set in every stage). The other sets have a zero derivative, so the
+    /// default adds `0 h/6`, `0 h/3`, `0 h/3`, `0 h/6` to each of their entries; for a
+    /// positive (or zero) finite `h` those are `+0`, and `(v + 0) + 0 = v + 0` for every `v`
+    /// (`v` itself but `-0` made `+0`; NaN and infinities stay), so one `+ 0` per entry is
+    /// the same bits; any other `h` gets the four sums.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn rk4_joint(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &Self::Disc,
+        ev: &Self::Eval,
+        r: T,
+        x: &mut SVector<T, N>,
+        h: T,
+        plant: impl Fn(&SVector<T, N>, T) -> SVector<T, N>,
+    ) {
+        let spec = &self.law.spec;
+        if spec.limits.is_active() || spec.dead_zone > T::zero() {
+            self.rk4_fused::<true>(cont, disc, ev, r, x, h, plant);
+        } else {
+            self.rk4_fused::<false>(cont, disc, ev, r, x, h, plant);
+        }
     }
 
     fn event_margin(&self, cont: &Self::Cont, disc: &Self::Disc, x: &SVector<T, N>) -> T {

@@ -19,7 +19,7 @@
 //! The logged `u(t_k)` and `r(t_k)` use the state and `r` at `t_k`.
 
 use nalgebra::SVector;
-use pwlctl_core::block::{Block, Continuous, Method, Sampled};
+use pwlctl_core::block::{Block, Continuous, Method, Sampled, joint_derivative};
 use pwlctl_core::region::Partition;
 
 use crate::build::{ControlError, ControlOutput, SampledController};
@@ -564,35 +564,23 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
         }
         match adaptive {
             None => {
-                let h = spec.dt;
                 // The first stage is the evaluation of the record when r did not jump at t_k
                 // (the same pure function of the same arguments: bit-identical, one less).
-                let (k1x, k1c) = if r.to_bits() == r_k.to_bits() {
-                    (
-                        spec.plant.derivative(ip, &x, block.u(&ev)),
-                        block.derivative(&cont, &disc, r, &x, &ev),
-                    )
+                let ev1 = if r.to_bits() == r_k.to_bits() {
+                    ev
                 } else {
-                    joint_derivative(block, &spec.plant, &disc, r, &x, &cont, ip)
+                    block.eval(&cont, &disc, r, &x)
                 };
-                // The stages call the derivative directly (always inlined), not through the
-                // closure the adaptive solver takes: the same operations in the same order.
                 let plant = &spec.plant;
-                let (x2, c2) = axpy_joint(&x, &cont, h / 2.0, &k1x, &k1c);
-                let (k2x, k2c) = joint_derivative(block, plant, &disc, r, &x2, &c2, ip);
-                let (x3, c3) = axpy_joint(&x, &cont, h / 2.0, &k2x, &k2c);
-                let (k3x, k3c) = joint_derivative(block, plant, &disc, r, &x3, &c3, ip);
-                let (x4, c4) = axpy_joint(&x, &cont, h, &k3x, &k3c);
-                let (k4x, k4c) = joint_derivative(block, plant, &disc, r, &x4, &c4, ip);
-                x += (k1x + k2x * 2.0 + k3x * 2.0 + k4x) * (h / 6.0);
-                cont.axpy(h / 6.0, &k1c);
-                cont.axpy(h / 3.0, &k2c);
-                cont.axpy(h / 3.0, &k3c);
-                cont.axpy(h / 6.0, &k4c);
+                block.rk4_joint(&mut cont, &disc, &ev1, r, &mut x, spec.dt, |x, u| {
+                    plant.derivative(ip, x, u)
+                });
             }
             Some((rtol, atol, max_steps, max_crossings)) => {
                 let f = |x: &SVector<f64, N>, c: &B::Cont, ip: usize| {
-                    joint_derivative(block, &spec.plant, &disc, r, x, c, ip)
+                    joint_derivative(block, &disc, r, x, c, &|x: &SVector<f64, N>, u| {
+                        spec.plant.derivative(ip, x, u)
+                    })
                 };
                 let t_end = t + spec.dt;
                 let mut tc = t;
@@ -799,39 +787,6 @@ impl HeldSignal {
         }
         (now, after)
     }
-}
-
-/// The derivative of the joint system (plant in region `ip`, controller with `disc` frozen) at
-/// `(x, c)` with the reference `r`: one evaluation, its `u` into the plant, the controller's
-/// derivative.
-#[inline(always)]
-fn joint_derivative<B: Block<f64, N>, const N: usize, const L: usize>(
-    block: &B,
-    plant: &FixedPlant<N, L>,
-    disc: &B::Disc,
-    r: f64,
-    x: &SVector<f64, N>,
-    c: &B::Cont,
-    ip: usize,
-) -> (SVector<f64, N>, B::Cont) {
-    let ev = block.eval(c, disc, r, x);
-    (
-        plant.derivative(ip, x, block.u(&ev)),
-        block.derivative(c, disc, r, x, &ev),
-    )
-}
-
-#[inline(always)]
-fn axpy_joint<C: Continuous<f64>, const N: usize>(
-    x: &SVector<f64, N>,
-    c: &C,
-    h: f64,
-    dx: &SVector<f64, N>,
-    dc: &C,
-) -> (SVector<f64, N>, C) {
-    let mut c2 = c.clone();
-    c2.axpy(h, dc);
-    (x + dx * h, c2)
 }
 
 /// The Dormand-Prince 5(4) tableau below the first stage: row `i` gives stage `i + 2`; the last
