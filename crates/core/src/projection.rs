@@ -14,11 +14,15 @@ use crate::Real;
 /// The projected derivative of one entry `theta` with bounds `lo <= hi`.
 #[inline]
 pub fn project<T: Real>(theta: T, d: T, lo: T, hi: T) -> T {
-    if (theta >= hi && d > T::zero()) || (theta <= lo && d < T::zero()) {
-        T::zero()
-    } else {
-        d
-    }
+    // On a hosted target all four comparisons, not short-circuited (they have no side
+    // effects): a joint RK4 step projects every moving entry in each of its four stages, and
+    // without branches the compiler tests the entries of `F` together (46 instructions a
+    // sample less, issue 9). On bare metal the short-circuit form, 28 bytes smaller.
+    #[cfg(not(target_os = "none"))]
+    let outward = (theta >= hi) & (d > T::zero()) | (theta <= lo) & (d < T::zero());
+    #[cfg(target_os = "none")]
+    let outward = (theta >= hi && d > T::zero()) || (theta <= lo && d < T::zero());
+    if outward { T::zero() } else { d }
 }
 
 /// `theta` clamped into `[lo, hi]`.
