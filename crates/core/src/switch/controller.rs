@@ -216,13 +216,6 @@ pub struct Switch<T: Real, const N: usize, const L: usize, const H: usize> {
     spec: SwitchSpec<T>,
     /// Where the time in region stops counting: past `T_min` and (if finite) `T_max`.
     region_cap: T,
-    /// Whether every initial parameter set (all `L`, also those of regions not in use) is
-    /// inside the projection bounds. Every later state the switch commits keeps its sets
-    /// inside them (each write is clamped, every other change is `c + 0`), so the sampled
-    /// advance need clamp only the set that moved. Hosted targets only: on bare metal the
-    /// advance clamps every set (flash).
-    #[cfg(not(target_os = "none"))]
-    sets_inside: bool,
 }
 
 /// Continuous state of a [`Switch`] controller.
@@ -525,22 +518,12 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
         } else {
             spec.t_min
         };
-        #[cfg(not(target_os = "none"))]
-        let sets_inside = {
-            let b = mrac.spec();
-            let inside = |v: T, lo: T, hi: T| v >= lo && v <= hi;
-            b.f0.iter()
-                .all(|f| (0..N).all(|j| inside(f[j], b.f_min[j], b.f_max[j])))
-                && b.k0.iter().all(|k| inside(*k, b.k_min, b.k_max))
-        };
         Ok(Self {
             rm,
             pid,
             mrac,
             spec,
             region_cap,
-            #[cfg(not(target_os = "none"))]
-            sets_inside,
         })
     }
 
@@ -1120,23 +1103,24 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Sw
         } else {
             plus_zero(&mut cont.pid.w);
         }
-        // Hosted: the sets that did not move are `c + 0`, which `constrain` leaves as they are
-        // when they were inside their bounds (`sets_inside`); otherwise they are clamped as by
-        // `constrain` (the moving set, clamped already, stays as it is).
+        // Hosted: in place, the sets that did not move are `c + 0`, clamped as by `constrain`
+        // (a caller's state may hold a set outside the bounds: the fields are public); the
+        // moving set is the one clamped above.
         #[cfg(not(target_os = "none"))]
+        for (t, (f, k)) in cont
+            .mrac
+            .f
+            .iter_mut()
+            .zip(cont.mrac.k.iter_mut())
+            .enumerate()
         {
-            for f in cont.mrac.f.iter_mut() {
+            if adapt && t == s {
+                *f = moved.f;
+                *k = moved.k;
+            } else {
                 plus_zero(f);
-            }
-            for k in cont.mrac.k.iter_mut() {
                 *k += T::zero();
-            }
-            if adapt {
-                cont.mrac.f[s] = moved.f;
-                cont.mrac.k[s] = moved.k;
-            }
-            if !self.sets_inside {
-                self.mrac.constrain(&mut cont.mrac);
+                self.clamp_set(f, k);
             }
         }
         #[cfg(target_os = "none")]
@@ -1316,14 +1300,14 @@ mod tests {
         );
     }
 
-    /// The switch's advance (which clamps only the moving parameter set when every set
-    /// starts inside its bounds, `sets_inside`) against the whole-state one (`integrate` with
+    /// The switch's advance (the moving parameter set clamped before the finiteness test,
+    /// every set clamped in place at the commit) against the whole-state one (`integrate` with
     /// `derivative`, then `constrain` of every set), bit for bit after every sample: with a
     /// third parameter set for a region not in use (`L = 3`, two regions), inside the bounds
-    /// and outside them (where every set is clamped, as before).
-    fn clamp_only_the_moving_set<T: Real>() {
+    /// and outside them (which validation allows for a region not in use).
+    fn clamp_of_the_parameter_sets<T: Real>() {
         let c = |v: f64| nalgebra::convert::<f64, T>(v);
-        for (f_unused, inside) in [(5.0, true), (5000.0, false)] {
+        for f_unused in [5.0, 5000.0] {
             let rm = ReferenceModel::<T, 2, 3, 1>::try_new(
                 Partition::threshold(0, c(0.1)).unwrap(),
                 [
@@ -1342,7 +1326,6 @@ mod tests {
             mrac.k0[1] = c(-0.0);
             let sw =
                 Switch::try_new(rm, PidSpec::new([gains; 3]), mrac, SwitchSpec::paper()).unwrap();
-            assert_eq!(sw.sets_inside, inside);
             for method in [Method::Euler, Method::Rk4] {
                 let (mut cont, mut disc) = sw.initial();
                 for k in 0..400_u32 {
@@ -1368,14 +1351,76 @@ mod tests {
         }
     }
 
-    #[test]
-    fn clamp_only_the_moving_set_f64() {
-        clamp_only_the_moving_set::<f64>();
+    /// A state written by hand (`SwitchCont`'s fields are public) with parameter sets outside
+    /// the bounds, of the region in use and of the others, on a switch whose initial sets are
+    /// all inside them: the advance must still give the whole-state one's bits (`integrate`,
+    /// then `constrain` of every set), since the trait's contract is any finite state after
+    /// `sample`. (It failed when the advance clamped only the moving set for such a switch.)
+    fn hand_written_sets_outside<T: Real>() {
+        let c = |v: f64| nalgebra::convert::<f64, T>(v);
+        let rm = ReferenceModel::<T, 2, 3, 1>::try_new(
+            Partition::threshold(0, c(0.1)).unwrap(),
+            [
+                matrix![c(0.0), c(1.0); c(-10.0), c(-5.0)],
+                matrix![c(0.0), c(1.0); c(-5.0), c(-5.0)],
+                matrix![c(0.0), c(1.0); c(-5.0), c(-5.0)],
+            ],
+            [vector![c(0.0), c(2.0)]; 3],
+            RefRegionSource::ReferenceState,
+        )
+        .unwrap();
+        let gains = PidGains::pi(matrix![c(20.0), c(1.0)], matrix![c(10.0), c(1.0)]);
+        let p = matrix![c(3.0), c(1.0); c(1.0), c(1.0)];
+        let mrac = MracSpec::new([p; 3]).with_bounds(c(-1000.0), c(1000.0));
+        // The paper's spec adapts in the PID stage too: the moving set is clamped at once.
+        let sw = Switch::try_new(rm, PidSpec::new([gains; 3]), mrac, SwitchSpec::paper()).unwrap();
+        for method in [Method::Euler, Method::Rk4] {
+            let (mut cont, mut disc) = sw.initial();
+            // Every set outside (one entry above, one below, `K` above): whichever region
+            // the samples are in, the moving set and the others are clamped.
+            for s in 0..3 {
+                cont.mrac.f[s] = matrix![c(5000.0), c(-2500.0)];
+                cont.mrac.k[s] = c(3000.0);
+            }
+            for k in 0..50_u32 {
+                let kf = f64::from(k);
+                let x = vector![c(0.3 * (0.05 * kf).sin() - 0.05), c((0.07 * kf).cos())];
+                let ev = sw
+                    .sample_checked(&mut cont, &mut disc, c(0.01), c(1.0), &x)
+                    .unwrap();
+                let mut whole = cont;
+                integrate(&cont, &mut whole, c(0.01), method, |s| {
+                    sw.derivative(s, &disc, c(1.0), &x, &ev)
+                });
+                sw.constrain(&mut whole);
+                assert!(sw.advance_sampled(&mut cont, &disc, c(1.0), &x, &ev, c(0.01), method));
+                assert_eq!(
+                    format!("{cont:?}"),
+                    format!("{whole:?}"),
+                    "{method:?}: sample {k}"
+                );
+            }
+        }
     }
 
     #[test]
-    fn clamp_only_the_moving_set_f32() {
-        clamp_only_the_moving_set::<f32>();
+    fn hand_written_sets_outside_f64() {
+        hand_written_sets_outside::<f64>();
+    }
+
+    #[test]
+    fn hand_written_sets_outside_f32() {
+        hand_written_sets_outside::<f32>();
+    }
+
+    #[test]
+    fn clamp_of_the_parameter_sets_f64() {
+        clamp_of_the_parameter_sets::<f64>();
+    }
+
+    #[test]
+    fn clamp_of_the_parameter_sets_f32() {
+        clamp_of_the_parameter_sets::<f32>();
     }
 
     #[test]
