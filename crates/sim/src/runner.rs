@@ -372,14 +372,18 @@ fn run_n<const N: usize>(
     if small(sc) {
         run_sized::<N, 2, 1>(sc, kind, rec)
     } else {
-        run_sized::<N, { build::L }, { build::H }>(sc, kind, rec)
+        // Scenarios beyond 2 regions and 1 half-space run at the capacity, where the controller
+        // costs several times more a sample than the recorders: they get the recorder through
+        // `dyn`, so that the study's recorder is inlined into the small instantiations only.
+        let mut any: &mut dyn Recorder = rec;
+        run_sized::<N, { build::L }, { build::H }>(sc, kind, &mut any)
     }
 }
 
 fn run_sized<const N: usize, const L: usize, const H: usize>(
     sc: &Scenario,
     kind: ControllerKind,
-    rec: &mut RunRecorder<'_, '_>,
+    rec: &mut impl Recorder,
 ) -> Result<RunEnd, ScenarioError> {
     let ctl = build::controller_in::<f64, N, L, H>(sc, kind)?;
     let sim = &sc.simulation;

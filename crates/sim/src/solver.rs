@@ -477,6 +477,11 @@ pub fn run_with_chatter<B: Block<f64, N>, const N: usize, const L: usize, const 
     rec: &mut impl Recorder,
 ) -> RunEnd {
     let max_x = chatter.max_crossings;
+    // The fixed-step and the adaptive sampled joint loops take `rec` as it is, so that a study's
+    // recorder is inlined into them (the per-sample cost of `robustness` and `sweep`). The
+    // located and the sampled loops, which spend far more a sample, call it through `dyn`: one
+    // instantiation of each per controller and size instead of one per recorder type, which
+    // keeps the binary and its build time small.
     match spec.solver {
         Solver::JointRk4 => run_joint(block, spec, None, rec),
         Solver::Adaptive {
@@ -490,7 +495,14 @@ pub fn run_with_chatter<B: Block<f64, N>, const N: usize, const L: usize, const 
             atol,
             switching: Switching::Located,
             max_steps,
-        } => located::run_located(block, spec, rtol, atol, (max_steps, max_x), rec),
+        } => located::run_located(
+            block,
+            spec,
+            rtol,
+            atol,
+            (max_steps, max_x),
+            &mut dyn_recorder(rec),
+        ),
         Solver::Sampled { method, substeps } => {
             let mut plant = PwlSampled {
                 plant: spec.plant,
@@ -499,12 +511,23 @@ pub fn run_with_chatter<B: Block<f64, N>, const N: usize, const L: usize, const 
                 substeps,
             };
             let mut ctl = Sampled::new(block, method);
-            let mut end =
-                run_sampled_with(&mut ctl, &mut plant, spec.signal, spec.dt, spec.steps, rec);
+            let mut end = run_sampled_with(
+                &mut ctl,
+                &mut plant,
+                spec.signal,
+                spec.dt,
+                spec.steps,
+                &mut dyn_recorder(rec),
+            );
             explain_outside(&mut end.status, &halfspaces(&spec.partition), true);
             end
         }
     }
+}
+
+/// `rec` as a trait object (see [`run_with_chatter`]).
+fn dyn_recorder(rec: &mut impl Recorder) -> &mut dyn Recorder {
+    rec
 }
 
 fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
