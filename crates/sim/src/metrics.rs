@@ -167,8 +167,13 @@ impl Metrics {
     /// Every time and duration moved onto the sample grid of `dt` ([`crate::format::on_grid`]):
     /// what the outputs print.
     #[must_use]
-    pub fn on_grid(mut self, dt: f64) -> Self {
-        let grid = crate::format::Grid::new(dt);
+    pub fn on_grid(self, dt: f64) -> Self {
+        self.on(&crate::format::Grid::new(dt))
+    }
+
+    /// [`Self::on_grid`] with the grid given (`Grid::new(dt)`, found once for many runs).
+    #[must_use]
+    pub fn on(mut self, grid: &crate::format::Grid) -> Self {
         let snap = |v: &mut Option<f64>| *v = v.map(|t| grid.snap(t));
         snap(&mut self.rise_time);
         snap(&mut self.settling_time);
@@ -391,13 +396,13 @@ fn step_figures<C: Cols + ?Sized>(c: &C, w: &Window) -> StepFigures {
 pub struct StepColumns {
     /// `t` and `x1` of the open segment's samples (its first to the last sample taken).
     seg: Vec<[f64; 2]>,
-    /// `x_m1` of the last three samples, the oldest first.
-    xm: [f64; 3],
+    /// `x_m1` of the last four samples, sample `k`'s at `k % 4` (a ring: one store a sample).
+    xm: [f64; 4],
     /// `r` of the last sample.
     r_last: f64,
-    /// Whether `r` of the sample before the last and of the last is the same as its
-    /// predecessor's ([`same`]), the older first.
-    same: [bool; 2],
+    /// Whether `r` of the sample before the last (bit 1) and of the last (bit 0) is the same as
+    /// its predecessor's ([`same`]); both clear before the third sample.
+    same: u8,
     /// Samples taken.
     count: usize,
     /// The closed segments of two samples or more: `t` of each one's second sample (a window
@@ -420,7 +425,9 @@ impl StepColumns {
     fn segments(&self) -> Vec<(f64, StepResponse)> {
         let mut all = self.closed.clone();
         if self.seg.len() >= 2 {
-            all.push((self.seg[1][0], segment_response(&self.seg, self.xm[2])));
+            // The last sample's `x_m1` (`count >= 2` here).
+            let target = self.xm[self.count.wrapping_sub(1) % 4];
+            all.push((self.seg[1][0], segment_response(&self.seg, target)));
         }
         all
     }
@@ -444,28 +451,31 @@ impl crate::trace::Recorder for StepColumns {
         let m = self.count;
         self.count += 1;
         if m >= 1 {
-            // Sample `m` is `k + 1` of `step_starts`: with `same[0]` its `before`, `same[1]` its
-            // `here` and `after` this one, a step at `k - 1 = m - 2`.
+            // Sample `m` is `k + 1` of `step_starts`: with bit 1 of `same` its `before`, bit 0
+            // its `here` and `after` this one, a step at `k - 1 = m - 2`. Before sample 3 bit 1
+            // is clear (`same` starts at 0 and takes its first `after` at sample 1 into bit
+            // 0), so no step is found before `m = 3`, as `step_starts` finds none before.
             let after = same_r(r, self.r_last);
-            if m >= 3 && after && !self.same[1] && self.same[0] {
-                self.close_segment();
+            if after && self.same == 0b10 {
+                self.close_segment(m);
             }
-            self.same = [self.same[1], after];
+            self.same = ((self.same << 1) | u8::from(after)) & 0b11;
         }
         self.r_last = r;
-        self.xm = [self.xm[1], self.xm[2], xm1];
+        self.xm[m % 4] = xm1;
         self.seg.push([t, x1]);
     }
 }
 
 impl StepColumns {
-    /// A step at the sample before the last: the open segment ends at the sample before it
-    /// (its target `x_m1` there), and the last two samples begin the next one.
+    /// A step at the sample before the last, found at sample `m` (not yet taken): the open
+    /// segment ends at the sample before it, `m - 3` (its target `x_m1` there), and the last
+    /// two samples begin the next one.
     #[cold]
-    fn close_segment(&mut self) {
+    fn close_segment(&mut self, m: usize) {
         let n = self.seg.len().saturating_sub(2);
         if n >= 2 {
-            let r = segment_response(&self.seg[..n], self.xm[0]);
+            let r = segment_response(&self.seg[..n], self.xm[m.wrapping_sub(3) % 4]);
             self.closed.push((self.seg[1][0], r));
         }
         self.seg.drain(..n);
@@ -509,11 +519,10 @@ fn segment_response(seg: &[[f64; 2]], target: f64) -> StepResponse {
                 }
             }
         }
-        let tail = seg[rest..].iter().map(|p| p[1]);
         ext = if up {
-            tail.fold(ext, |m, x| if x > m { x } else { m })
+            extreme::<true>(&seg[rest..], ext)
         } else {
-            tail.fold(ext, |m, x| if x < m { x } else { m })
+            extreme::<false>(&seg[rest..], ext)
         };
         let over = 0.0f64.max(((ext - start) / delta - 1.0) * 100.0);
         (rise_time, rise_st) = match t10.zip(t90) {
@@ -545,6 +554,35 @@ fn segment_response(seg: &[[f64; 2]], target: f64) -> StepResponse {
         overshoot,
         overshoot_status: over_st,
     }
+}
+
+/// The largest (`UP`) or smallest `x1` of `seg` and `ext` (not NaN), NaN skipped: the value of
+/// the fold `|m, x| if x > m { x } else { m }` (`<` for not `UP`) from `ext`, found in four
+/// lanes (a loop the compiler vectorises) and the lanes then folded. Every order gives the same
+/// value (the comparison is a strict order on the values that are not NaN), so the fold and
+/// this can differ only in which of `0.0` and `-0.0` they keep when both are extreme; the
+/// overshoot of [`segment_response`] does not see that sign (`(+-0 - start) / delta - 1` is
+/// `-1` either way: `+-0 - start` is `-start` for `start != 0`, and a zero for `start = +-0`).
+#[inline]
+fn extreme<const UP: bool>(seg: &[[f64; 2]], ext: f64) -> f64 {
+    #[inline(always)]
+    fn pick<const UP: bool>(m: f64, x: f64) -> f64 {
+        if (UP && x > m) || (!UP && x < m) {
+            x
+        } else {
+            m
+        }
+    }
+    let mut lanes = [ext; 4];
+    let chunks = seg.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (l, p) in lanes.iter_mut().zip(c) {
+            *l = pick::<UP>(*l, p[1]);
+        }
+    }
+    let m = lanes.iter().fold(ext, |m, &x| pick::<UP>(m, x));
+    rest.iter().fold(m, |m, p| pick::<UP>(m, p[1]))
 }
 
 /// The step-response figures of the window `w` from the segments of [`StepColumns::segments`]:
@@ -655,6 +693,7 @@ pub struct OnlineMetrics {
     /// Each window's edges as [`Window::contains`] compares them, computed once.
     bounds: Vec<Bounds>,
     accs: Accs,
+    /// The plant's region and stage of the last sample, `None` before the first.
     prev: Option<(usize, pwlctl_core::Stage)>,
 }
 
@@ -744,7 +783,6 @@ struct Acc<L> {
     ep_len: usize,
     /// `has_last` with `ep_len = n`: the next sample with `n` errors takes the common path.
     full: bool,
-    e1_last: f64,
     region_changes: Vec<f64>,
     stage_changes: Vec<f64>,
 }
@@ -768,7 +806,6 @@ impl<L: Lanes> Acc<L> {
             pw: L::zeros(n),
             ep_len: 0,
             full: false,
-            e1_last: 0.0,
             region_changes: Vec::new(),
             stage_changes: Vec::new(),
         }
@@ -790,7 +827,6 @@ impl<L: Lanes> Acc<L> {
             self.trapezoids(t, u2, &e[..n], n);
             self.tp = t;
             self.up2 = u2;
-            self.e1_last = e.first().copied().unwrap_or(0.0);
             return;
         }
         if self.count == 0 {
@@ -811,7 +847,6 @@ impl<L: Lanes> Acc<L> {
         self.ep_len = m;
         self.has_last = true;
         self.full = m == n;
-        self.e1_last = e.first().copied().unwrap_or(0.0);
     }
 
     /// `max_u.max(|u|)`: `max_u` starts at `0.0` and only takes values of `|u|`, so it is
@@ -920,7 +955,13 @@ impl<L: Lanes> Acc<L> {
                 .as_ref()
                 .map_or(FigureStatus::NotComputed, |m| m.overshoot.1),
             steps: step.map(|m| m.steps).unwrap_or_default(),
-            steady_state_error: if n > 0 { self.e1_last.abs() } else { 0.0 },
+            // `|e_1|` of the window's last sample, `pa[0]` when it had an error (`ep_len >= 1`;
+            // the same `abs`), 0 when it had none, as `metrics` takes it.
+            steady_state_error: if n > 0 && self.ep_len >= 1 {
+                self.pa.as_ref()[0]
+            } else {
+                0.0
+            },
             control_effort: self.effort,
             max_abs_u: self.max_u,
             region_changes: self.region_changes,
@@ -991,8 +1032,7 @@ fn add_all<L: Lanes>(accs: &mut [Acc<L>], bounds: &[Bounds], s: &crate::trace::S
 }
 
 /// A change of the plant's region or stage at `s` to every window of `accs` holding it.
-#[cold]
-#[inline(never)]
+#[inline(always)]
 fn changes_all<L: Lanes>(accs: &mut [Acc<L>], bounds: &[Bounds], t: f64, changes: (bool, bool)) {
     for (a, b) in accs.iter_mut().zip(bounds) {
         if b.contains(t) {
@@ -1048,16 +1088,30 @@ impl OnlineMetrics {
 impl crate::trace::Recorder for OnlineMetrics {
     #[inline(always)]
     fn record(&mut self, s: &crate::trace::Sample<'_>) {
-        let changes = match self.prev {
-            Some((r, st)) => (r != s.region, st != s.stage),
-            None => (false, false),
-        };
-        self.prev = Some((s.region, s.stage));
         let bounds = &self.bounds;
         each_accs!(&mut self.accs, v => add_all(v, bounds, s));
-        if changes.0 || changes.1 {
-            each_accs!(&mut self.accs, v => changes_all(v, bounds, s.t, changes));
+        // The region and stage of the last sample again (the common sample): nothing to note
+        // (one comparison of the pair, the windows' loop only in the cold path). Else a change,
+        // or the first sample.
+        if self.prev != Some((s.region, s.stage)) {
+            self.changed(s.t, s.region, s.stage);
         }
+    }
+}
+
+impl OnlineMetrics {
+    /// A sample whose region or stage is not the last sample's, or the first sample: the
+    /// changes to every window holding `t` (none for the first sample), and the new region and
+    /// stage kept.
+    #[cold]
+    #[inline(never)]
+    fn changed(&mut self, t: f64, region: usize, stage: pwlctl_core::Stage) {
+        if let Some((r, st)) = self.prev {
+            let changes = (region != r, stage != st);
+            let bounds = &self.bounds;
+            each_accs!(&mut self.accs, v => changes_all(v, bounds, t, changes));
+        }
+        self.prev = Some((region, stage));
     }
 }
 
