@@ -589,3 +589,83 @@ fn a_variant_resolved_again_without_edits_is_the_same_scenario() {
         }
     }
 }
+
+#[test]
+fn a_plant_perturbed_in_place_has_the_bits_of_a_fresh_copy() {
+    // `perturb_last_row_into` (a study's runs reuse one copy of the variant's plant) against
+    // `perturb_last_row` (a fresh copy) and `old_perturb` above (the rule as it was first
+    // written): the same draws in the same order, the same products, so the same bits, whatever
+    // the plant held before (a plant perturbed by another seed, one of another shape).
+    use pwlctl_studies::study::draw::{Entry, perturb_last_row, perturb_last_row_into};
+    let sc = Scenario::load(&root().join("examples/switching/eq45-case1-identifier.toml")).unwrap();
+    let plant = sc.pwl("test").unwrap().clone();
+    let flat = |p: &PwlPlant| -> Vec<u64> {
+        let a = p.a.iter().flat_map(|m| m.iter().copied());
+        let b = p.b.iter().flat_map(|v| v.iter().copied());
+        let c = p.c.iter().flat_map(|v| v.iter().copied());
+        a.chain(b).chain(c).map(f64::to_bits).collect()
+    };
+    let mut reused = plant.clone();
+    let mut other = PwlPlant {
+        a: vec![],
+        b: vec![],
+        c: vec![],
+    };
+    for seed in 0..20 {
+        let (fresh, vals) = perturb_last_row(&plant, 0.3, &mut SplitMix64::new(seed));
+        let old = old_perturb(&plant, 0.3, &mut SplitMix64::new(seed));
+        assert_eq!(flat(&fresh), flat(&old), "seed {seed}");
+        let mut seen = Vec::new();
+        let mut rng = SplitMix64::new(seed);
+        perturb_last_row_into(&mut reused, &plant, 0.3, &mut rng, |i, at, x| {
+            seen.push((i, at, x.to_bits()));
+        });
+        assert_eq!(flat(&reused), flat(&fresh), "seed {seed}");
+        let mut rng = SplitMix64::new(seed);
+        perturb_last_row_into(&mut other, &plant, 0.3, &mut rng, |_, _, _| {});
+        assert_eq!(flat(&other), flat(&fresh), "seed {seed}");
+        // The values reported, in order, and where they lie.
+        let bits: Vec<u64> = seen.iter().map(|s| s.2).collect();
+        let want: Vec<u64> = vals.iter().map(|v| v.1.to_bits()).collect();
+        assert_eq!(bits, want, "seed {seed}");
+        let n = plant.a[0].nrows();
+        assert_eq!(seen[0].1, Entry::A(n - 1, 0));
+        assert_eq!(seen[n].1, Entry::B(n - 1));
+        assert_eq!(vals[n].0, format!("plant.region[0].b[{}]", n - 1));
+        // A different plant for the next seed: `other` of another shape again.
+        other.a.pop();
+    }
+}
+
+#[test]
+fn rows_of_many_runs_are_the_rows_of_each_run_alone() {
+    // `run_many` takes the variants' scenarios from a cache per thread and writes each run's
+    // perturbed plant into it; `run_index` builds each run's scenario afresh. The rows must be
+    // the same, bit for bit, in the robustness preset (a perturbed plant, no key edits) and in
+    // a study that also edits keys.
+    let path = root().join("examples/switching/eq45-case1-identifier.toml");
+    let base = Scenario::load(&path)
+        .unwrap()
+        .with_overrides(&[("simulation.t_end".into(), toml::Value::Float(3.0))])
+        .unwrap();
+    let labels: Vec<String> = ["pid", "mrac", "switch"].map(String::from).to_vec();
+    let preset = robustness::preset(&base, &path, "", &labels, 4, 0.4, 3).unwrap();
+    for st in [preset, monte_carlo()] {
+        let all: Vec<usize> = (0..st.runs()).collect();
+        let rows = st.run_many(&all, Some(1), &|| {}).unwrap();
+        for (i, r) in rows.iter().enumerate() {
+            let alone = st.run_index(i, false).unwrap().row;
+            let b = |r: &pwlctl_studies::study::RunRow| -> Vec<Option<u64>> {
+                r.metrics.iter().map(|m| m.map(f64::to_bits)).collect()
+            };
+            assert_eq!(b(r), b(&alone), "run {i}");
+            assert_eq!(r.values, alone.values, "run {i}");
+            assert_eq!(r.handovers, alone.handovers, "run {i}");
+            assert_eq!(r.status, alone.status, "run {i}");
+            assert_eq!(r.error, alone.error, "run {i}");
+        }
+        // The perturbed plants differ from run to run (the cache is rewritten, not reused as
+        // it was).
+        assert!(rows.windows(2).any(|w| w[0].values != w[1].values));
+    }
+}

@@ -45,22 +45,82 @@ pub fn perturb_last_row(
 ) -> (PwlPlant, Vec<(String, f64)>) {
     let mut p = plant.clone();
     let mut vals = Vec::new();
-    for (i, (a, b)) in p.a.iter_mut().zip(p.b.iter_mut()).enumerate() {
+    perturb_last_row_into(&mut p, plant, frac, rng, |i, at, x| {
+        let key = match at {
+            Entry::A(row, col) => format!("plant.region[{i}].a[{row}][{col}]"),
+            Entry::B(row) => format!("plant.region[{i}].b[{row}]"),
+        };
+        vals.push((key, x));
+    });
+    (p, vals)
+}
+
+/// Where a perturbed entry of region's matrices lies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Entry {
+    /// `a[row][col]`.
+    A(usize, usize),
+    /// `b[row]`.
+    B(usize),
+}
+
+/// [`perturb_last_row`] written into `out` without allocating where `out` has `plant`'s
+/// shape (a copy of `plant` perturbed before, say): `out` takes `plant`'s values, then every
+/// last-row entry is `plant`'s times `1 + U(-frac, frac)` (the same product, so the same bits
+/// as [`perturb_last_row`]), and `each(region, entry, value)` is called for each in the same
+/// order. An `out` of another shape is replaced by a copy of `plant` first.
+pub fn perturb_last_row_into(
+    out: &mut PwlPlant,
+    plant: &PwlPlant,
+    frac: f64,
+    rng: &mut SplitMix64,
+    mut each: impl FnMut(usize, Entry, f64),
+) {
+    let same_shape = out.a.len() == plant.a.len()
+        && out.b.len() == plant.b.len()
+        && out.c.len() == plant.c.len()
+        && out
+            .a
+            .iter()
+            .zip(&plant.a)
+            .all(|(x, y)| x.shape() == y.shape())
+        && out.b.iter().zip(&plant.b).all(|(x, y)| x.len() == y.len())
+        && out.c.iter().zip(&plant.c).all(|(x, y)| x.len() == y.len());
+    if same_shape {
+        for (x, y) in out.a.iter_mut().zip(&plant.a) {
+            x.copy_from(y);
+        }
+        for (x, y) in out.b.iter_mut().zip(&plant.b) {
+            x.copy_from(y);
+        }
+        for (x, y) in out.c.iter_mut().zip(&plant.c) {
+            x.copy_from(y);
+        }
+    } else {
+        *out = plant.clone();
+    }
+    let regions = out
+        .a
+        .iter_mut()
+        .zip(out.b.iter_mut())
+        .zip(&plant.a)
+        .zip(&plant.b);
+    for (i, (((a, b), a0), b0)) in regions.enumerate() {
         let n = a.nrows();
         if n == 0 {
             continue;
         }
         for j in 0..n {
-            a[(n - 1, j)] *= 1.0 + rng.uniform(-frac, frac);
-            vals.push((
-                format!("plant.region[{i}].a[{}][{j}]", n - 1),
-                a[(n - 1, j)],
-            ));
+            let mut x = a0[(n - 1, j)];
+            x *= 1.0 + rng.uniform(-frac, frac);
+            a[(n - 1, j)] = x;
+            each(i, Entry::A(n - 1, j), x);
         }
-        b[n - 1] *= 1.0 + rng.uniform(-frac, frac);
-        vals.push((format!("plant.region[{i}].b[{}]", n - 1), b[n - 1]));
+        let mut x = b0[n - 1];
+        x *= 1.0 + rng.uniform(-frac, frac);
+        b[n - 1] = x;
+        each(i, Entry::B(n - 1), x);
     }
-    (p, vals)
 }
 
 /// The key paths a study's runs.csv has a column for, in order (one per key of each key

@@ -1,9 +1,11 @@
 //! Running the runs of a study: one by index (reproducible from the index alone), or many in
 //! parallel on a rayon pool.
 
+use std::borrow::Cow;
+
 use toml::Value;
 
-use super::draw::perturb_last_row;
+use super::draw::{perturb_last_row, perturb_last_row_into};
 use super::results::{RunRow, metric_values};
 use super::spec::Study;
 use pwlctl_sim::format::Grid;
@@ -42,6 +44,27 @@ struct Layout {
     ncols: usize,
     nmet: usize,
     windows: Vec<String>,
+}
+
+/// The variants' scenarios of the runs one thread runs (by variant index, copied once each),
+/// which a run whose point edits no key takes as they are ([`Study::scenario_in`]).
+#[derive(Debug, Default)]
+struct RunCache {
+    scenarios: Vec<Option<Scenario>>,
+    /// The sample grid of the last run's `dt` (its bits) for the row's times.
+    grid: Option<(u64, Grid)>,
+}
+
+/// `Grid::new(dt)`, found again only when `dt` is not that of `last` (its bits and grid).
+fn grid_of(last: &mut Option<(u64, Grid)>, dt: f64) -> Grid {
+    match *last {
+        Some((bits, g)) if bits == dt.to_bits() => g,
+        _ => {
+            let g = Grid::new(dt);
+            *last = Some((dt.to_bits(), g));
+            g
+        }
+    }
 }
 
 fn status_of(s: &RunStatus) -> (&'static str, Option<f64>) {
@@ -102,6 +125,48 @@ impl Study {
             cells.extend(vals.iter().map(|(_, x)| Num(*x).to_string()));
         }
         Ok((sc, v.kind, cells))
+    }
+
+    /// [`Self::scenario_of`] without a copy of the scenario where the point edits no key: the
+    /// variant's scenario kept in `cache` (by variant index, copied there once each), its plant's last
+    /// rows written in place for a perturbed plant ([`perturb_last_row_into`]: the same values,
+    /// bit for bit, as [`perturb_last_row`] gives). A point that edits keys gets its own
+    /// scenario, as from [`Self::scenario_of`].
+    ///
+    /// # Errors
+    /// As [`Self::scenario_of`].
+    fn scenario_in<'c>(
+        &self,
+        i: usize,
+        cache: &'c mut Vec<Option<Scenario>>,
+    ) -> Result<(Cow<'c, Scenario>, ControllerKind, Vec<String>), ScenarioError> {
+        self.check_index(i)?;
+        let nv = self.variants.len();
+        let (pv, mut rng) = self.point(i / nv);
+        if !pv.edits.is_empty() {
+            let (sc, kind, cells) = self.scenario_of(i)?;
+            return Ok((Cow::Owned(sc), kind, cells));
+        }
+        let v = &self.variants[i % nv];
+        if cache.len() < nv {
+            cache.resize_with(nv, || None);
+        }
+        let sc = cache[i % nv].get_or_insert_with(|| v.scenario.clone());
+        let mut cells = Vec::new();
+        if let Some(frac) = pv.last_row {
+            let what = "a perturbation of the plant matrices (`matrix = \"last_row\"`)";
+            let base = v.scenario.pwl(what)?;
+            if let pwlctl_sim::plant::PlantModel::Pwl(out) = &mut sc.plant {
+                perturb_last_row_into(out, base, frac, &mut rng, |_, _, x| {
+                    cells.push(Num(x).to_string());
+                });
+            } else {
+                // Not reached: the cached scenario is a copy of the variant's, whose plant is
+                // piecewise-linear (`base`); its own error all the same.
+                sc.pwl(what)?;
+            }
+        }
+        Ok((Cow::Borrowed(sc), v.kind, cells))
     }
 
     /// Run `i` as a scenario file of its own (TOML text): the variant's file with the point's
@@ -165,7 +230,7 @@ impl Study {
     /// # Errors
     /// A [`ScenarioError`] for an index out of range only.
     pub fn run_index(&self, i: usize, keep: bool) -> Result<Outcome, ScenarioError> {
-        self.run_index_in(i, keep, &self.layout())
+        self.run_index_in(i, keep, &self.layout(), None)
     }
 
     /// The shape of a row, the same for every run: computed once per [`Self::run_many`].
@@ -177,8 +242,15 @@ impl Study {
         }
     }
 
-    /// [`Self::run_index`] with the row's shape given.
-    fn run_index_in(&self, i: usize, keep: bool, lay: &Layout) -> Result<Outcome, ScenarioError> {
+    /// [`Self::run_index`] with the row's shape given, and the variants' scenarios taken from
+    /// `cache` where given and `keep` is not ([`Self::scenario_in`]).
+    fn run_index_in(
+        &self,
+        i: usize,
+        keep: bool,
+        lay: &Layout,
+        cache: Option<&mut RunCache>,
+    ) -> Result<Outcome, ScenarioError> {
         self.check_index(i)?;
         let nv = self.variants.len();
         let v = &self.variants[i % nv];
@@ -193,7 +265,18 @@ impl Study {
             metrics: vec![None; lay.nmet],
             error: String::new(),
         };
-        let (sc, kind, cells) = match self.scenario_of(i) {
+        // The scenarios and the grid borrowed apart: the run's scenario may be the cache's.
+        let (scenarios, grids) = match cache {
+            Some(RunCache { scenarios, grid }) => (Some(scenarios), Some(grid)),
+            None => (None, None),
+        };
+        let got = match scenarios {
+            Some(cache) if !keep => self.scenario_in(i, cache),
+            _ => self
+                .scenario_of(i)
+                .map(|(sc, kind, cells)| (Cow::Owned(sc), kind, cells)),
+        };
+        let (sc, kind, cells) = match got {
             Ok(x) => x,
             Err(e) => {
                 // Record the values the point asked for even though they were rejected.
@@ -223,7 +306,7 @@ impl Study {
                     row.error = e.to_string();
                     return Ok(Outcome {
                         row,
-                        scenario: Some(sc),
+                        scenario: Some(sc.into_owned()),
                         kind,
                         result: None,
                     });
@@ -261,7 +344,10 @@ impl Study {
         // Times on this run's sample grid (a point may change `simulation.dt`).
         let dt = sc.simulation.dt;
         row.status = name.into();
-        let grid = Grid::new(dt);
+        let grid = match grids {
+            Some(g) => grid_of(g, dt),
+            None => Grid::new(dt),
+        };
         row.status_t = t.map(|t| grid.snap(t));
         row.handovers = handovers
             .into_iter()
@@ -272,7 +358,7 @@ impl Study {
             for name in &lay.windows {
                 let m = window_metrics.iter().find(|m| m.window == *name);
                 let vals = match m {
-                    Some(m) => metric_values(&m.clone().on_grid(dt), self.base.n),
+                    Some(m) => metric_values(&m.clone().on(&grid), self.base.n),
                     None => vec![None; self.metrics_per_window()],
                 };
                 for x in vals {
@@ -285,7 +371,7 @@ impl Study {
         }
         Ok(Outcome {
             row,
-            scenario: keep.then_some(sc),
+            scenario: keep.then(|| sc.into_owned()),
             kind,
             result,
         })
@@ -320,8 +406,10 @@ impl Study {
         pool.install(|| {
             indices
                 .par_iter()
-                .map(|&i| {
-                    let r = self.run_index_in(i, false, &lay).map(|o| o.row);
+                .map_init(RunCache::default, |cache, &i| {
+                    let r = self
+                        .run_index_in(i, false, &lay, Some(cache))
+                        .map(|o| o.row);
                     tick();
                     r
                 })
