@@ -519,10 +519,11 @@ fn segment_response(seg: &[[f64; 2]], target: f64) -> StepResponse {
                 }
             }
         }
+        let tail = seg[rest..].iter().map(|p| p[1]);
         ext = if up {
-            extreme::<true>(&seg[rest..], ext)
+            tail.fold(ext, |m, x| if x > m { x } else { m })
         } else {
-            extreme::<false>(&seg[rest..], ext)
+            tail.fold(ext, |m, x| if x < m { x } else { m })
         };
         let over = 0.0f64.max(((ext - start) / delta - 1.0) * 100.0);
         (rise_time, rise_st) = match t10.zip(t90) {
@@ -554,35 +555,6 @@ fn segment_response(seg: &[[f64; 2]], target: f64) -> StepResponse {
         overshoot,
         overshoot_status: over_st,
     }
-}
-
-/// The largest (`UP`) or smallest `x1` of `seg` and `ext` (not NaN), NaN skipped: the value of
-/// the fold `|m, x| if x > m { x } else { m }` (`<` for not `UP`) from `ext`, found in four
-/// lanes (a loop the compiler vectorises) and the lanes then folded. Every order gives the same
-/// value (the comparison is a strict order on the values that are not NaN), so the fold and
-/// this can differ only in which of `0.0` and `-0.0` they keep when both are extreme; the
-/// overshoot of [`segment_response`] does not see that sign (`(+-0 - start) / delta - 1` is
-/// `-1` either way: `+-0 - start` is `-start` for `start != 0`, and a zero for `start = +-0`).
-#[inline]
-fn extreme<const UP: bool>(seg: &[[f64; 2]], ext: f64) -> f64 {
-    #[inline(always)]
-    fn pick<const UP: bool>(m: f64, x: f64) -> f64 {
-        if (UP && x > m) || (!UP && x < m) {
-            x
-        } else {
-            m
-        }
-    }
-    let mut lanes = [ext; 4];
-    let chunks = seg.chunks_exact(4);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for (l, p) in lanes.iter_mut().zip(c) {
-            *l = pick::<UP>(*l, p[1]);
-        }
-    }
-    let m = lanes.iter().fold(ext, |m, &x| pick::<UP>(m, x));
-    rest.iter().fold(m, |m, p| pick::<UP>(m, p[1]))
 }
 
 /// The step-response figures of the window `w` from the segments of [`StepColumns::segments`]:
