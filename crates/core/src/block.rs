@@ -278,6 +278,43 @@ pub trait Block<T: Real, const N: usize> {
         cont.axpy(h / crate::c::<T>(3.0), &k3c);
         cont.axpy(h / crate::c::<T>(6.0), &k4c);
     }
+
+    /// [`Block::sample`] for a plant state `x` that the caller has already classified into
+    /// `region` (0-based) with the block's own partition and [`crate::region::Partition::classify`]
+    /// (the first region containing `x`), as a joint solver whose plant shares the block's
+    /// regions does at every sample: the same result, errors and state, with the
+    /// classification of `x` taken from the caller where the block's would be that one (no
+    /// hysteresis). The default ignores `region` and runs [`Block::sample`].
+    ///
+    /// # Errors
+    /// As [`Block::sample`].
+    #[inline]
+    fn sample_in(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        dt: T,
+        r: T,
+        x: &SVector<T, N>,
+        region: usize,
+    ) -> Result<(), StepError> {
+        let _ = region;
+        self.sample(cont, disc, dt, r, x)
+    }
+
+    /// [`Block::constrain`] after a [`Block::rk4_joint`] step, and whether the state it leaves
+    /// is finite ([`Continuous::is_finite`]): what a joint solver tests after each step. The
+    /// step must have started from a state that [`Block::constrain`] left finite and inside
+    /// its bounds (a previous call of this method returning `true`, or `constrain` and
+    /// `is_finite`), with `disc` the step's discrete state and a finite `h`. The default is
+    /// `constrain` then `is_finite` on the whole state; a block may override it with the same
+    /// result computed only on the parts the step moved (the MRAC's idle parameter sets).
+    #[inline]
+    fn constrain_joint(&self, cont: &mut Self::Cont, disc: &Self::Disc) -> bool {
+        let _ = disc;
+        self.constrain(cont);
+        cont.is_finite()
+    }
 }
 
 /// The derivative of the joint system at `(x, c)` with `disc` and `r` frozen: one evaluation
@@ -416,6 +453,22 @@ impl<T: Real, const N: usize, B: Block<T, N>> Block<T, N> for &B {
         plant: impl Fn(&SVector<T, N>, T) -> SVector<T, N>,
     ) {
         (*self).rk4_joint(cont, disc, ev, r, x, h, plant)
+    }
+    #[inline]
+    fn sample_in(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        dt: T,
+        r: T,
+        x: &SVector<T, N>,
+        region: usize,
+    ) -> Result<(), StepError> {
+        (*self).sample_in(cont, disc, dt, r, x, region)
+    }
+    #[inline]
+    fn constrain_joint(&self, cont: &mut Self::Cont, disc: &Self::Disc) -> bool {
+        (*self).constrain_joint(cont, disc)
     }
 }
 

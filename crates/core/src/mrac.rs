@@ -431,6 +431,16 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
             *k = clamp(*k, self.spec.k_min, self.spec.k_max);
         }
     }
+
+    /// Clamps one parameter set `(f, k)` into its projection box (the clamps of
+    /// [`Self::constrain`] on that set).
+    #[inline]
+    pub fn constrain_set(&self, f: &mut RowSVector<T, N>, k: &mut T) {
+        for j in 0..N {
+            f[j] = clamp(f[j], self.spec.f_min[j], self.spec.f_max[j]);
+        }
+        *k = clamp(*k, self.spec.k_min, self.spec.k_max);
+    }
 }
 
 /// `F x + K r` for one parameter set `(f, k)`: the law's command.
@@ -704,6 +714,38 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Mrac<T, N, L, H> {
             (u_law, Limited::No)
         }
     }
+
+    /// [`Block::sample`], with the plant region `known` from the caller
+    /// ([`Block::sample_in`]) or classified here (`None`).
+    #[inline(always)]
+    fn sample_known(
+        &self,
+        cont: &MracState<T, N, L>,
+        disc: &mut MracDisc<T>,
+        dt: T,
+        r: T,
+        x: &SVector<T, N>,
+        known: Option<usize>,
+    ) -> Result<(), StepError> {
+        crate::block::check_inputs(r, x)?;
+        let prev = disc
+            .regions
+            .started
+            .then_some((disc.regions.region, disc.regions.ref_region));
+        let (i, j) = match known {
+            Some(i) => self.rm.classify_from_region(i, x, &cont.xm, prev)?,
+            None => self.rm.classify_from(x, &cont.xm, prev)?,
+        };
+        disc.regions = RegionState {
+            region: i,
+            ref_region: j,
+            started: true,
+        };
+        if self.law.spec.limits.open_period(&mut disc.limiter, dt) {
+            disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
+        }
+        Ok(())
+    }
 }
 
 /// One evaluation of an MRAC controller (its [`Block::Eval`]): the error and `u`.
@@ -766,21 +808,22 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
         r: T,
         x: &SVector<T, N>,
     ) -> Result<(), StepError> {
-        crate::block::check_inputs(r, x)?;
-        let prev = disc
-            .regions
-            .started
-            .then_some((disc.regions.region, disc.regions.ref_region));
-        let (i, j) = self.rm.classify_from(x, &cont.xm, prev)?;
-        disc.regions = RegionState {
-            region: i,
-            ref_region: j,
-            started: true,
-        };
-        if self.law.spec.limits.open_period(&mut disc.limiter, dt) {
-            disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
-        }
-        Ok(())
+        self.sample_known(cont, disc, dt, r, x, None)
+    }
+
+    /// [`Block::sample`] with the plant region taken from the caller: the reference model's
+    /// [`ReferenceModel::classify_from_region`] in place of `classify_from` (the same result).
+    #[inline]
+    fn sample_in(
+        &self,
+        cont: &mut Self::Cont,
+        disc: &mut Self::Disc,
+        dt: T,
+        r: T,
+        x: &SVector<T, N>,
+        region: usize,
+    ) -> Result<(), StepError> {
+        self.sample_known(cont, disc, dt, r, x, Some(region))
     }
 
     #[inline(always)]
@@ -846,6 +889,20 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Block<T, N> for Mr
 
     fn constrain(&self, cont: &mut Self::Cont) {
         self.law.constrain(&mut cont.params);
+    }
+
+    /// The default's result on the moving parts only: [`Block::rk4_joint`] gives every idle
+    /// parameter set (not `self.law.set(region)`) `v + 0` per entry (see there), and from a
+    /// finite `v` inside its bounds with a finite `h` that is `v` or `+0` for `v = -0`: finite,
+    /// and inside the bounds (which compare `-0` and `+0` equal), where [`clamp`] returns it
+    /// unchanged. So clamping and testing the idle sets changes nothing and finds them finite;
+    /// `x_m` and the moving set are tested, the moving set clamped, as the default does.
+    #[inline]
+    fn constrain_joint(&self, cont: &mut Self::Cont, disc: &Self::Disc) -> bool {
+        let set = self.law.set(disc.regions.region);
+        let (f, k) = (&mut cont.params.f[set], &mut cont.params.k[set]);
+        self.law.constrain_set(f, k);
+        crate::all_finite(cont.xm.iter()) & crate::all_finite(f.iter()) & k.is_finite()
     }
 
     /// The default's step with the same bits, fused: the regions, the parameter set, the

@@ -275,6 +275,36 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, 
         Ok((i, j))
     }
 
+    /// [`Self::classify_from`] for a plant state `x` the caller has already classified into
+    /// `region` with this model's partition ([`Partition::classify`]; a joint solver whose
+    /// plant shares the model's regions): the same result and errors. Without a hysteresis
+    /// band `x`'s region is `region`, taken as it is; with one, `x` is classified as in
+    /// [`Self::classify_from`].
+    ///
+    /// # Errors
+    /// As [`Self::classify`].
+    #[inline]
+    pub fn classify_from_region(
+        &self,
+        region: usize,
+        x: &SVector<T, N>,
+        xm: &SVector<T, N>,
+        prev: Option<(usize, usize)>,
+    ) -> Result<(usize, usize), crate::StepError> {
+        let h = self.hysteresis;
+        if h > T::zero() {
+            return self.classify_from(x, xm, prev);
+        }
+        let j = match self.source {
+            RefRegionSource::PlantState => region,
+            RefRegionSource::ReferenceState => self
+                .partition
+                .classify_hysteresis(xm, prev.map(|p| p.1), h)
+                .ok_or(crate::StepError::ReferenceOutsidePartition)?,
+        };
+        Ok((region, j))
+    }
+
     /// The event margin of region `i` at `x` for a located solver: the region's margin less the
     /// hysteresis band (a region change happens where it is positive).
     #[inline]

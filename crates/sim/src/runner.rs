@@ -391,6 +391,9 @@ fn run_sized<const N: usize, const L: usize, const H: usize>(
         dt: sim.dt,
         steps: sim.steps,
         solver: solver(&sim.solver),
+        // The controller's reference model is built on this same partition
+        // (`build::reference_model_in`).
+        shared_partition: true,
     };
     if let (Some(faults), Solver::Sampled { method, substeps }) = (&sc.faults, spec.solver) {
         return match &ctl {

@@ -407,6 +407,10 @@ pub struct RunSpec<'a, const N: usize, const L: usize, const H: usize> {
     pub steps: usize,
     /// The semantics.
     pub solver: Solver,
+    /// Whether the controller's regions are `partition` itself, with the plant's
+    /// classification ([`Partition::classify`]): the joint solvers then hand the plant's
+    /// region to [`Block::sample_in`] instead of having the controller classify `x` again.
+    pub shared_partition: bool,
 }
 
 /// Every entry finite and below [`BLOWUP`] in magnitude: `|v| < BLOWUP` alone, which is false
@@ -531,7 +535,13 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
             status = outside(t, OutsideState::Plant, x.as_slice(), left, &spec.partition);
             break;
         };
-        if let Err(e) = block.sample(&mut cont, &mut disc, spec.dt, r_k, &x) {
+        // With the plant's regions shared, the controller's classification of `x` is `ip`.
+        let sampled = if spec.shared_partition {
+            block.sample_in(&mut cont, &mut disc, spec.dt, r_k, &x, ip)
+        } else {
+            block.sample(&mut cont, &mut disc, spec.dt, r_k, &x)
+        };
+        if let Err(e) = sampled {
             status = sample_refusal(block, spec, (&cont, &disc), (t, r_k, &x), prev, e);
             break;
         }
@@ -677,12 +687,21 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                 }
             }
         }
-        block.constrain(&mut cont);
+        // After the first RK4 step the state the step started from is the last one found
+        // finite and constrained here (a sample that cannot change it in between), as
+        // `constrain_joint` requires; the first step's and the adaptive solver's get the
+        // whole `constrain` and test.
+        let cont_finite = if k > 0 && adaptive.is_none() && !block.sample_changes_cont() {
+            block.constrain_joint(&mut cont, &disc)
+        } else {
+            block.constrain(&mut cont);
+            cont.is_finite()
+        };
         // A controller state that went NaN or infinite in this step while the plant stayed
         // finite is named; when both went in the same step the plant's divergence is reported
         // (which dragged the other along cannot be told from the end of the step: a diverging
         // plant overflows the parameters, growing like e x^T, as a NaN parameter does x).
-        if !cont.is_finite() && finite(&x) {
+        if !cont_finite && finite(&x) {
             let ev = block.eval(&cont, &disc, r, &x);
             let out = block.output(&cont, &disc, r, &x, &ev);
             status = RunStatus::NonFinite {

@@ -41,6 +41,7 @@ fn crossing_spec(solver: Solver, dt: f64, steps: usize, signal: &Signal) -> RunS
         dt,
         steps,
         solver,
+        shared_partition: false,
     }
 }
 
@@ -125,6 +126,8 @@ fn oscillator(solver: Solver, dt: f64, t_end: f64, sig: &Signal) -> f64 {
         dt,
         steps: (t_end / dt).round() as usize,
         solver,
+        // The PID's reference model is built on `part`.
+        shared_partition: true,
     };
     let res = run(&pid, &spec);
     let s = res.trace.last().unwrap();
