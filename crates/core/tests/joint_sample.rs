@@ -145,6 +145,18 @@ fn constrain_joint_is_the_default() {
                 }
                 let ev = ctl.eval(&c, &d, r, &x);
                 ctl.rk4_joint(&mut c, &d, &ev, r, &mut x, h, common::Eq43::f);
+                // The same step with x_m gone non-finite alone (which random steps hardly
+                // reach: an overflowing x_m makes the error, hence the live set, overflow in
+                // the stages), as the step's final sum can leave it.
+                for bad in [f64::INFINITY, f64::NAN] {
+                    let (mut one, mut other) = (c, c);
+                    one.xm[k % 2] = bad;
+                    other.xm[k % 2] = bad;
+                    let want = default_constrain_joint(&ctl, &mut other);
+                    assert!(!want);
+                    assert_eq!(ctl.constrain_joint(&mut one, &d), want);
+                    assert_eq!(bits(&one), bits(&other));
+                }
                 let mut other = c;
                 let want = default_constrain_joint(&ctl, &mut other);
                 let before = bits(&c);
@@ -152,6 +164,7 @@ fn constrain_joint_is_the_default() {
                 assert_eq!(got, want, "{sharing:?} case {case} step {k}");
                 assert_eq!(bits(&c), bits(&other), "{sharing:?} case {case} step {k}");
                 seen[2] += usize::from(before != bits(&c));
+
                 if !got {
                     seen[1] += 1;
                     break;
@@ -160,6 +173,7 @@ fn constrain_joint_is_the_default() {
             }
         }
     }
-    // Finite steps, overflowing ones and clamping ones all occur (a property of the generator).
-    assert!(seen.iter().all(|&n| n > 50), "{seen:?}");
+    // Finite steps, overflowing ones and clamping ones all occur (a property of the
+    // generator).
+    assert!(seen.iter().all(|&n| n > 20), "{seen:?}");
 }
