@@ -50,7 +50,7 @@ fn sample_in_case(ctl: &Mrac<f64, 2, 2, 1>, g: &mut XorShift, seen: &mut [usize;
     let (mut c1, mut d1) = ctl.initial();
     c1.xm = SVector::from_fn(|_, _| value(g));
     // Half the cases after a first sample (the hysteresis band reads the previous regions).
-    if g.next_u64() % 2 == 0 {
+    if g.next_u64().is_multiple_of(2) {
         let x0 = SVector::from_fn(|_, _| g.uniform(-1.0, 1.0));
         let xm0 = c1.xm;
         c1.xm = SVector::from_fn(|_, _| g.uniform(-1.0, 1.0));
@@ -59,7 +59,7 @@ fn sample_in_case(ctl: &Mrac<f64, 2, 2, 1>, g: &mut XorShift, seen: &mut [usize;
     }
     let (mut c2, mut d2) = (c1, d1);
     let x = SVector::<f64, 2>::from_fn(|_, _| value(g));
-    let r = if g.next_u64() % 10 == 0 {
+    let r = if g.next_u64().is_multiple_of(10) {
         f64::NAN
     } else {
         g.uniform(-2.0, 2.0)
