@@ -253,7 +253,10 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, 
     ///
     /// # Errors
     /// As [`Self::classify`].
-    #[inline]
+    // Always inlined on hosted targets: out of line, the call and its `Result` cost about 25
+    // instructions of the switch's sampled step on x86-64 (issue 9).
+    #[cfg_attr(not(target_os = "none"), inline(always))]
+    #[cfg_attr(target_os = "none", inline)]
     pub fn classify_from(
         &self,
         x: &SVector<T, N>,
