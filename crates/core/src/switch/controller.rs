@@ -216,6 +216,9 @@ pub struct Switch<T: Real, const N: usize, const L: usize, const H: usize> {
     spec: SwitchSpec<T>,
     /// Where the time in region stops counting: past `T_min` and (if finite) `T_max`.
     region_cap: T,
+    /// Whether the command limits are active (`spec.limits.is_active()`, tested once here
+    /// rather than with three comparisons at every sample).
+    limits_active: bool,
 }
 
 /// Continuous state of a [`Switch`] controller.
@@ -524,6 +527,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
             mrac,
             spec,
             region_cap,
+            limits_active: spec.limits.is_active(),
         })
     }
 
@@ -606,7 +610,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
             (T::zero(), parts.sat)
         };
         let limits = &self.spec.limits;
-        let (u, limited) = if limits.is_active() {
+        let (u, limited) = if self.limits_active {
             limits.apply(&disc.limiter, u)
         } else {
             (u, Limited::No)
@@ -791,7 +795,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Switch<T, N, L, H>
             }
         }
         disc.update_blend(i, self.spec.t_blend);
-        if self.spec.limits.open_period(&mut disc.limiter, dt) {
+        // A rate limit makes the limits active: without them nothing to open.
+        if self.limits_active && self.spec.limits.open_period(&mut disc.limiter, dt) {
             disc.limiter.last = Some(self.eval(cont, disc, r, x).u);
         }
         Ok(tested)
