@@ -62,6 +62,7 @@ extern crate std;
 
 pub mod block;
 pub mod error;
+pub mod exact;
 pub mod limits;
 pub mod linalg;
 pub mod mrac;

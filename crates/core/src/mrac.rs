@@ -32,7 +32,7 @@ use crate::limits::{CommandLimits, LimitParams, Limited, LimiterState};
 use crate::projection::{clamp, project};
 use crate::refmodel::ReferenceModel;
 use crate::shared::RegionState;
-use crate::{ConfigError, Output, Param, Real, Stage, StepError, inf, linalg};
+use crate::{ConfigError, Output, Param, Real, Stage, StepError, exact, inf, linalg};
 
 /// Whether each region has its own `(F, K)` or one set serves all.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -399,21 +399,44 @@ impl<T: Real, const N: usize, const L: usize> MracLaw<T, N, L> {
         r: T,
         gate: Limited,
     ) -> (RowSVector<T, N>, T) {
-        self.region_law(region)
-            .derivative::<true>(f, k, e, x, r, gate)
+        // On nalgebra's types (the sampled step's, and firmware's, form; the joint RK4 step's
+        // `RegionLaw::derivative` has the same operations on arrays, and
+        // `tests/joint_step.rs` compares the two bit for bit).
+        let spec = &self.spec;
+        let (gf, gk, sigma) = (spec.gamma_f[region], spec.gamma_k[region], spec.sigma);
+        // The dead zone first: without one (the usual case) no norm is computed.
+        if spec.dead_zone > T::zero() && e.norm() <= spec.dead_zone {
+            return (RowSVector::zeros(), T::zero());
+        }
+        let mut s = (self.bp[region] * e)[0];
+        if gate != Limited::No {
+            let push = s * (gf * x.norm_squared() + gk * r * r);
+            if (gate == Limited::Upper && push > T::zero())
+                || (gate == Limited::Lower && push < T::zero())
+            {
+                s = T::zero();
+            }
+        }
+        let mut df = RowSVector::zeros();
+        for j in 0..N {
+            let raw = gf * (s * x[j] - sigma * f[j]);
+            df[j] = project(f[j], raw, spec.f_min[j], spec.f_max[j]);
+        }
+        let raw = gk * (s * r - sigma * k);
+        (df, project(k, raw, spec.k_min, spec.k_max))
     }
 
     /// The constants of the laws in plant region `region`, looked up once.
     #[inline(always)]
     fn region_law(&self, region: usize) -> RegionLaw<T, N> {
         RegionLaw {
-            bp: self.bp[region],
+            bp: row(&self.bp[region]),
             gf: self.spec.gamma_f[region],
             gk: self.spec.gamma_k[region],
             sigma: self.spec.sigma,
             dead_zone: self.spec.dead_zone,
-            f_min: self.spec.f_min,
-            f_max: self.spec.f_max,
+            f_min: row(&self.spec.f_min),
+            f_max: row(&self.spec.f_max),
             k_min: self.spec.k_min,
             k_max: self.spec.k_max,
         }
@@ -441,65 +464,103 @@ fn set_output<T: Real, const N: usize>(f: &RowSVector<T, N>, k: T, r: T, x: &SVe
 
 /// The constants of the laws (11) in one plant region: `b_mi^T P_mi`, the gains `R_i1`,
 /// `R_i2`, the leakage, the dead zone and the projection box (what a joint RK4 step reads in
-/// each of its four stages, looked up once for the step).
+/// each of its four stages, looked up once for the step), the vectors as arrays for the
+/// scalar stage arithmetic of [`crate::exact`].
 #[derive(Debug, Clone, Copy)]
 struct RegionLaw<T: Real, const N: usize> {
-    bp: RowSVector<T, N>,
+    bp: [T; N],
     gf: T,
     gk: T,
     sigma: T,
     dead_zone: T,
-    f_min: RowSVector<T, N>,
-    f_max: RowSVector<T, N>,
+    f_min: [T; N],
+    f_max: [T; N],
     k_min: T,
     k_max: T,
 }
 
 impl<T: Real, const N: usize> RegionLaw<T, N> {
     /// The derivative of the parameter set `(f, k)` (see [`MracLaw::derivative_set`]); with
-    /// `DEAD` false the dead zone is not tested, which is the same when it is 0 (off).
+    /// `DEAD` false the dead zone is not tested, which is the same when it is 0 (off); with
+    /// `PROJECT` false the entries are not projected, which is the same when every entry of
+    /// `(f, k)` lies strictly inside its bounds ([`Span::inside`]). The
+    /// products are nalgebra's in its order ([`crate::exact`]): `s = (b^T P e)[0]`,
+    /// `R_1 (s x_j - sigma f_j)`, `R_2 (s r - sigma k)`, each entry projected.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn derivative<const DEAD: bool>(
+    fn derivative<const DEAD: bool, const PROJECT: bool>(
         &self,
-        f: &RowSVector<T, N>,
+        f: &[T; N],
         k: T,
-        e: &SVector<T, N>,
-        x: &SVector<T, N>,
+        e: &[T; N],
+        x: &[T; N],
         r: T,
         gate: Limited,
-    ) -> (RowSVector<T, N>, T) {
+    ) -> ([T; N], T) {
         // The dead zone first: without one (the usual case) no norm is computed.
-        if DEAD && self.dead_zone > T::zero() && e.norm() <= self.dead_zone {
-            return (RowSVector::zeros(), T::zero());
+        if DEAD && self.dead_zone > T::zero() && SVector::from(*e).norm() <= self.dead_zone {
+            return ([T::zero(); N], T::zero());
         }
-        let mut s = (self.bp * e)[0];
+        let mut s = exact::dot(&self.bp, e);
         let (sigma, gf, gk) = (self.sigma, self.gf, self.gk);
         if gate != Limited::No {
-            let push = s * (gf * x.norm_squared() + gk * r * r);
+            let push = s * (gf * SVector::from(*x).norm_squared() + gk * r * r);
             if (gate == Limited::Upper && push > T::zero())
                 || (gate == Limited::Lower && push < T::zero())
             {
                 s = T::zero();
             }
         }
-        let mut df = RowSVector::zeros();
-        for j in 0..N {
-            let raw = gf * (s * x[j] - sigma * f[j]);
-            df[j] = project(f[j], raw, self.f_min[j], self.f_max[j]);
+        let mut df = [T::zero(); N];
+        for (j, d) in df.iter_mut().enumerate() {
+            let (fj, (lo, hi)) = (f[j], (self.f_min[j], self.f_max[j]));
+            let raw = gf * (s * x[j] - sigma * fj);
+            *d = if PROJECT {
+                project(fj, raw, lo, hi)
+            } else {
+                raw
+            };
         }
         let raw = gk * (s * r - sigma * k);
-        (df, project(k, raw, self.k_min, self.k_max))
+        let dk = if PROJECT {
+            project(k, raw, self.k_min, self.k_max)
+        } else {
+            raw
+        };
+        (df, dk)
     }
 }
 
+/// The entries of a row vector as an array.
+#[inline(always)]
+fn row<T: Real, const N: usize>(v: &RowSVector<T, N>) -> [T; N] {
+    let mut a = [T::zero(); N];
+    for (o, &vi) in a.iter_mut().zip(v.iter()) {
+        *o = vi;
+    }
+    a
+}
+
+/// An array as a row vector.
+#[inline(always)]
+fn to_row<T: Real, const N: usize>(a: &[T; N]) -> RowSVector<T, N> {
+    let mut v = RowSVector::<T, N>::zeros();
+    for (o, &ai) in v.iter_mut().zip(a) {
+        *o = ai;
+    }
+    v
+}
+
+/// The derivative of a parameter set: `(dF, dK)`.
+type SetDerivative<T, const N: usize> = ([T; N], T);
+
 /// What moves in a joint RK4 step of an [`Mrac`]: the plant state, `x_m` and the parameter
-/// set of the plant's region.
+/// set of the plant's region, as arrays.
 #[derive(Debug, Clone, Copy)]
 struct Moving<T: Real, const N: usize> {
-    x: SVector<T, N>,
-    xm: SVector<T, N>,
-    f: RowSVector<T, N>,
+    x: [T; N],
+    xm: [T; N],
+    f: [T; N],
     k: T,
 }
 
@@ -507,29 +568,71 @@ impl<T: Real, const N: usize> Moving<T, N> {
     /// The stage state `self + a d` as the default's `axpy_joint` forms it: `x + dx a`,
     /// `x_m`'s `axpy`, `f += df a`, `k += a dk`.
     #[inline(always)]
-    fn at(&self, a: T, dx: &SVector<T, N>, dm: &SVector<T, N>, dp: &(RowSVector<T, N>, T)) -> Self {
+    fn at(&self, a: T, dx: &[T; N], dm: &[T; N], dp: &SetDerivative<T, N>) -> Self {
         Self {
-            x: self.x + dx * a,
+            x: exact::zip_with(&self.x, dx, |x, d| x + d * a),
             ..self.add(a, dm, dp)
         }
     }
 
     /// The controller's part of [`Self::at`] (`x` unchanged): one of the default's
-    /// [`Continuous::axpy`] on the moving entries.
+    /// [`Continuous::axpy`] on the moving entries, in nalgebra's order (`axpy(a, d, 1)` is
+    /// `a d_i + x_m,i`; `f += df * a` is `f_j + df_j a`).
     #[inline(always)]
-    fn add(&self, a: T, dm: &SVector<T, N>, (df, dk): &(RowSVector<T, N>, T)) -> Self {
-        let mut xm = self.xm;
-        xm.axpy(a, dm, T::one());
-        let mut f = self.f;
-        f += df * a;
-        let mut k = self.k;
-        k += a * *dk;
+    fn add(&self, a: T, dm: &[T; N], (df, dk): &SetDerivative<T, N>) -> Self {
         Self {
             x: self.x,
-            xm,
-            f,
-            k,
+            xm: exact::zip_with(&self.xm, dm, |xm, d| a * d + xm),
+            f: exact::zip_with(&self.f, df, |f, d| f + d * a),
+            k: self.k + a * *dk,
         }
+    }
+}
+
+/// The smallest and largest value each moving parameter took in the stage states of a joint
+/// RK4 step (NaN ignored).
+#[derive(Debug, Clone, Copy)]
+struct Span<T: Real, const N: usize> {
+    f_lo: [T; N],
+    f_hi: [T; N],
+    k_lo: T,
+    k_hi: T,
+}
+
+impl<T: Real, const N: usize> Span<T, N> {
+    /// The span of the one state `s`.
+    #[inline(always)]
+    fn of(s: &Moving<T, N>) -> Self {
+        Self {
+            f_lo: s.f,
+            f_hi: s.f,
+            k_lo: s.k,
+            k_hi: s.k,
+        }
+    }
+
+    /// Widened to `s` (a comparison each way, which a NaN fails).
+    #[inline(always)]
+    fn widen(&mut self, s: &Moving<T, N>) {
+        let lo = |a: T, v: T| if v < a { v } else { a };
+        let hi = |a: T, v: T| if v > a { v } else { a };
+        self.f_lo = exact::zip_with(&self.f_lo, &s.f, lo);
+        self.f_hi = exact::zip_with(&self.f_hi, &s.f, hi);
+        self.k_lo = lo(self.k_lo, s.k);
+        self.k_hi = hi(self.k_hi, s.k);
+    }
+
+    /// Whether every value of the span lies strictly inside its projection bounds: then
+    /// [`project`] returned its derivative unchanged in every stage (it zeroes one only for an
+    /// entry `>= hi` or `<= lo`; a NaN entry is neither), so the step without projection has
+    /// the same bits.
+    #[inline(always)]
+    fn inside(&self, law: &RegionLaw<T, N>) -> bool {
+        let mut ok = (self.k_hi < law.k_max) & (self.k_lo > law.k_min);
+        for j in 0..N {
+            ok &= (self.f_hi[j] < law.f_max[j]) & (self.f_lo[j] > law.f_min[j]);
+        }
+        ok
     }
 }
 
@@ -595,41 +698,94 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Mrac<T, N, L, H> {
 
     /// One stage of [`Block::rk4_joint`]'s default for the moving parts `s`: the evaluation
     /// (`cmd`, or the command of `s` in the limiter's window) and the derivative of the plant
-    /// (`plant`), of `x_m` in reference region `j` and of the moving parameter set (`law`).
+    /// (`plant`), of `x_m` under the reference region's `(A_m, b_m)` (`rm`) and of the moving
+    /// parameter set (`law`), each in nalgebra's operation order ([`crate::exact`]).
     ///
     /// With `FULL` false the limits and the dead zone are not looked at: the same when there
     /// are no active limits (the command is the law's, never limited, so the gate is open)
-    /// and no dead zone.
+    /// and no dead zone. With `PROJECT` false the derivative is not projected (see
+    /// [`Span::inside`]).
     #[allow(clippy::too_many_arguments, clippy::type_complexity)]
     #[inline(always)]
-    fn joint_stage<const FULL: bool>(
+    fn joint_stage<const FULL: bool, const PROJECT: bool>(
         &self,
         law: &RegionLaw<T, N>,
-        j: usize,
+        (am, bm): (&SMatrix<T, N, N>, &[T; N]),
         disc: &MracDisc<T>,
         r: T,
         s: &Moving<T, N>,
         cmd: Option<(T, Limited)>,
         plant: &impl Fn(&SVector<T, N>, T) -> SVector<T, N>,
-    ) -> (SVector<T, N>, SVector<T, N>, (RowSVector<T, N>, T)) {
+    ) -> ([T; N], [T; N], SetDerivative<T, N>) {
+        // `set_output`: `(f * x)[0] + k r`.
+        let u_law = || exact::dot(&s.f, &s.x) + s.k * r;
         let (u, gate) = match (cmd, FULL) {
             (Some((u, limited)), true) => (u, self.law.spec.limits.gate(limited)),
             (Some((u, _)), false) => (u, Limited::No),
             (None, true) => {
-                let (u, limited) = self.limit(&disc.limiter, set_output(&s.f, s.k, r, &s.x));
+                let (u, limited) = self.limit(&disc.limiter, u_law());
                 (u, self.law.spec.limits.gate(limited))
             }
-            (None, false) => (set_output(&s.f, s.k, r, &s.x), Limited::No),
+            (None, false) => (u_law(), Limited::No),
         };
-        let e = s.xm - s.x;
+        let e = exact::zip_with(&s.xm, &s.x, |xm, x| xm - x);
+        // `ReferenceModel::derivative`: `A_m x_m + b_m r`.
+        let dm = exact::zip_with(&exact::mat_vec(am, &s.xm), bm, |y, b| y + b * r);
         (
-            plant(&s.x, u),
-            self.rm.derivative(j, &s.xm, r),
-            law.derivative::<FULL>(&s.f, s.k, &e, &s.x, r, gate),
+            plant(&SVector::from(s.x), u).data.0[0],
+            dm,
+            law.derivative::<FULL, PROJECT>(&s.f, s.k, &e, &s.x, r, gate),
         )
     }
 
+    /// The four stages and the sums of a joint RK4 step from `s0` (`FULL`, `PROJECT` as in
+    /// [`Self::joint_stage`]): the plant state and the moving parts at the end of the step,
+    /// and the span of the parameters over the stage states.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn rk4_stages<const FULL: bool, const PROJECT: bool>(
+        &self,
+        (law, rm): (&RegionLaw<T, N>, (&SMatrix<T, N, N>, &[T; N])),
+        disc: &MracDisc<T>,
+        ev: &MracEval<T, N>,
+        r: T,
+        s0: &Moving<T, N>,
+        h: T,
+        plant: &impl Fn(&SVector<T, N>, T) -> SVector<T, N>,
+    ) -> ([T; N], Moving<T, N>, Span<T, N>) {
+        let two = crate::c::<T>(2.0);
+        let mut span = Span::of(s0);
+        let cmd = Some((ev.u, ev.limited));
+        let (k1x, k1m, k1p) = self.joint_stage::<FULL, PROJECT>(law, rm, disc, r, s0, cmd, plant);
+        let s2 = s0.at(h / two, &k1x, &k1m, &k1p);
+        span.widen(&s2);
+        let (k2x, k2m, k2p) = self.joint_stage::<FULL, PROJECT>(law, rm, disc, r, &s2, None, plant);
+        let s3 = s0.at(h / two, &k2x, &k2m, &k2p);
+        span.widen(&s3);
+        let (k3x, k3m, k3p) = self.joint_stage::<FULL, PROJECT>(law, rm, disc, r, &s3, None, plant);
+        let s4 = s0.at(h, &k3x, &k3m, &k3p);
+        span.widen(&s4);
+        let (k4x, k4m, k4p) = self.joint_stage::<FULL, PROJECT>(law, rm, disc, r, &s4, None, plant);
+        let (sixth, third) = (h / crate::c::<T>(6.0), h / crate::c::<T>(3.0));
+        // `x += (k1 + k2 2 + k3 2 + k4) h/6`, entry by entry in that order.
+        let mut x = s0.x;
+        for (m, xm) in x.iter_mut().enumerate() {
+            *xm += (k1x[m] + k2x[m] * two + k3x[m] * two + k4x[m]) * sixth;
+        }
+        let s1 = s0
+            .add(sixth, &k1m, &k1p)
+            .add(third, &k2m, &k2p)
+            .add(third, &k3m, &k3p)
+            .add(sixth, &k4m, &k4p);
+        (x, s1, span)
+    }
+
     /// [`Block::rk4_joint`] for an MRAC (see there); `FULL` as in [`Self::joint_stage`].
+    ///
+    /// The step is first taken without projection, which has the same bits when every stage
+    /// state's parameters lie strictly inside their bounds ([`Span::inside`], checked for the
+    /// first state before and for all after); otherwise (a parameter on or beyond a bound, in
+    /// at least one stage) it is taken again with projection, the default's computation.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn rk4_fused<const FULL: bool>(
@@ -645,28 +801,26 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Mrac<T, N, L, H> {
         let (i, j) = (disc.regions.region, disc.regions.ref_region);
         let set = self.law.set(i);
         let law = self.law.region_law(i);
+        let bm = self.rm.b(j).data.0[0];
+        let consts = (&law, (self.rm.a(j), &bm));
         let s0 = Moving {
-            x: *x,
-            xm: cont.xm,
-            f: cont.params.f[set],
+            x: x.data.0[0],
+            xm: cont.xm.data.0[0],
+            f: row(&cont.params.f[set]),
             k: cont.params.k[set],
         };
-        let two = crate::c::<T>(2.0);
-        let (k1x, k1m, k1p) =
-            self.joint_stage::<FULL>(&law, j, disc, r, &s0, Some((ev.u, ev.limited)), &plant);
-        let s2 = s0.at(h / two, &k1x, &k1m, &k1p);
-        let (k2x, k2m, k2p) = self.joint_stage::<FULL>(&law, j, disc, r, &s2, None, &plant);
-        let s3 = s0.at(h / two, &k2x, &k2m, &k2p);
-        let (k3x, k3m, k3p) = self.joint_stage::<FULL>(&law, j, disc, r, &s3, None, &plant);
-        let s4 = s0.at(h, &k3x, &k3m, &k3p);
-        let (k4x, k4m, k4p) = self.joint_stage::<FULL>(&law, j, disc, r, &s4, None, &plant);
-        *x += (k1x + k2x * two + k3x * two + k4x) * (h / crate::c::<T>(6.0));
+        let fast = if Span::of(&s0).inside(&law) {
+            let step = self.rk4_stages::<FULL, false>(consts, disc, ev, r, &s0, h, &plant);
+            step.2.inside(&law).then_some(step)
+        } else {
+            None
+        };
+        let (x1, s1, _) = match fast {
+            Some(step) => step,
+            None => self.rk4_stages::<FULL, true>(consts, disc, ev, r, &s0, h, &plant),
+        };
+        *x = SVector::from(x1);
         let (sixth, third) = (h / crate::c::<T>(6.0), h / crate::c::<T>(3.0));
-        let s1 = s0
-            .add(sixth, &k1m, &k1p)
-            .add(third, &k2m, &k2p)
-            .add(third, &k3m, &k3p)
-            .add(sixth, &k4m, &k4p);
         // The idle sets: the default's `v + 0 a` of each of the four sums.
         let (z6, z3) = (T::zero() * sixth, T::zero() * third);
         let plus_zero = |z: T| z == T::zero() && z.is_sign_positive();
@@ -688,8 +842,8 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> Mrac<T, N, L, H> {
                 idle(km);
             }
         }
-        cont.xm = s1.xm;
-        params.f[set] = s1.f;
+        cont.xm = SVector::from(s1.xm);
+        params.f[set] = to_row(&s1.f);
         params.k[set] = s1.k;
     }
 

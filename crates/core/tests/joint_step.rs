@@ -420,3 +420,43 @@ fn fused_step_is_the_default_in_closed_loop() {
     }
     assert!(limited > 10, "the limits acted at {limited} samples");
 }
+
+/// The fused step first integrates without projection and keeps that result only when the
+/// parameters of every stage state lie strictly inside their bounds. Here the first state is
+/// inside (`F = 0`, `K = 0` in `[-0.05, 0.05]`) and a later stage state is on or beyond a bound
+/// (checked below from the first stage's derivative: it carries a parameter past 0.05 at
+/// `h/2` for the larger errors), so the step is
+/// taken again with projection; it must still have the default's bits (without the second
+/// pass the second stage's derivative of that entry would not be zeroed, and the bits differ).
+#[test]
+fn fused_step_redone_when_a_stage_reaches_a_bound() {
+    let spec = common::mrac_spec::<f64>().with_bounds(-0.05, 0.05);
+    let ctl = Mrac::try_new(common::ref_model(), spec).unwrap();
+    let generic = Generic(ctl);
+    let plant = |x: &SVector<f64, 2>, u: f64| common::Eq43::f(x, u);
+    let (h, r) = (0.05, 1.0);
+    let mut crossed = 0;
+    for scale in [0.01, 0.1, 1.0, 10.0, 100.0] {
+        let (mut c1, mut d1) = ctl.initial();
+        let x0 = SVector::<f64, 2>::new(-scale, 0.3 * scale);
+        ctl.sample(&mut c1, &mut d1, h, r, &x0).unwrap();
+        let (mut c2, d2) = (c1, d1);
+        let ev = ctl.eval(&c1, &d1, r, &x0);
+        // The second stage's parameters `p + h/2 k1`, from the first stage's derivative.
+        let k1 = ctl.derivative(&c1, &d1, r, &x0, &ev);
+        let set = ctl.law().set(d1.regions.region);
+        let f2 = c1.params.f[set] + k1.params.f[set] * (h / 2.0);
+        let k2 = c1.params.k[set] + h / 2.0 * k1.params.k[set];
+        crossed += usize::from(f2.iter().chain([&k2]).any(|v| v.abs() >= 0.05));
+        let (mut x1, mut x2) = (x0, x0);
+        ctl.rk4_joint(&mut c1, &d1, &ev, r, &mut x1, h, plant);
+        generic.rk4_joint(&mut c2, &d2, &ev, r, &mut x2, h, plant);
+        assert_eq!(
+            format!("{c1:?} {x1:?}"),
+            format!("{c2:?} {x2:?}"),
+            "scale {scale}"
+        );
+    }
+    // The generator's property, not the code's: some stage states did reach a bound.
+    assert!(crossed >= 2, "{crossed} cases reached a bound");
+}

@@ -33,10 +33,48 @@ pub struct FixedPlant<const N: usize, const L: usize> {
 }
 
 impl<const N: usize, const L: usize> FixedPlant<N, L> {
-    /// `x' = A_i x + b_i u + c_i`.
+    /// `x' = A_i x + b_i u + c_i` ([`PlantRegion::derivative`]).
     #[inline]
     pub fn derivative(&self, i: usize, x: &SVector<f64, N>, u: f64) -> SVector<f64, N> {
-        self.a[i] * x + self.b[i] * u + self.c[i]
+        self.region(i).derivative(x, u)
+    }
+
+    /// Region `i`'s `A_i`, `b_i`, `c_i`, copied: what a solver that keeps the region over a
+    /// step looks up once for the step.
+    #[inline]
+    pub fn region(&self, i: usize) -> PlantRegion<N> {
+        PlantRegion {
+            a: self.a[i],
+            b: self.b[i],
+            c: self.c[i],
+        }
+    }
+}
+
+/// One region of a [`FixedPlant`]: `x' = A x + b u + c`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantRegion<const N: usize> {
+    /// `A`.
+    pub a: SMatrix<f64, N, N>,
+    /// `b`.
+    pub b: SVector<f64, N>,
+    /// `c`.
+    pub c: SVector<f64, N>,
+}
+
+impl<const N: usize> PlantRegion<N> {
+    /// `x' = A x + b u + c`, the bits of nalgebra's `a * x + b * u + c` (`((A x)_i + b_i u) +
+    /// c_i`, `A x` in nalgebra's order, [`pwlctl_core::exact::mat_vec`]) on scalars: a joint
+    /// RK4 step calls it in each of its four stages (issue 9).
+    #[inline(always)]
+    pub fn derivative(&self, x: &SVector<f64, N>, u: f64) -> SVector<f64, N> {
+        let ax = pwlctl_core::exact::mat_vec(&self.a, &x.data.0[0]);
+        let (b, c) = (&self.b.data.0[0], &self.c.data.0[0]);
+        let mut d = [0.0; N];
+        for (m, dm) in d.iter_mut().enumerate() {
+            *dm = ax[m] + b[m] * u + c[m];
+        }
+        SVector::from(d)
     }
 }
 

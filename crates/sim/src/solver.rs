@@ -571,9 +571,10 @@ fn run_joint<B: Block<f64, N>, const N: usize, const L: usize, const H: usize>(
                 } else {
                     block.eval(&cont, &disc, r, &x)
                 };
-                let plant = &spec.plant;
+                // The plant's region is frozen over the step: its matrices fetched once.
+                let plant = spec.plant.region(ip);
                 block.rk4_joint(&mut cont, &disc, &ev1, r, &mut x, spec.dt, |x, u| {
-                    plant.derivative(ip, x, u)
+                    plant.derivative(x, u)
                 });
             }
             Some((rtol, atol, max_steps, max_crossings)) => {
