@@ -460,3 +460,130 @@ fn fused_step_redone_when_a_stage_reaches_a_bound() {
     // The generator's property, not the code's: some stage states did reach a bound.
     assert!(crossed >= 2, "{crossed} cases reached a bound");
 }
+
+/// The unprojected first pass at the edges of the projection's definition (`project` zeroes
+/// an outward derivative of an entry `>= hi` or `<= lo`, so "strictly inside" must be strict
+/// in the same comparisons): bounds `lo == hi` (`0`, `-0`, `[-0, +0]`, `0.3`), one-sided and
+/// infinite bounds, tiny boxes; every moving parameter exactly on a bound, one ulp inside it,
+/// beyond it, `+0`, `-0`, NaN and both infinities; step sizes positive, zero, `-0`, negative,
+/// NaN, infinite and subnormal; with and without sigma-modification, a dead zone and command
+/// limits (`FULL` true and false). Every case is compared bit for bit with the trait's default
+/// (NaN as one value, see [`Bits`]), the idle set included.
+#[test]
+fn fused_step_is_the_default_at_the_bounds_edges() {
+    let inf = f64::INFINITY;
+    let boxes = [
+        (0.0, 0.0),
+        (-0.0, -0.0),
+        (-0.0, 0.0),
+        (0.3, 0.3),
+        (-inf, inf),
+        (-inf, 0.0),
+        (-0.0, inf),
+        (-1.0, 1.0),
+        (-1e-300, 1e-300),
+    ];
+    let up = |v: f64| {
+        if v.is_finite() {
+            v + v.abs().max(1e-300) * 1e-15
+        } else {
+            v
+        }
+    };
+    let down = |v: f64| {
+        if v.is_finite() {
+            v - v.abs().max(1e-300) * 1e-15
+        } else {
+            v
+        }
+    };
+    let steps = [0.05, 0.0, -0.0, -0.05, f64::NAN, inf, 1e-310];
+    let plant = |x: &SVector<f64, 2>, u: f64| common::Eq43::f(x, u);
+    let (mut cases, mut inside, mut edge, mut redone) = (0usize, 0usize, 0usize, 0usize);
+    for (variant, &(lo, hi)) in (0..3).flat_map(|v| boxes.iter().map(move |b| (v, b))) {
+        let mut spec = common::mrac_spec::<f64>().with_bounds(lo, hi);
+        spec.f0 = [RowSVector::from_element(lo.max(-1.0).min(hi)); 2];
+        spec.k0 = [lo.max(-1.0).min(hi); 2];
+        match variant {
+            1 => spec.sigma = 0.7,
+            2 => {
+                spec.dead_zone = 0.05;
+                spec.limits = CommandLimits::range(-2.0, 2.0);
+            }
+            _ => {}
+        }
+        let ctl = Mrac::try_new(common::ref_model(), spec).unwrap();
+        // The values a moving parameter takes: on, inside by about one ulp and beyond each
+        // bound, the signed zeros, NaN and the infinities.
+        let values = [
+            lo,
+            hi,
+            up(lo),
+            down(hi),
+            down(lo),
+            up(hi),
+            0.0,
+            -0.0,
+            f64::NAN,
+            inf,
+            -inf,
+            0.25,
+            -0.25,
+            0.999,
+            -0.999,
+        ];
+        for (n, &h) in steps.iter().enumerate() {
+            for (a, &f0) in values.iter().enumerate() {
+                for (b, &k) in values.iter().enumerate() {
+                    let f1 = values[(a + b + n) % values.len()];
+                    let (mut cont, mut disc) = ctl.initial();
+                    // Errors of both signs and sizes, so that the laws push both ways.
+                    let scale = [0.01, 1.0, 100.0, -0.01, -1.0, -100.0][(a + 2 * b + n) % 6];
+                    let x = SVector::<f64, 2>::new(-scale, 0.3 * scale);
+                    ctl.sample(&mut cont, &mut disc, 0.05, 1.0, &x).unwrap();
+                    let set = ctl.law().set(disc.regions.region);
+                    cont.params.f[set] = RowSVector::from_row_slice(&[f0, f1]);
+                    cont.params.k[set] = k;
+                    // The idle set: a signed zero, so that its one `+ 0` shows.
+                    cont.params.f[1 - set] = RowSVector::from_element(-0.0);
+                    cont.params.k[1 - set] = -0.0;
+                    let strictly = [f0, f1, k].iter().all(|&v| v > lo && v < hi);
+                    inside += usize::from(strictly);
+                    edge += usize::from([f0, f1, k].iter().any(|&v| v == lo || v == hi));
+                    let ev = ctl.eval(&cont, &disc, 1.0, &x);
+                    // A first state strictly inside whose second stage state is not (from the
+                    // first stage's derivative, `p + h/2 k1`): the first pass is redone.
+                    let k1 = ctl.derivative(&cont, &disc, 1.0, &x, &ev).params;
+                    let p2 = cont.params.f[set] + k1.f[set] * (h / 2.0);
+                    let k2 = cont.params.k[set] + h / 2.0 * k1.k[set];
+                    let left = p2.iter().chain([&k2]).any(|&v| v <= lo || v >= hi);
+                    redone += usize::from(strictly && left);
+                    let (mut c1, mut x1) = (cont, x);
+                    ctl.rk4_joint(&mut c1, &disc, &ev, 1.0, &mut x1, h, plant);
+                    let (mut c2, mut x2) = (cont, x);
+                    Generic(ctl).rk4_joint(&mut c2, &disc, &ev, 1.0, &mut x2, h, plant);
+                    let bits = |c: &MracState<f64, 2, 2>, x: &SVector<f64, 2>| -> Vec<u64> {
+                        let mut v: Vec<u64> =
+                            x.iter().chain(c.xm.iter()).map(|e| e.bits()).collect();
+                        for m in 0..2 {
+                            v.extend(c.params.f[m].iter().map(|e| e.bits()));
+                            v.push(c.params.k[m].bits());
+                        }
+                        v
+                    };
+                    assert_eq!(
+                        bits(&c1, &x1),
+                        bits(&c2, &x2),
+                        "box [{lo:?}, {hi:?}] variant {variant} h {h:?} f [{f0:?}, {f1:?}] k {k:?}\n\
+                         fused:   {c1:?} {x1:?}\ndefault: {c2:?} {x2:?}"
+                    );
+                    cases += 1;
+                }
+            }
+        }
+    }
+    // The generator's properties, not the code's: both passes were reached.
+    assert!(inside > cases / 50, "{inside} of {cases} strictly inside");
+    assert!(redone > inside / 10, "{redone} of {inside} redone");
+    assert!(edge > cases / 4, "{edge} of {cases} on a bound");
+}
