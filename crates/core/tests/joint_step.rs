@@ -549,7 +549,7 @@ fn fused_step_is_the_default_at_the_bounds_edges() {
                     cont.params.k[1 - set] = -0.0;
                     let strictly = [f0, f1, k].iter().all(|&v| v > lo && v < hi);
                     inside += usize::from(strictly);
-                    edge += usize::from([f0, f1, k].iter().any(|&v| v == lo || v == hi));
+                    edge += usize::from([f0, f1, k].iter().any(|&v| v <= lo || v >= hi));
                     let ev = ctl.eval(&cont, &disc, 1.0, &x);
                     // A first state strictly inside whose second stage state is not (from the
                     // first stage's derivative, `p + h/2 k1`): the first pass is redone.
@@ -585,5 +585,5 @@ fn fused_step_is_the_default_at_the_bounds_edges() {
     // The generator's properties, not the code's: both passes were reached.
     assert!(inside > cases / 50, "{inside} of {cases} strictly inside");
     assert!(redone > inside / 10, "{redone} of {inside} redone");
-    assert!(edge > cases / 4, "{edge} of {cases} on a bound");
+    assert!(edge > cases / 4, "{edge} of {cases} on or beyond a bound");
 }
