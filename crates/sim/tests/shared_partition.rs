@@ -82,6 +82,11 @@ fn scenarios() -> Vec<(String, Scenario)> {
             edit(&eq43b, "gamma_f = 1.0", "gamma_f = 1e308", true),
         ),
     ];
+    // Fast adaptation into tight bounds.
+    v.push((
+        "eq43-case1 gamma 100 bounds 0.05".to_string(),
+        v[3].1.replace("gamma_f = 1.0", "gamma_f = 100.0"),
+    ));
     v.push((
         "eq43-case1 shared bounds 0.05".to_string(),
         edit(
@@ -131,7 +136,7 @@ fn shared_partition_changes_nothing() {
             max_steps: solver::DEFAULT_MAX_STEPS,
         },
     ];
-    let (mut ended, mut runs) = (0, 0);
+    let (mut ended, mut runs, mut clamped) = (0, 0, 0);
     for (name, sc) in scenarios() {
         for kind in [
             ControllerKind::Pid,
@@ -153,10 +158,21 @@ fn shared_partition_changes_nothing() {
                     assert_eq!(ra, rb, "{name} {kind:?} {s:?}: row {i}");
                 }
                 runs += 1;
+                // Rows with a parameter exactly on a bound of 0.05 (the bounds bind).
+                let on = |v: f64| v.abs().to_bits() == 0.05f64.to_bits();
+                clamped += a
+                    .trace
+                    .iter()
+                    .filter(|r| {
+                        r.params
+                            .is_some_and(|(f, k)| f.iter().any(|&v| on(v)) || on(k))
+                    })
+                    .count();
                 ended += usize::from(!matches!(a.status, RunStatus::Completed));
             }
         }
     }
     // The edits' property, not the code's: some runs end early (the overflowing gains).
     assert!(ended >= 2, "{ended} of {runs} runs ended early");
+    assert!(clamped >= 10, "{clamped} rows with a parameter on a bound");
 }
