@@ -253,11 +253,25 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, 
     ///
     /// # Errors
     /// As [`Self::classify`].
-    // Always inlined on hosted targets: out of line, the call and its `Result` cost about 25
-    // instructions of the switch's sampled step on x86-64 (issue 9).
-    #[cfg_attr(not(target_os = "none"), inline(always))]
+    // Out of line on hosted targets, where LLVM chose so before anyway: inlined, it made LLVM
+    // take the MRAC's `output`, `constrain` and finiteness test out of line in its sampled step
+    // (about 70 instructions more on x86-64, issue 9). The switch's step calls the always
+    // inlined body, which saves it about 20.
+    #[cfg_attr(not(target_os = "none"), inline(never))]
     #[cfg_attr(target_os = "none", inline)]
     pub fn classify_from(
+        &self,
+        x: &SVector<T, N>,
+        xm: &SVector<T, N>,
+        prev: Option<(usize, usize)>,
+    ) -> Result<(usize, usize), crate::StepError> {
+        self.classify_from_inlined(x, xm, prev)
+    }
+
+    /// [`Self::classify_from`], always inlined on hosted targets (the switch's sampled step).
+    #[cfg_attr(not(target_os = "none"), inline(always))]
+    #[cfg_attr(target_os = "none", inline)]
+    pub(crate) fn classify_from_inlined(
         &self,
         x: &SVector<T, N>,
         xm: &SVector<T, N>,

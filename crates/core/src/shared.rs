@@ -118,7 +118,7 @@ pub(crate) fn classify_regions<T: Real, const N: usize, const L: usize, const H:
 ) -> Result<Regions, StepError> {
     check_inputs(r, x)?;
     let prev = disc.started.then_some((disc.region, disc.ref_region));
-    let (i, j) = rm.classify_from(x, xm, prev)?;
+    let (i, j) = rm.classify_from_inlined(x, xm, prev)?;
     Ok(Regions {
         state: RegionState {
             region: i,
