@@ -282,14 +282,7 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, 
             .partition
             .classify_hysteresis(x, prev.map(|p| p.0), h)
             .ok_or(crate::StepError::StateOutsidePartition)?;
-        let j = match self.source {
-            RefRegionSource::PlantState => i,
-            RefRegionSource::ReferenceState => self
-                .partition
-                .classify_hysteresis(xm, prev.map(|p| p.1), h)
-                .ok_or(crate::StepError::ReferenceOutsidePartition)?,
-        };
-        Ok((i, j))
+        Ok((i, self.ref_region(i, xm, prev, h)?))
     }
 
     /// [`Self::classify_from`] for a plant state `x` the caller has already classified into
@@ -312,14 +305,26 @@ impl<T: Real, const N: usize, const L: usize, const H: usize> ReferenceModel<T, 
         if h > T::zero() {
             return self.classify_from(x, xm, prev);
         }
-        let j = match self.source {
-            RefRegionSource::PlantState => region,
+        Ok((region, self.ref_region(region, xm, prev, h)?))
+    }
+
+    /// The reference model's region for the plant region `i`: `i` itself, or `xm`'s region
+    /// within the band `h` of the previous one.
+    #[inline(always)]
+    fn ref_region(
+        &self,
+        i: usize,
+        xm: &SVector<T, N>,
+        prev: Option<(usize, usize)>,
+        h: T,
+    ) -> Result<usize, crate::StepError> {
+        match self.source {
+            RefRegionSource::PlantState => Ok(i),
             RefRegionSource::ReferenceState => self
                 .partition
                 .classify_hysteresis(xm, prev.map(|p| p.1), h)
-                .ok_or(crate::StepError::ReferenceOutsidePartition)?,
-        };
-        Ok((region, j))
+                .ok_or(crate::StepError::ReferenceOutsidePartition),
+        }
     }
 
     /// The event margin of region `i` at `x` for a located solver: the region's margin less the
